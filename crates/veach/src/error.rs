@@ -1,0 +1,90 @@
+//! The one error type of the library.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in Veach, as one typed enum.
+///
+/// Every variant's message names what failed and, where there is one, the fix.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The glTF document could not be parsed or failed the glTF validation.
+    #[error("invalid glTF: {0}")]
+    Gltf(String),
+    /// The glTF document parsed but its content is unusable; `what` names the mesh, accessor or
+    /// node at fault.
+    #[error("invalid scene: {what}: {problem}")]
+    InvalidScene {
+        /// The offending object, e.g. `mesh 3 "Floor" primitive 0, accessor 7 (POSITION)`.
+        what: String,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// The glTF asks for an extension Veach does not implement in `extensionsRequired`.
+    #[error("unsupported required glTF extension {0}")]
+    UnsupportedExtension(String),
+    /// No usable GPU adapter was found.
+    #[error("no usable GPU adapter: {0}")]
+    NoAdapter(String),
+    /// The device could not be created with what Veach needs.
+    #[error("could not create a GPU device: {0}")]
+    RequestDevice(String),
+    /// A GPU limit of the adapter is too small for the request.
+    #[error(
+        "GPU limit exceeded: {what} needs {needed} bytes but the adapter's {limit} is {available}"
+    )]
+    LimitExceeded {
+        /// What needed the resource (e.g. "triangle buffer").
+        what: String,
+        /// The name of the adapter limit.
+        limit: &'static str,
+        /// Bytes needed.
+        needed: u64,
+        /// The limit's value.
+        available: u64,
+    },
+    /// A WGSL shader failed to assemble, parse or validate.
+    #[error("shader {name}: {message}")]
+    Shader {
+        /// The kernel or module.
+        name: String,
+        /// The diagnostic.
+        message: String,
+    },
+    /// wgpu reported a validation error, out-of-memory or an internal error.
+    #[error("GPU error: {0}")]
+    Gpu(String),
+    /// The GPU device was lost (driver reset, `Device::destroy`, ...).
+    #[error("GPU device lost: {0}")]
+    DeviceLost(String),
+    /// A configuration value is out of range.
+    #[error("invalid configuration: {0}")]
+    InvalidConfig(String),
+    /// An image could not be encoded or decoded.
+    #[error("image {path}: {message}")]
+    Image {
+        /// The image file.
+        path: PathBuf,
+        /// The problem.
+        message: String,
+    },
+}
+
+/// `Result` with [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    pub(crate) fn invalid(what: impl Into<String>, problem: impl Into<String>) -> Self {
+        Error::InvalidScene {
+            what: what.into(),
+            problem: problem.into(),
+        }
+    }
+}

@@ -1,0 +1,311 @@
+//! The GPU device Veach renders with: chosen explicitly, or handed over by the caller.
+
+use crate::error::{Error, Result};
+use std::sync::{Arc, Mutex};
+
+/// How to choose the adapter for a headless [`GpuContext`].
+///
+/// [`ContextOptions::from_env`] reads `VEACH_BACKEND` (`vulkan`, `metal`, `dx12`) and
+/// `VEACH_ADAPTER` (a case-insensitive substring of the adapter name).
+#[derive(Clone, Debug, Default)]
+pub struct ContextOptions {
+    /// Backends to consider; `None` is the platform's native one (Vulkan on Linux).
+    pub backends: Option<wgpu::Backends>,
+    /// Pick the first adapter whose name contains this (case-insensitive).
+    pub adapter_name: Option<String>,
+}
+
+impl ContextOptions {
+    /// Options from the `VEACH_BACKEND` and `VEACH_ADAPTER` environment variables.
+    pub fn from_env() -> Result<Self> {
+        let backends = match std::env::var("VEACH_BACKEND") {
+            Ok(s) if !s.is_empty() => Some(parse_backend(&s)?),
+            _ => None,
+        };
+        let adapter_name = std::env::var("VEACH_ADAPTER")
+            .ok()
+            .filter(|s| !s.is_empty());
+        Ok(ContextOptions {
+            backends,
+            adapter_name,
+        })
+    }
+}
+
+fn parse_backend(s: &str) -> Result<wgpu::Backends> {
+    match s.to_ascii_lowercase().as_str() {
+        "vulkan" | "vk" => Ok(wgpu::Backends::VULKAN),
+        "metal" => Ok(wgpu::Backends::METAL),
+        "dx12" | "d3d12" => Ok(wgpu::Backends::DX12),
+        "gl" | "gles" | "opengl" => Err(Error::InvalidConfig(
+            "VEACH_BACKEND=gl: the OpenGL backend lacks the compute features Veach needs; use vulkan"
+                .into(),
+        )),
+        other => Err(Error::InvalidConfig(format!(
+            "VEACH_BACKEND={other}: expected vulkan, metal or dx12"
+        ))),
+    }
+}
+
+fn native_backends() -> wgpu::Backends {
+    if cfg!(target_os = "macos") || cfg!(target_os = "ios") {
+        wgpu::Backends::METAL
+    } else if cfg!(windows) {
+        wgpu::Backends::DX12 | wgpu::Backends::VULKAN
+    } else {
+        wgpu::Backends::VULKAN
+    }
+}
+
+/// Optional features Veach uses when the adapter has them.
+pub const OPTIONAL_FEATURES: wgpu::Features = wgpu::Features::SHADER_FLOAT32_ATOMIC
+    .union(wgpu::Features::TIMESTAMP_QUERY)
+    .union(wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS);
+
+/// A wgpu device and queue with what Veach knows about them.
+///
+/// Cheap to clone (wgpu handles are reference counted).
+#[derive(Clone)]
+pub struct GpuContext {
+    /// The device.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
+    /// The adapter's description.
+    pub adapter_info: wgpu::AdapterInfo,
+    /// The device's limits (what was requested, which is what the adapter offers).
+    pub limits: wgpu::Limits,
+    /// The device's features.
+    pub features: wgpu::Features,
+    errors: Arc<Mutex<Vec<String>>>,
+    lost: Arc<Mutex<Option<String>>>,
+}
+
+impl std::fmt::Debug for GpuContext {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GpuContext")
+            .field("adapter", &self.adapter_info.name)
+            .field("backend", &self.adapter_info.backend)
+            .finish_non_exhaustive()
+    }
+}
+
+impl GpuContext {
+    /// A headless device chosen by [`ContextOptions::from_env`].
+    pub fn new() -> Result<Self> {
+        Self::with_options(&ContextOptions::from_env()?)
+    }
+
+    /// A headless device chosen by `options`.
+    ///
+    /// Among the adapters of the chosen backends (Vulkan on Linux), a discrete GPU is preferred
+    /// over an integrated one, over a virtual one, over a CPU (lavapipe). The choice is logged.
+    pub fn with_options(options: &ContextOptions) -> Result<Self> {
+        let backends = options.backends.unwrap_or_else(native_backends);
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+        desc.backends = backends;
+        let instance = wgpu::Instance::new(desc);
+        let adapters = pollster::block_on(instance.enumerate_adapters(backends));
+        let names: Vec<String> = adapters
+            .iter()
+            .map(|a| {
+                let i = a.get_info();
+                format!("{} ({:?})", i.name, i.backend)
+            })
+            .collect();
+        let rank = |t: wgpu::DeviceType| match t {
+            wgpu::DeviceType::DiscreteGpu => 0,
+            wgpu::DeviceType::IntegratedGpu => 1,
+            wgpu::DeviceType::VirtualGpu => 2,
+            wgpu::DeviceType::Cpu => 3,
+            wgpu::DeviceType::Other => 4,
+        };
+        let mut candidates: Vec<wgpu::Adapter> = adapters
+            .into_iter()
+            .filter(|a| a.get_info().backend != wgpu::Backend::Gl)
+            .filter(|a| match &options.adapter_name {
+                Some(n) => a.get_info().name.to_lowercase().contains(&n.to_lowercase()),
+                None => true,
+            })
+            .collect();
+        candidates.sort_by_key(|a| rank(a.get_info().device_type));
+        let Some(adapter) = candidates.into_iter().next() else {
+            let fix = if backends.contains(wgpu::Backends::VULKAN) {
+                " On Debian/Ubuntu install Mesa's Vulkan drivers (which include the lavapipe \
+                 software renderer): sudo apt-get install mesa-vulkan-drivers"
+            } else {
+                ""
+            };
+            return Err(Error::NoAdapter(match &options.adapter_name {
+                Some(n) => format!(
+                    "no {backends:?} adapter matches VEACH_ADAPTER={n:?}; found: [{}].{fix}",
+                    names.join(", ")
+                ),
+                None => format!("no {backends:?} adapter found.{fix}"),
+            }));
+        };
+        let info = adapter.get_info();
+        log::info!(
+            "adapter: {} ({:?}, {:?}, driver {} {})",
+            info.name,
+            info.backend,
+            info.device_type,
+            info.driver,
+            info.driver_info
+        );
+        let limits = adapter.limits();
+        let features = adapter.features() & OPTIONAL_FEATURES;
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("veach"),
+            required_features: features,
+            required_limits: limits.clone(),
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|e| Error::RequestDevice(e.to_string()))?;
+        Ok(Self::from_device(device, queue, info))
+    }
+
+    /// Wraps a device and queue the caller already has (its limits and features are read from
+    /// the device). Veach installs an uncaptured-error handler and a device-lost callback on it
+    /// so that errors come back as [`Error`] from Veach's calls instead of panicking.
+    pub fn from_device(
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        adapter_info: wgpu::AdapterInfo,
+    ) -> Self {
+        let errors = Arc::new(Mutex::new(Vec::new()));
+        let lost = Arc::new(Mutex::new(None));
+        {
+            let errors = errors.clone();
+            device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+                log::error!("wgpu: {e}");
+                if let Ok(mut v) = errors.lock() {
+                    v.push(e.to_string());
+                }
+            }));
+        }
+        {
+            let lost = lost.clone();
+            device.set_device_lost_callback(move |reason, msg| {
+                log::error!("device lost: {reason:?} {msg}");
+                if let Ok(mut l) = lost.lock() {
+                    *l = Some(format!("{reason:?}: {msg}"));
+                }
+            });
+        }
+        GpuContext {
+            limits: device.limits(),
+            features: device.features(),
+            device,
+            queue,
+            adapter_info,
+            errors,
+            lost,
+        }
+    }
+
+    /// A one-line description of the adapter: name, backend, driver.
+    pub fn adapter_summary(&self) -> String {
+        let i = &self.adapter_info;
+        format!(
+            "{} ({:?}, {:?}, {} {})",
+            i.name, i.backend, i.device_type, i.driver, i.driver_info
+        )
+    }
+
+    /// Returns the first GPU error recorded since the last check (device lost, validation,
+    /// out of memory), clearing the record.
+    pub fn check(&self) -> Result<()> {
+        if let Ok(l) = self.lost.lock()
+            && let Some(msg) = l.as_ref()
+        {
+            return Err(Error::DeviceLost(msg.clone()));
+        }
+        if let Ok(mut v) = self.errors.lock()
+            && !v.is_empty()
+        {
+            let first = v.remove(0);
+            v.clear();
+            return Err(Error::Gpu(first));
+        }
+        Ok(())
+    }
+
+    /// Waits for all submitted work, then reports any recorded error.
+    pub fn wait(&self) -> Result<()> {
+        let r = self.device.poll(wgpu::PollType::wait_indefinitely());
+        self.check()?;
+        r.map(|_| ()).map_err(|e| Error::Gpu(format!("poll: {e}")))
+    }
+
+    /// Runs `f` inside validation and out-of-memory error scopes and returns the first error.
+    pub fn scoped<T>(&self, f: impl FnOnce() -> T) -> Result<T> {
+        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let out = f();
+        let v = pollster::block_on(val.pop());
+        let o = pollster::block_on(oom.pop());
+        self.check()?;
+        if let Some(e) = o {
+            return Err(Error::Gpu(format!("out of memory: {e}")));
+        }
+        if let Some(e) = v {
+            return Err(Error::Gpu(e.to_string()));
+        }
+        Ok(out)
+    }
+
+    /// Reads back a buffer (which must have `COPY_SRC` usage) as `T`s.
+    pub fn read_buffer<T: bytemuck::Pod>(&self, src: &wgpu::Buffer) -> Result<Vec<T>> {
+        let size = src.size();
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(src, 0, &staging, 0, size);
+        self.queue.submit([enc.finish()]);
+        let slice = staging.slice(..);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait()?;
+        rx.recv()
+            .map_err(|_| Error::Gpu("buffer map callback never ran".into()))?
+            .map_err(|e| Error::Gpu(format!("buffer map: {e}")))?;
+        let view = slice
+            .get_mapped_range()
+            .map_err(|e| Error::Gpu(format!("mapped range: {e}")))?;
+        let out = bytemuck::pod_collect_to_vec(&view);
+        drop(view);
+        staging.unmap();
+        Ok(out)
+    }
+
+    /// Checks that a storage binding of `bytes` fits the adapter's limits.
+    pub fn check_binding(&self, what: &str, bytes: u64) -> Result<()> {
+        let lim = self.limits.max_storage_buffer_binding_size;
+        if bytes > lim {
+            return Err(Error::LimitExceeded {
+                what: what.into(),
+                limit: "max_storage_buffer_binding_size",
+                needed: bytes,
+                available: lim,
+            });
+        }
+        if bytes > self.limits.max_buffer_size {
+            return Err(Error::LimitExceeded {
+                what: what.into(),
+                limit: "max_buffer_size",
+                needed: bytes,
+                available: self.limits.max_buffer_size,
+            });
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,171 @@
+//! Rust mirrors of the GPU structs. Each is `#[repr(C)]` + `Pod`, uses no `vec3` (DESIGN.md
+//! §3), and has the same field names as its WGSL declaration; [`all_layouts`] lists their sizes
+//! and offsets so a test can check them against naga's reflection of the WGSL source.
+
+use bytemuck::{Pod, Zeroable};
+use glam::Vec3;
+
+/// A BVH node with both children's boxes (WGSL `BvhNode` in `shaders/shared/scene.wgsl`).
+///
+/// `xs`, `ys` and `zs` hold (left min, left max, right min, right max) of one axis; `refs`
+/// holds (left, right, left count, right count): a count of 0 means the child is the interior
+/// node at that index, otherwise a leaf of `count` triangles starting at that index.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuBvhNode {
+    /// X extents of both children.
+    pub xs: [f32; 4],
+    /// Y extents of both children.
+    pub ys: [f32; 4],
+    /// Z extents of both children.
+    pub zs: [f32; 4],
+    /// Child references.
+    pub refs: [u32; 4],
+}
+
+impl GpuBvhNode {
+    /// All zeros.
+    pub fn zeroed() -> Self {
+        Zeroable::zeroed()
+    }
+
+    /// A node from both children's boxes, indices and leaf counts.
+    pub fn new(l: [Vec3; 2], r: [Vec3; 2], index: [u32; 2], count: [u32; 2]) -> Self {
+        GpuBvhNode {
+            xs: [l[0].x, l[1].x, r[0].x, r[1].x],
+            ys: [l[0].y, l[1].y, r[0].y, r[1].y],
+            zs: [l[0].z, l[1].z, r[0].z, r[1].z],
+            refs: [index[0], index[1], count[0], count[1]],
+        }
+    }
+
+    /// Child `c`'s box (lo, hi).
+    pub fn child_bounds(&self, c: usize) -> (Vec3, Vec3) {
+        let (a, b) = (2 * c, 2 * c + 1);
+        (
+            Vec3::new(self.xs[a], self.ys[a], self.zs[a]),
+            Vec3::new(self.xs[b], self.ys[b], self.zs[b]),
+        )
+    }
+
+    /// Child `c`'s (index, count).
+    pub fn child(&self, c: usize) -> (u32, u32) {
+        (self.refs[c], self.refs[2 + c])
+    }
+}
+
+/// A triangle's three vertices, in BVH leaf order (WGSL `Triangle`); `v0[3]` holds the
+/// triangle's original index as `u32` bits.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuTriangle {
+    /// First vertex; `w` = original triangle index (bit pattern).
+    pub v0: [f32; 4],
+    /// Second vertex.
+    pub v1: [f32; 4],
+    /// Third vertex.
+    pub v2: [f32; 4],
+}
+
+impl GpuTriangle {
+    /// A triangle with its original index.
+    pub fn new(a: Vec3, b: Vec3, c: Vec3, id: u32) -> Self {
+        GpuTriangle {
+            v0: [a.x, a.y, a.z, f32::from_bits(id)],
+            v1: [b.x, b.y, b.z, 0.0],
+            v2: [c.x, c.y, c.z, 0.0],
+        }
+    }
+    /// The original triangle index.
+    pub fn id(&self) -> u32 {
+        self.v0[3].to_bits()
+    }
+    /// The three vertices.
+    pub fn vertices(&self) -> [Vec3; 3] {
+        [self.v0, self.v1, self.v2].map(|v| Vec3::new(v[0], v[1], v[2]))
+    }
+}
+
+/// A ray (WGSL `Ray`): `origin.w` is t_min, `direction.w` is t_max.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuRay {
+    /// Origin and t_min.
+    pub origin: [f32; 4],
+    /// Direction (need not be unit length) and t_max.
+    pub direction: [f32; 4],
+}
+
+impl GpuRay {
+    /// A ray over `[tmin, tmax]`.
+    pub fn new(origin: Vec3, direction: Vec3, tmin: f32, tmax: f32) -> Self {
+        GpuRay {
+            origin: [origin.x, origin.y, origin.z, tmin],
+            direction: [direction.x, direction.y, direction.z, tmax],
+        }
+    }
+}
+
+/// A closest-hit result (WGSL `Hit`): `prim` is the original triangle index or
+/// [`NO_HIT`]; `b1`, `b2` are the barycentric weights of vertices 1 and 2.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuHit {
+    /// Ray parameter of the hit.
+    pub t: f32,
+    /// Original triangle index, or [`NO_HIT`].
+    pub prim: u32,
+    /// Barycentric weight of vertex 1.
+    pub b1: f32,
+    /// Barycentric weight of vertex 2.
+    pub b2: f32,
+}
+
+/// `GpuHit::prim` of a ray that hit nothing.
+pub const NO_HIT: u32 = u32::MAX;
+
+/// Parameters of a ray-casting dispatch (WGSL `CastParams`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuCastParams {
+    /// Number of rays.
+    pub count: u32,
+    /// Invocations per row of the 2D dispatch grid (workgroups × workgroup size in x).
+    pub row_pitch: u32,
+    /// Unused.
+    pub pad0: u32,
+    /// Unused.
+    pub pad1: u32,
+}
+
+/// A struct's size and field offsets as Rust lays it out.
+#[derive(Clone, Debug)]
+pub struct StructLayout {
+    /// The WGSL struct name.
+    pub wgsl_name: &'static str,
+    /// `size_of` the Rust struct.
+    pub size: usize,
+    /// (field name, byte offset), in declaration order.
+    pub fields: Vec<(&'static str, usize)>,
+}
+
+macro_rules! layout {
+    ($t:ty, $name:literal, [$($f:ident),* $(,)?]) => {
+        StructLayout {
+            wgsl_name: $name,
+            size: std::mem::size_of::<$t>(),
+            fields: vec![$((stringify!($f), std::mem::offset_of!($t, $f))),*],
+        }
+    };
+}
+
+/// The layouts of every GPU struct shared between Rust and WGSL.
+pub fn all_layouts() -> Vec<StructLayout> {
+    vec![
+        layout!(GpuBvhNode, "BvhNode", [xs, ys, zs, refs]),
+        layout!(GpuTriangle, "Triangle", [v0, v1, v2]),
+        layout!(GpuRay, "Ray", [origin, direction]),
+        layout!(GpuHit, "Hit", [t, prim, b1, b2]),
+        layout!(GpuCastParams, "CastParams", [count, row_pitch, pad0, pad1]),
+    ]
+}

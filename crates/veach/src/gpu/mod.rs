@@ -1,0 +1,117 @@
+//! GPU side: device context, buffer layouts, scene upload, pipelines and ray casting.
+
+pub mod context;
+pub mod layout;
+pub mod raycast;
+pub mod scene_buffers;
+
+pub use context::{ContextOptions, GpuContext};
+pub use raycast::RayCaster;
+pub use scene_buffers::SceneBuffers;
+
+use crate::error::Result;
+use wgpu::util::DeviceExt;
+
+/// Creates a storage buffer initialised with `data` (at least 16 bytes, as empty bindings are
+/// not allowed), usable as a copy source and destination.
+pub(crate) fn storage_buffer<T: bytemuck::Pod>(
+    ctx: &GpuContext,
+    label: &str,
+    data: &[T],
+) -> Result<wgpu::Buffer> {
+    let bytes: &[u8] = bytemuck::cast_slice(data);
+    ctx.check_binding(label, bytes.len() as u64)?;
+    let mut padded;
+    let contents = if bytes.len() < 16 {
+        padded = bytes.to_vec();
+        padded.resize(16, 0);
+        &padded[..]
+    } else {
+        bytes
+    };
+    ctx.scoped(|| {
+        ctx.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage: wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+            })
+    })
+}
+
+/// A storage bind-group-layout entry.
+pub(crate) fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+/// A uniform bind-group-layout entry.
+pub(crate) fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+/// Builds the compute pipeline of kernel `name` (entry point `main`) with explicit bind group
+/// layouts, validating the assembled WGSL with naga first.
+pub(crate) fn kernel_pipeline(
+    ctx: &GpuContext,
+    name: &str,
+    layouts: &[&wgpu::BindGroupLayout],
+) -> Result<wgpu::ComputePipeline> {
+    let source = crate::shader::kernel_source(name)?;
+    crate::shader::validate(name, &source)?;
+    ctx.scoped(|| {
+        let module = ctx
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(name),
+                source: wgpu::ShaderSource::Wgsl(source.into()),
+            });
+        let layouts: Vec<Option<&wgpu::BindGroupLayout>> =
+            layouts.iter().copied().map(Some).collect();
+        let layout = ctx
+            .device
+            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some(name),
+                bind_group_layouts: &layouts,
+                immediate_size: 0,
+            });
+        ctx.device
+            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(name),
+                layout: Some(&layout),
+                module: &module,
+                entry_point: Some("main"),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+    })
+}
+
+/// Workgroup counts `(x, y)` and the row pitch in invocations for `count` items with
+/// `workgroup_size` invocations per workgroup, respecting the per-dimension limit.
+pub(crate) fn grid_2d(ctx: &GpuContext, count: u32, workgroup_size: u32) -> (u32, u32, u32) {
+    let groups = count.div_ceil(workgroup_size).max(1);
+    let max_x = ctx.limits.max_compute_workgroups_per_dimension.max(1);
+    let x = groups.min(max_x);
+    let y = groups.div_ceil(x);
+    (x, y, x * workgroup_size)
+}

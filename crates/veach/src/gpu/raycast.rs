@@ -1,0 +1,196 @@
+//! Batch ray casting against a scene: closest hit and any hit. Used by tests (against a CPU
+//! reference), by `veach bench`, and as the extension and shadow stages of the integrators.
+
+use super::layout::{GpuCastParams, GpuHit, GpuRay};
+use super::{
+    GpuContext, SceneBuffers, grid_2d, kernel_pipeline, storage_buffer, storage_entry,
+    uniform_entry,
+};
+use crate::error::{Error, Result};
+use wgpu::util::DeviceExt;
+
+/// Invocations per workgroup of the cast kernels (`@workgroup_size` in their WGSL).
+pub const CAST_WORKGROUP: u32 = 64;
+
+/// Which traversal a dispatch runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CastKind {
+    /// Closest hit (`cast_closest.wgsl`).
+    Closest,
+    /// Any hit (`cast_any.wgsl`).
+    Any,
+    /// Closest hit, then a ray spawned from the hit point (`test_spawn.wgsl`; rays in pairs).
+    Spawn,
+}
+
+/// Pipelines for batch ray casting.
+pub struct RayCaster {
+    ctx: GpuContext,
+    layout: wgpu::BindGroupLayout,
+    closest: wgpu::ComputePipeline,
+    any: wgpu::ComputePipeline,
+    spawn: wgpu::ComputePipeline,
+}
+
+/// Rays uploaded once, with their output buffer, ready to be cast repeatedly.
+pub struct RayBatch {
+    kind: CastKind,
+    count: u32,
+    out: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    grid: (u32, u32),
+}
+
+impl RayCaster {
+    /// Creates the pipelines.
+    pub fn new(ctx: &GpuContext) -> Result<Self> {
+        let scene_layout = SceneBuffers::bind_group_layout(ctx);
+        let layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("cast"),
+                entries: &[
+                    uniform_entry(0),
+                    storage_entry(1, true),
+                    storage_entry(2, false),
+                ],
+            });
+        let layouts = [&scene_layout, &layout];
+        Ok(RayCaster {
+            closest: kernel_pipeline(ctx, "cast_closest", &layouts)?,
+            any: kernel_pipeline(ctx, "cast_any", &layouts)?,
+            spawn: kernel_pipeline(ctx, "test_spawn", &layouts)?,
+            layout,
+            ctx: ctx.clone(),
+        })
+    }
+
+    /// Uploads `rays` for casts of `kind` (for [`CastKind::Spawn`], rays come in pairs: the
+    /// primary ray, then one whose direction is the spawned ray's).
+    pub fn upload(&self, kind: CastKind, rays: &[GpuRay]) -> Result<RayBatch> {
+        let count = match kind {
+            CastKind::Spawn => rays.len() / 2,
+            _ => rays.len(),
+        };
+        let count = u32::try_from(count)
+            .map_err(|_| Error::InvalidConfig(format!("{} rays: too many", rays.len())))?;
+        let out_bytes = match kind {
+            CastKind::Closest => u64::from(count) * 16,
+            CastKind::Any => u64::from(count) * 4,
+            CastKind::Spawn => u64::from(count) * 32,
+        }
+        .max(16);
+        self.ctx.check_binding("ray output", out_bytes)?;
+        let (gx, gy, pitch) = grid_2d(&self.ctx, count, CAST_WORKGROUP);
+        let params = GpuCastParams {
+            count,
+            row_pitch: pitch,
+            pad0: 0,
+            pad1: 0,
+        };
+        let rays_buf = storage_buffer(&self.ctx, "rays", rays)?;
+        let (params_buf, out) = self.ctx.scoped(|| {
+            let p = self
+                .ctx
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("cast params"),
+                    contents: bytemuck::bytes_of(&params),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                });
+            let o = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("cast output"),
+                size: out_bytes,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            (p, o)
+        })?;
+        let bind_group = self
+            .ctx
+            .device
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("cast"),
+                layout: &self.layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: params_buf.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: rays_buf.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: out.as_entire_binding(),
+                    },
+                ],
+            });
+        Ok(RayBatch {
+            kind,
+            count,
+            out,
+            bind_group,
+            grid: (gx, gy),
+        })
+    }
+
+    /// Records and submits `repeats` casts of `batch`, then waits. Returns the wall time of the
+    /// submission in seconds.
+    pub fn run(&self, scene: &SceneBuffers, batch: &RayBatch, repeats: u32) -> Result<f64> {
+        let pipeline = match batch.kind {
+            CastKind::Closest => &self.closest,
+            CastKind::Any => &self.any,
+            CastKind::Spawn => &self.spawn,
+        };
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("cast"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &scene.bind_group, &[]);
+            pass.set_bind_group(1, &batch.bind_group, &[]);
+            for _ in 0..repeats {
+                pass.dispatch_workgroups(batch.grid.0, batch.grid.1, 1);
+            }
+        }
+        let start = std::time::Instant::now();
+        self.ctx.queue.submit([enc.finish()]);
+        self.ctx.wait()?;
+        Ok(start.elapsed().as_secs_f64())
+    }
+
+    /// Number of rays (or pairs) in a batch.
+    pub fn batch_len(batch: &RayBatch) -> u32 {
+        batch.count
+    }
+
+    /// Closest hits of `rays`.
+    pub fn closest(&self, scene: &SceneBuffers, rays: &[GpuRay]) -> Result<Vec<GpuHit>> {
+        let batch = self.upload(CastKind::Closest, rays)?;
+        self.run(scene, &batch, 1)?;
+        let mut v: Vec<GpuHit> = self.ctx.read_buffer(&batch.out)?;
+        v.truncate(rays.len());
+        Ok(v)
+    }
+
+    /// Whether each ray is blocked over its (t_min, t_max).
+    pub fn any(&self, scene: &SceneBuffers, rays: &[GpuRay]) -> Result<Vec<bool>> {
+        let batch = self.upload(CastKind::Any, rays)?;
+        self.run(scene, &batch, 1)?;
+        let v: Vec<u32> = self.ctx.read_buffer(&batch.out)?;
+        Ok(v.into_iter().take(rays.len()).map(|o| o != 0).collect())
+    }
+
+    /// For each (primary, spawn-direction) pair: the primary hit and the hit of the ray
+    /// spawned from it with the offset of `offset_ray_origin` (the self-intersection test).
+    pub fn spawn(&self, scene: &SceneBuffers, pairs: &[GpuRay]) -> Result<Vec<[GpuHit; 2]>> {
+        let batch = self.upload(CastKind::Spawn, pairs)?;
+        self.run(scene, &batch, 1)?;
+        let v: Vec<[GpuHit; 2]> = self.ctx.read_buffer(&batch.out)?;
+        Ok(v.into_iter().take(pairs.len() / 2).collect())
+    }
+}

@@ -1,0 +1,12 @@
+//! Veach: bidirectional path tracing of glTF scenes on the GPU through wgpu compute shaders.
+#![warn(missing_docs)]
+
+pub mod bvh;
+pub mod error;
+pub mod gpu;
+pub mod scene;
+pub mod shader;
+
+pub use error::{Error, Result};
+pub use gpu::{ContextOptions, GpuContext};
+pub use scene::{Camera, Material, PunctualLight, Scene};

@@ -1,0 +1,91 @@
+//! WGSL assembly: kernels in `shaders/kernels/` pull shared modules from `shaders/shared/`
+//! with `#import NAME` lines. Each module is included once, before the first file that imports
+//! it. Everything is embedded in the binary at compile time.
+
+use crate::error::{Error, Result};
+
+macro_rules! embed {
+    ($dir:literal, [$($name:literal),* $(,)?]) => {
+        &[$(($name, include_str!(concat!("../../../shaders/", $dir, "/", $name, ".wgsl")))),*]
+    };
+}
+
+/// Shared modules, by import name.
+pub const MODULES: &[(&str, &str)] = embed!("shared", ["scene", "math", "intersect", "cast"]);
+
+/// Kernels (one compute entry point `main` each), by name.
+pub const KERNELS: &[(&str, &str)] = embed!("kernels", ["cast_closest", "cast_any", "test_spawn"]);
+
+/// Assembles kernel `name` with its imports resolved.
+pub fn kernel_source(name: &str) -> Result<String> {
+    let src = KERNELS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, s)| *s)
+        .ok_or_else(|| Error::Shader {
+            name: name.into(),
+            message: "no such kernel".into(),
+        })?;
+    let mut out = String::new();
+    let mut included = Vec::new();
+    expand(name, src, &mut out, &mut included, 0)?;
+    Ok(out)
+}
+
+fn expand(
+    name: &str,
+    src: &str,
+    out: &mut String,
+    included: &mut Vec<String>,
+    depth: usize,
+) -> Result<()> {
+    if depth > 16 {
+        return Err(Error::Shader {
+            name: name.into(),
+            message: "#import nesting deeper than 16 (a cycle?)".into(),
+        });
+    }
+    for line in src.lines() {
+        if let Some(rest) = line.trim_start().strip_prefix("#import") {
+            let module = rest.trim();
+            if included.iter().any(|m| m == module) {
+                continue;
+            }
+            let body = MODULES
+                .iter()
+                .find(|(n, _)| *n == module)
+                .map(|(_, s)| *s)
+                .ok_or_else(|| Error::Shader {
+                    name: name.into(),
+                    message: format!("#import {module}: no such module in shaders/shared"),
+                })?;
+            included.push(module.to_string());
+            out.push_str(&format!("// ---- module {module} ----\n"));
+            expand(module, body, out, included, depth + 1)?;
+            out.push_str(&format!("// ---- end {module} ----\n"));
+        } else {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    Ok(())
+}
+
+/// Parses and validates WGSL with naga, returning the module (used by tests and before
+/// pipeline creation so a broken shader fails with a readable message).
+pub fn validate(name: &str, source: &str) -> Result<naga::Module> {
+    let module = naga::front::wgsl::parse_str(source).map_err(|e| Error::Shader {
+        name: name.into(),
+        message: e.emit_to_string(source),
+    })?;
+    naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::all(),
+    )
+    .validate(&module)
+    .map_err(|e| Error::Shader {
+        name: name.into(),
+        message: e.emit_to_string(source),
+    })?;
+    Ok(module)
+}

@@ -1,0 +1,2 @@
+//! Placeholder until the embedding examples land.
+fn main() {}

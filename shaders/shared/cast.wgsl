@@ -1,0 +1,12 @@
+// Parameters of a one-invocation-per-item dispatch over a 2D grid of workgroups (the grid is
+// 2D because a dimension holds at most max_compute_workgroups_per_dimension workgroups).
+struct CastParams {
+    count: u32,
+    row_pitch: u32,
+    pad0: u32,
+    pad1: u32,
+}
+
+fn dispatch_index(gid: vec3<u32>, row_pitch: u32) -> u32 {
+    return gid.y * row_pitch + gid.x;
+}

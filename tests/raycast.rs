@@ -1,0 +1,367 @@
+//! GPU ray casting on lavapipe against a brute-force f64 CPU reference, watertightness, and
+//! self-intersection of spawned rays.
+
+use glam::Vec3;
+use rayon::prelude::*;
+use veach::gpu::layout::{GpuRay, NO_HIT};
+use veach::gpu::{RayCaster, SceneBuffers};
+use veach::scene::procedural::{quad, uv_sphere};
+use veach::{Material, Scene};
+use veach_tests::{Pcg, brute_force_closest, gpu};
+
+fn scene_of(meshes: &[(Vec<Vec3>, Vec<[u32; 3]>)]) -> Scene {
+    let mut s = Scene::new();
+    let m = s.add_material(Material::diffuse(Vec3::splat(0.5)));
+    for (p, t) in meshes {
+        s.add_mesh(p, &[], t, m).unwrap();
+    }
+    s
+}
+
+fn sphere(center: Vec3, r: f32, rings: u32, segs: u32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    let (p, _, t) = uv_sphere(center, r, rings, segs);
+    (p, t)
+}
+
+/// A soup of random, well-shaped triangles (no slivers, whose f32 edge tests are
+/// ill-conditioned by construction) of sizes 0.02 s … 0.2 s in the box [c - s, c + s].
+fn soup(rng: &mut Pcg, n: usize, c: Vec3, s: f32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    let mut p = Vec::new();
+    let mut t = Vec::new();
+    for i in 0..n {
+        let a = c + rng.in_box(Vec3::splat(-s), Vec3::splat(s));
+        let size = s * rng.range(0.02, 0.2);
+        let normal = rng.sphere();
+        let e1 = normal.any_orthonormal_vector();
+        let e2 = normal.cross(e1);
+        let phase = rng.range(0.0, std::f32::consts::TAU);
+        for k in 0..3 {
+            let ang = phase + k as f32 * std::f32::consts::TAU / 3.0 + rng.range(-0.4, 0.4);
+            p.push(a + (e1 * ang.cos() + e2 * ang.sin()) * size);
+        }
+        let b = 3 * i as u32;
+        t.push([b, b + 1, b + 2]);
+    }
+    (p, t)
+}
+
+/// Rays: half from random points in an enlarged bounding box in random directions, half from
+/// outside aimed at random points on random triangles (so most of them hit).
+fn random_rays(rng: &mut Pcg, scene: &Scene, n: usize) -> Vec<GpuRay> {
+    let (lo, hi) = scene.bounds().unwrap();
+    let ext = hi - lo;
+    (0..n)
+        .map(|i| {
+            let o = rng.in_box(lo - ext * 0.5, hi + ext * 0.5);
+            let d = if i % 2 == 0 {
+                rng.sphere()
+            } else {
+                let [a, b, c] = scene.triangle_positions(rng.below(scene.triangles.len()));
+                let (u, v) = (rng.f32(), rng.f32());
+                let (u, v) = if u + v > 1.0 {
+                    (1.0 - u, 1.0 - v)
+                } else {
+                    (u, v)
+                };
+                (a + (b - a) * u + (c - a) * v - o).normalize()
+            };
+            GpuRay::new(o, d, 0.0, f32::MAX)
+        })
+        .collect()
+}
+
+/// The tolerance on t: 1e-5 relative, plus the f32 rounding of the sheared vertex coordinates
+/// (about 4 ULP of their magnitude L, the vertices' distance from the ray origin) amplified by
+/// the conditioning of t at grazing incidence, 1 / cos²θ (the hit point slides along the ray
+/// as the projected triangle shrinks). At normal incidence this is 1e-5 · t + 5e-7 · L.
+fn t_tolerance(scene: &Scene, prim: u32, o: Vec3, d: Vec3, t: f64) -> f64 {
+    let tri = scene.triangle_positions(prim as usize);
+    let ng = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize();
+    let cos = f64::from(ng.dot(d.normalize()).abs()).max(1e-6);
+    let l = tri
+        .iter()
+        .map(|v| f64::from((*v - o).length()))
+        .fold(0.0, f64::max);
+    1e-5 * t + 5e-7 * l / (cos * cos)
+}
+
+fn compare_with_brute_force(name: &str, scene: &Scene, rays: &[GpuRay]) {
+    let ctx = gpu();
+    let buffers = SceneBuffers::new(ctx, scene).unwrap();
+    let caster = RayCaster::new(ctx).unwrap();
+    let gpu_hits = caster.closest(&buffers, rays).unwrap();
+    let results: Vec<Result<(), String>> = rays
+        .par_iter()
+        .zip(&gpu_hits)
+        .map(|(r, g)| {
+            let o = Vec3::from_slice(&r.origin[..3]);
+            let d = Vec3::from_slice(&r.direction[..3]);
+            let cpu = brute_force_closest(scene, o, d, r.direction[3]);
+            match (cpu, g.prim) {
+                (None, NO_HIT) => Ok(()),
+                (Some(c), p) if p == c.prim => {
+                    let err = (f64::from(g.t) - c.t).abs();
+                    let tol = t_tolerance(scene, p, o, d, c.t);
+                    if err <= tol {
+                        Ok(())
+                    } else {
+                        Err(format!(
+                            "t {} vs CPU {} (rel {:e}, tolerance {:e})",
+                            g.t,
+                            c.t,
+                            err / c.t,
+                            tol / c.t
+                        ))
+                    }
+                }
+                // A different triangle is fine only at a tie (a shared edge or vertex).
+                (Some(c), p) if p != NO_HIT => {
+                    let other = veach_tests::intersect_f64(
+                        o.as_dvec3(),
+                        d.as_dvec3(),
+                        scene.triangle_positions(p as usize),
+                    );
+                    match other {
+                        Some((t, _))
+                            if (t - c.t).abs() <= t_tolerance(scene, p, o, d, c.t)
+                                && (f64::from(g.t) - c.t).abs()
+                                    <= t_tolerance(scene, p, o, d, c.t) =>
+                        {
+                            Ok(())
+                        }
+                        _ if c.margin < 1e-6 => Err("edge".into()),
+                        _ => Err(format!("GPU hit {p} at {}, CPU {} at {}", g.t, c.prim, c.t)),
+                    }
+                }
+                (Some(c), _) if c.margin < 1e-6 => Err("edge".into()),
+                (Some(c), _) => Err(format!(
+                    "GPU missed; CPU hit {} at {} (margin {:e})",
+                    c.prim, c.t, c.margin
+                )),
+                (None, p) => {
+                    // The GPU may hit where f64 just misses at an edge.
+                    let other = veach_tests::intersect_f64(
+                        o.as_dvec3(),
+                        d.as_dvec3(),
+                        scene.triangle_positions(p as usize),
+                    );
+                    if other.is_none() {
+                        Err("edge".into())
+                    } else {
+                        Err(format!("GPU hit {p}, CPU none"))
+                    }
+                }
+            }
+        })
+        .collect();
+    let edge = results
+        .iter()
+        .filter(|r| matches!(r, Err(e) if e == "edge"))
+        .count();
+    let wrong: Vec<&String> = results
+        .iter()
+        .filter_map(|r| r.as_ref().err())
+        .filter(|e| *e != "edge")
+        .collect();
+    let hits = gpu_hits.iter().filter(|h| h.prim != NO_HIT).count();
+    eprintln!(
+        "{name}: {} rays, {hits} hits, {edge} edge-grazing disagreements, {} wrong",
+        rays.len(),
+        wrong.len()
+    );
+    assert!(
+        wrong.is_empty(),
+        "{name}: {} of {} rays disagree with the CPU, e.g. {:?}",
+        wrong.len(),
+        rays.len(),
+        &wrong[..wrong.len().min(5)]
+    );
+    // Rays grazing an edge within 1e-6 in barycentrics: at most 1 in 10^4.
+    assert!(
+        edge * 10_000 <= rays.len(),
+        "{name}: {edge} edge disagreements"
+    );
+    assert!(
+        hits * 3 >= rays.len(),
+        "{name}: too few hits ({hits}) for a meaningful test"
+    );
+}
+
+#[test]
+fn closest_hit_matches_brute_force_on_a_tessellated_sphere() {
+    let mut rng = Pcg::new(1);
+    let scene = scene_of(&[sphere(Vec3::new(0.1, -0.2, 0.3), 1.0, 40, 64)]);
+    let rays = random_rays(&mut rng, &scene, 35_000);
+    compare_with_brute_force("sphere", &scene, &rays);
+}
+
+#[test]
+fn closest_hit_matches_brute_force_on_a_random_triangle_soup() {
+    let mut rng = Pcg::new(2);
+    let mesh = soup(&mut rng, 3000, Vec3::ZERO, 1.0);
+    let scene = scene_of(&[mesh]);
+    let rays = random_rays(&mut rng, &scene, 35_000);
+    compare_with_brute_force("soup", &scene, &rays);
+}
+
+#[test]
+fn closest_hit_matches_brute_force_a_million_units_from_the_origin() {
+    let mut rng = Pcg::new(3);
+    let c = Vec3::new(1.0e6, -1.0e6, 1.0e6);
+    let mut meshes = vec![sphere(c, 1000.0, 24, 48)];
+    meshes.push(soup(
+        &mut rng,
+        1500,
+        c + Vec3::new(0.0, 0.0, 2500.0),
+        1000.0,
+    ));
+    let scene = scene_of(&meshes);
+    let rays = random_rays(&mut rng, &scene, 35_000);
+    compare_with_brute_force("offset 1e6", &scene, &rays);
+}
+
+#[test]
+fn any_hit_agrees_with_closest_hit() {
+    let ctx = gpu();
+    let mut rng = Pcg::new(4);
+    let scene = scene_of(&[
+        sphere(Vec3::ZERO, 1.0, 20, 40),
+        soup(&mut rng, 1000, Vec3::X, 1.0),
+    ]);
+    let buffers = SceneBuffers::new(ctx, &scene).unwrap();
+    let caster = RayCaster::new(ctx).unwrap();
+    // Finite t_max so that some rays stop short of their hit.
+    let rays: Vec<GpuRay> = random_rays(&mut rng, &scene, 20_000)
+        .into_iter()
+        .map(|mut r| {
+            r.direction[3] = rng.range(0.0, 3.0);
+            r
+        })
+        .collect();
+    let closest = caster.closest(&buffers, &rays).unwrap();
+    let any = caster.any(&buffers, &rays).unwrap();
+    let disagree = closest
+        .iter()
+        .zip(&any)
+        .filter(|(c, a)| (c.prim != NO_HIT) != **a)
+        .count();
+    assert_eq!(
+        disagree, 0,
+        "any-hit and closest-hit disagree on {disagree} rays"
+    );
+    assert!(any.iter().filter(|&&a| a).count() > 1000);
+}
+
+/// Rays from random points inside a closed sphere aimed exactly at its vertices and at points
+/// on its edges never escape.
+#[test]
+fn rays_aimed_at_vertices_and_edges_never_escape_a_closed_sphere() {
+    let ctx = gpu();
+    let mut rng = Pcg::new(5);
+    let (p, t) = sphere(Vec3::new(0.3, 0.1, -0.2), 1.0, 48, 96);
+    let scene = scene_of(&[(p.clone(), t.clone())]);
+    let buffers = SceneBuffers::new(ctx, &scene).unwrap();
+    let caster = RayCaster::new(ctx).unwrap();
+    let n = 120_000;
+    let rays: Vec<GpuRay> = (0..n)
+        .map(|i| {
+            let o = Vec3::new(0.3, 0.1, -0.2) + rng.sphere() * rng.range(0.0, 0.9);
+            let target = if i % 2 == 0 {
+                p[rng.below(p.len())]
+            } else {
+                let tri = t[rng.below(t.len())];
+                let k = rng.below(3);
+                let (a, b) = (p[tri[k] as usize], p[tri[(k + 1) % 3] as usize]);
+                a + (b - a) * rng.f32()
+            };
+            GpuRay::new(o, target - o, 0.0, f32::MAX)
+        })
+        .collect();
+    let hits = caster.closest(&buffers, &rays).unwrap();
+    let escaped = hits.iter().filter(|h| h.prim == NO_HIT).count();
+    assert_eq!(
+        escaped, 0,
+        "{escaped} of {n} rays escaped the closed sphere"
+    );
+    let occluded = caster.any(&buffers, &rays).unwrap();
+    let escaped_any = occluded.iter().filter(|&&o| !o).count();
+    assert_eq!(escaped_any, 0, "{escaped_any} of {n} any-hit rays escaped");
+}
+
+/// Rays spawned from hit points (offset by `offset_ray_origin`) never hit the surface they
+/// leave: planes and spheres at scales 1e-4 … 1e4, near and far from the origin, leaving to
+/// both sides. 2 × 10^6 spawned rays in all.
+#[test]
+fn spawned_rays_never_self_intersect_at_scales_from_1e_minus_4_to_1e4() {
+    let ctx = gpu();
+    let caster = RayCaster::new(ctx).unwrap();
+    let mut rng = Pcg::new(6);
+    let mut total = 0usize;
+    for &scale in &[1e-4f32, 1e-2, 1.0, 1e2, 1e4] {
+        for &offset in &[0.0f32, 37.0] {
+            let c = Vec3::new(0.7, -0.4, 0.2) * scale * offset;
+            // A tilted plane (one quad), and a sphere.
+            let u = Vec3::new(1.0, 0.3, -0.2).normalize() * scale;
+            let v = u.cross(Vec3::new(0.1, 1.0, 0.4)).normalize() * scale;
+            let plane = quad(c, u, v);
+            let ball = sphere(c, scale, 24, 48);
+            for (shape, convex) in [(plane, false), (ball, true)] {
+                let scene = scene_of(&[shape]);
+                let buffers = SceneBuffers::new(ctx, &scene).unwrap();
+                let n = 100_000;
+                let mut pairs = Vec::with_capacity(2 * n);
+                let mut spawn_dirs = Vec::with_capacity(n);
+                for _ in 0..n {
+                    let tri = scene.triangle_positions(rng.below(scene.triangles.len()));
+                    let (a, b) = (rng.f32(), rng.f32());
+                    let (a, b) = if a + b > 1.0 {
+                        (1.0 - a, 1.0 - b)
+                    } else {
+                        (a, b)
+                    };
+                    let target = tri[0] + (tri[1] - tri[0]) * a + (tri[2] - tri[0]) * b;
+                    let ng = (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize();
+                    let side = if rng.f32() < 0.5 { 1.0 } else { -1.0 };
+                    let o = target + (ng * side + rng.sphere() * 0.9).normalize() * scale * 3.0;
+                    // Leave to either side: the spawned direction's side decides.
+                    let mut w = rng.sphere();
+                    if rng.f32() < 0.5 {
+                        w = -w;
+                    }
+                    spawn_dirs.push(w);
+                    pairs.push(GpuRay::new(o, target - o, 0.0, f32::MAX));
+                    pairs.push(GpuRay::new(Vec3::ZERO, w, 0.0, f32::MAX));
+                }
+                let res = caster.spawn(&buffers, &pairs).unwrap();
+                let mut self_hits = 0;
+                let mut primary_hits = 0;
+                for (k, [h0, h1]) in res.iter().enumerate() {
+                    if h0.prim == NO_HIT {
+                        continue;
+                    }
+                    primary_hits += 1;
+                    // The side is decided by the normal of the triangle actually hit.
+                    let tri = scene.triangle_positions(h0.prim as usize);
+                    let ng = (tri[1] - tri[0]).cross(tri[2] - tri[0]);
+                    let outward = spawn_dirs[k].dot(ng) > 0.0;
+                    let bad = if !convex || outward {
+                        h1.prim != NO_HIT // nothing else to hit on that side
+                    } else {
+                        h1.prim == h0.prim // inside a sphere: only its own triangle is wrong
+                    };
+                    self_hits += usize::from(bad);
+                }
+                total += primary_hits;
+                assert!(
+                    primary_hits * 10 >= n * 9,
+                    "scale {scale}: only {primary_hits} primary hits"
+                );
+                assert_eq!(
+                    self_hits, 0,
+                    "scale {scale} offset {offset} convex {convex}: {self_hits} self-intersections of {primary_hits}"
+                );
+            }
+        }
+    }
+    assert!(total >= 1_000_000, "{total} spawned rays");
+}
