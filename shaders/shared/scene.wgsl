@@ -1,5 +1,6 @@
 // Scene data shared by every kernel: the BVH and its triangles (bind group 0).
 // Layouts mirror crates/veach/src/gpu/layout.rs; a test checks them against naga's reflection.
+#import material
 
 // Both children's boxes: xs/ys/zs = (left lo, left hi, right lo, right hi) per axis;
 // refs = (left, right, left count, right count); count 0 = interior node index, else a leaf of
@@ -41,6 +42,7 @@ const NO_HIT: u32 = 0xffffffffu;
 @group(0) @binding(2) var<storage, read> scene_indices: array<vec4<u32>>;
 @group(0) @binding(3) var<storage, read> scene_positions: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read> scene_normals: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read> materials: array<Material>;
 
 // A hit point reconstructed from its barycentrics: position, unit geometric normal (by the
 // counter-clockwise winding), interpolated unit shading normal, material index.

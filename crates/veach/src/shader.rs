@@ -11,7 +11,10 @@ macro_rules! embed {
 }
 
 /// Shared modules, by import name.
-pub const MODULES: &[(&str, &str)] = embed!("shared", ["scene", "math", "intersect", "cast"]);
+pub const MODULES: &[(&str, &str)] = embed!(
+    "shared",
+    ["scene", "math", "intersect", "cast", "rng", "material"]
+);
 
 /// Kernels (one compute entry point `main` each), by name.
 pub const KERNELS: &[(&str, &str)] = embed!("kernels", ["cast_closest", "cast_any", "test_spawn"]);

@@ -138,6 +138,42 @@ pub struct GpuCastParams {
     pub pad1: u32,
 }
 
+/// A material (WGSL `Material` in `shaders/shared/material.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuMaterial {
+    /// rgb = baseColorFactor, w = metallicFactor.
+    pub base_color: [f32; 4],
+    /// rgb = emitted radiance, w = 1 if double-sided.
+    pub emission: [f32; 4],
+    /// rgb = specularColorFactor, w = specularFactor.
+    pub specular: [f32; 4],
+    /// x = roughness, y = ior, z = transmission, w = 1 if thin-walled.
+    pub params: [f32; 4],
+}
+
+impl From<&crate::scene::Material> for GpuMaterial {
+    fn from(m: &crate::scene::Material) -> Self {
+        let e = m.emission();
+        GpuMaterial {
+            base_color: [m.base_color.x, m.base_color.y, m.base_color.z, m.metallic],
+            emission: [e.x, e.y, e.z, if m.double_sided { 1.0 } else { 0.0 }],
+            specular: [
+                m.specular_color.x,
+                m.specular_color.y,
+                m.specular_color.z,
+                m.specular_factor,
+            ],
+            params: [
+                m.roughness,
+                m.ior,
+                m.transmission,
+                if m.volume { 0.0 } else { 1.0 },
+            ],
+        }
+    }
+}
+
 /// A struct's size and field offsets as Rust lays it out.
 #[derive(Clone, Debug)]
 pub struct StructLayout {
@@ -167,5 +203,10 @@ pub fn all_layouts() -> Vec<StructLayout> {
         layout!(GpuRay, "Ray", [origin, direction]),
         layout!(GpuHit, "Hit", [t, prim, b1, b2]),
         layout!(GpuCastParams, "CastParams", [count, row_pitch, pad0, pad1]),
+        layout!(
+            GpuMaterial,
+            "Material",
+            [base_color, emission, specular, params]
+        ),
     ]
 }

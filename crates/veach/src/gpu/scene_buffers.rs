@@ -1,5 +1,6 @@
 //! The scene on the GPU: one upload, one bind group (group 0) shared by all kernels.
 
+use super::layout::GpuMaterial;
 use super::{GpuContext, storage_buffer, storage_entry};
 use crate::bvh::{Bvh, BvhStats};
 use crate::error::Result;
@@ -7,7 +8,7 @@ use crate::scene::Scene;
 
 /// GPU buffers of a scene's geometry and BVH, and the bind group (group 0) over them:
 /// binding 0 BVH nodes, 1 leaf-ordered triangles, 2 per-triangle (i0, i1, i2, material),
-/// 3 vertex positions, 4 vertex normals.
+/// 3 vertex positions, 4 vertex normals, 5 materials.
 pub struct SceneBuffers {
     /// BVH nodes.
     pub nodes: wgpu::Buffer,
@@ -19,6 +20,8 @@ pub struct SceneBuffers {
     pub positions: wgpu::Buffer,
     /// Vertex normals (vec4).
     pub normals: wgpu::Buffer,
+    /// Materials.
+    pub materials: wgpu::Buffer,
     /// Layout of group 0.
     pub layout: wgpu::BindGroupLayout,
     /// Group 0.
@@ -35,7 +38,7 @@ impl SceneBuffers {
         ctx.device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("scene"),
-                entries: &(0..5).map(|b| storage_entry(b, true)).collect::<Vec<_>>(),
+                entries: &(0..6).map(|b| storage_entry(b, true)).collect::<Vec<_>>(),
             })
     }
 
@@ -72,6 +75,9 @@ impl SceneBuffers {
         let indices_buf = storage_buffer(ctx, "triangle indices", &indices)?;
         let positions_buf = storage_buffer(ctx, "vertex positions", &positions)?;
         let normals_buf = storage_buffer(ctx, "vertex normals", &normals)?;
+        let gpu_materials: Vec<GpuMaterial> =
+            scene.materials.iter().map(GpuMaterial::from).collect();
+        let materials = storage_buffer(ctx, "materials", &gpu_materials)?;
         let bytes = [
             &nodes,
             &triangles,
@@ -109,6 +115,7 @@ impl SceneBuffers {
             indices: indices_buf,
             positions: positions_buf,
             normals: normals_buf,
+            materials,
             layout,
             bind_group,
             bvh_stats: bvh.stats,
