@@ -4,10 +4,16 @@
 
 const STACK_SIZE: u32 = 48u; // bvh::MAX_DEPTH
 
-// Per-ray constants of the watertight test: the axis permutation (kx, ky, kz) and the shear.
+// Per-ray constants of the watertight test. Woop et al. permute the axes so that the
+// dominant direction axis is z (kz, with kx, ky the others) and shear the triangle into ray
+// space: x' = v[kx] - Sx v[kz], y' = v[ky] - Sy v[kz], z' = Sz v[kz]. We fold permutation and
+// shear into three row vectors (mx, my, mz) so that x' = dot(mx, v) — the same arithmetic for
+// every vertex, which is what keeps shared edges watertight, without dynamic vector indexing
+// (which lavapipe lowers to memory accesses).
 struct RayShear {
-    k: vec3<u32>,
-    s: vec3<f32>,
+    mx: vec3<f32>,
+    my: vec3<f32>,
+    mz: vec3<f32>,
 }
 
 fn max_dim(v: vec3<f32>) -> u32 {
@@ -16,6 +22,10 @@ fn max_dim(v: vec3<f32>) -> u32 {
         return select(2u, 0u, a.x > a.z);
     }
     return select(2u, 1u, a.y > a.z);
+}
+
+fn axis(k: u32) -> vec3<f32> {
+    return vec3<f32>(select(0.0, 1.0, k == 0u), select(0.0, 1.0, k == 1u), select(0.0, 1.0, k == 2u));
 }
 
 fn ray_shear(d: vec3<f32>) -> RayShear {
@@ -29,7 +39,8 @@ fn ray_shear(d: vec3<f32>) -> RayShear {
         ky = t;
     }
     let sz = 1.0 / d[kz];
-    return RayShear(vec3<u32>(kx, ky, kz), vec3<f32>(d[kx] * sz, d[ky] * sz, sz));
+    let ez = axis(kz);
+    return RayShear(axis(kx) - (d[kx] * sz) * ez, axis(ky) - (d[ky] * sz) * ez, sz * ez);
 }
 
 // Intersects triangle `tri` with the ray (origin o, shear sh) over (tmin, tmax).
@@ -38,15 +49,12 @@ fn intersect_triangle(tri: Triangle, o: vec3<f32>, sh: RayShear, tmin: f32, tmax
     let a = tri.v0.xyz - o;
     let b = tri.v1.xyz - o;
     let c = tri.v2.xyz - o;
-    let kx = sh.k.x;
-    let ky = sh.k.y;
-    let kz = sh.k.z;
-    let ax = a[kx] - sh.s.x * a[kz];
-    let ay = a[ky] - sh.s.y * a[kz];
-    let bx = b[kx] - sh.s.x * b[kz];
-    let by = b[ky] - sh.s.y * b[kz];
-    let cx = c[kx] - sh.s.x * c[kz];
-    let cy = c[ky] - sh.s.y * c[kz];
+    let ax = dot(sh.mx, a);
+    let ay = dot(sh.my, a);
+    let bx = dot(sh.mx, b);
+    let by = dot(sh.my, b);
+    let cx = dot(sh.mx, c);
+    let cy = dot(sh.my, c);
     let u = cx * by - cy * bx;
     let v = ax * cy - ay * cx;
     let w = bx * ay - by * ax;
@@ -57,9 +65,9 @@ fn intersect_triangle(tri: Triangle, o: vec3<f32>, sh: RayShear, tmin: f32, tmax
     if det == 0.0 {
         return vec4<f32>(0.0);
     }
-    let az = sh.s.z * a[kz];
-    let bz = sh.s.z * b[kz];
-    let cz = sh.s.z * c[kz];
+    let az = dot(sh.mz, a);
+    let bz = dot(sh.mz, b);
+    let cz = dot(sh.mz, c);
     var tt = u * az + v * bz + w * cz;
     var dd = det;
     if dd < 0.0 {
@@ -103,53 +111,65 @@ fn safe_inverse(d: vec3<f32>) -> vec3<f32> {
     return 1.0 / dd;
 }
 
-// Closest hit along the ray; Hit.prim = NO_HIT if none.
+// Intersects the `count` triangles of a leaf starting at `first`, keeping the closest in `best`.
+fn intersect_leaf_closest(first: u32, count: u32, o: vec3<f32>, sh: RayShear, tmin: f32, best: ptr<function, Hit>) {
+    for (var i = first; i < first + count; i++) {
+        let tri = bvh_triangles[i];
+        let r = intersect_triangle(tri, o, sh, tmin, (*best).t);
+        if r.w > 0.0 {
+            *best = Hit(r.x, bitcast<u32>(tri.v0.w), r.y, r.z);
+        }
+    }
+}
+
+fn intersect_leaf_any(first: u32, count: u32, o: vec3<f32>, sh: RayShear, tmin: f32, tmax: f32) -> bool {
+    for (var i = first; i < first + count; i++) {
+        if intersect_triangle(bvh_triangles[i], o, sh, tmin, tmax).w > 0.0 {
+            return true;
+        }
+    }
+    return false;
+}
+
+// Closest hit along the ray; Hit.prim = NO_HIT if none. Children are visited near-first;
+// leaf children are intersected at once (the nearer first), interior ones descended into
+// with the farther pushed on a stack.
 fn trace_closest(ray: Ray) -> Hit {
     let o = ray.origin.xyz;
     let d = ray.direction.xyz;
     let tmin = ray.origin.w;
-    var tmax = ray.direction.w;
     let inv_d = safe_inverse(d);
     let sh = ray_shear(d);
-    var best = Hit(tmax, NO_HIT, 0.0, 0.0);
+    var best = Hit(ray.direction.w, NO_HIT, 0.0, 0.0);
     var stack: array<u32, STACK_SIZE>;
     var sp = 0u;
     var node = 0u;
     loop {
         let n = bvh_nodes[node];
         let ch = intersect_children(n, o, inv_d, tmin, best.t);
-        var hit_l = ch.hit.x;
-        var hit_r = ch.hit.y;
-        // Leaf children are intersected at once, the nearer first.
-        for (var k = 0u; k < 2u; k++) {
-            let c = select(k, 1u - k, ch.near.y < ch.near.x);
-            let count = n.refs[2u + c];
-            let is_hit = select(hit_l, hit_r, c == 1u);
-            if count > 0u && is_hit {
-                let first = n.refs[c];
-                for (var i = first; i < first + count; i++) {
-                    let tri = bvh_triangles[i];
-                    let r = intersect_triangle(tri, o, sh, tmin, best.t);
-                    if r.w > 0.0 {
-                        best = Hit(r.x, bitcast<u32>(tri.v0.w), r.y, r.z);
-                    }
-                }
-                if c == 0u {
-                    hit_l = false;
-                } else {
-                    hit_r = false;
-                }
-            }
+        let swap = ch.near.y < ch.near.x;
+        let near_ref = select(n.refs.x, n.refs.y, swap);
+        let near_count = select(n.refs.z, n.refs.w, swap);
+        let far_ref = select(n.refs.y, n.refs.x, swap);
+        let far_count = select(n.refs.w, n.refs.z, swap);
+        var go_near = select(ch.hit.x, ch.hit.y, swap);
+        var go_far = select(ch.hit.y, ch.hit.x, swap);
+        if go_near && near_count > 0u {
+            intersect_leaf_closest(near_ref, near_count, o, sh, tmin, &best);
+            go_near = false;
         }
-        if hit_l && hit_r {
-            let near_first = select(0u, 1u, ch.near.y < ch.near.x);
-            node = n.refs[near_first];
-            stack[sp] = n.refs[1u - near_first];
-            sp = min(sp + 1u, STACK_SIZE - 1u);
-        } else if hit_l {
-            node = n.refs.x;
-        } else if hit_r {
-            node = n.refs.y;
+        if go_far && far_count > 0u {
+            intersect_leaf_closest(far_ref, far_count, o, sh, tmin, &best);
+            go_far = false;
+        }
+        if go_near {
+            node = near_ref;
+            if go_far {
+                stack[sp] = far_ref;
+                sp = min(sp + 1u, STACK_SIZE - 1u);
+            }
+        } else if go_far {
+            node = far_ref;
         } else {
             if sp == 0u {
                 break;
@@ -175,33 +195,27 @@ fn trace_any(ray: Ray) -> bool {
     loop {
         let n = bvh_nodes[node];
         let ch = intersect_children(n, o, inv_d, tmin, tmax);
-        var hit_l = ch.hit.x;
-        var hit_r = ch.hit.y;
-        for (var c = 0u; c < 2u; c++) {
-            let count = n.refs[2u + c];
-            let is_hit = select(hit_l, hit_r, c == 1u);
-            if count > 0u && is_hit {
-                let first = n.refs[c];
-                for (var i = first; i < first + count; i++) {
-                    if intersect_triangle(bvh_triangles[i], o, sh, tmin, tmax).w > 0.0 {
-                        return true;
-                    }
-                }
-                if c == 0u {
-                    hit_l = false;
-                } else {
-                    hit_r = false;
-                }
+        var go_l = ch.hit.x;
+        var go_r = ch.hit.y;
+        if go_l && n.refs.z > 0u {
+            if intersect_leaf_any(n.refs.x, n.refs.z, o, sh, tmin, tmax) {
+                return true;
             }
+            go_l = false;
         }
-        if hit_l && hit_r {
-            let near_first = select(0u, 1u, ch.near.y < ch.near.x);
-            node = n.refs[near_first];
-            stack[sp] = n.refs[1u - near_first];
-            sp = min(sp + 1u, STACK_SIZE - 1u);
-        } else if hit_l {
+        if go_r && n.refs.w > 0u {
+            if intersect_leaf_any(n.refs.y, n.refs.w, o, sh, tmin, tmax) {
+                return true;
+            }
+            go_r = false;
+        }
+        if go_l {
             node = n.refs.x;
-        } else if hit_r {
+            if go_r {
+                stack[sp] = n.refs.y;
+                sp = min(sp + 1u, STACK_SIZE - 1u);
+            }
+        } else if go_r {
             node = n.refs.y;
         } else {
             if sp == 0u {

@@ -1,1 +1,45 @@
-fn main() {}
+//! `veach`: render glTF scenes with path tracing and its bidirectional relatives on the GPU.
+//!
+//! Subcommands: `info` (adapter, limits, scene and BVH statistics) and `bench` (BVH build and
+//! ray throughput).
+
+mod bench;
+mod info;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+/// The path to the built-in default scene (the Cornell box shipped in `assets/scenes/`).
+pub const DEFAULT_SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/scenes/cornell-box.gltf");
+
+#[derive(Parser)]
+#[command(name = "veach", version, about = "Bidirectional path tracing of glTF scenes on the GPU")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print the GPU adapter, its limits and features, and (given a scene) the scene's counts and
+    /// BVH statistics.
+    Info {
+        /// A .gltf or .glb file.
+        scene: Option<PathBuf>,
+    },
+    /// Measure BVH build time and ray throughput on procedural scenes.
+    Bench(bench::BenchArgs),
+}
+
+fn main() {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Info { scene } => info::run(scene.as_deref()),
+        Command::Bench(args) => bench::run(&args),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

@@ -13,11 +13,23 @@ macro_rules! embed {
 /// Shared modules, by import name.
 pub const MODULES: &[(&str, &str)] = embed!(
     "shared",
-    ["scene", "math", "intersect", "cast", "rng", "material"]
+    [
+        "scene",
+        "math",
+        "intersect",
+        "cast",
+        "rng",
+        "material",
+        "sampling",
+        "bsdf"
+    ]
 );
 
 /// Kernels (one compute entry point `main` each), by name.
-pub const KERNELS: &[(&str, &str)] = embed!("kernels", ["cast_closest", "cast_any", "test_spawn"]);
+pub const KERNELS: &[(&str, &str)] = embed!(
+    "kernels",
+    ["cast_closest", "cast_any", "test_spawn", "test_bsdf"]
+);
 
 /// Assembles kernel `name` with its imports resolved.
 pub fn kernel_source(name: &str) -> Result<String> {

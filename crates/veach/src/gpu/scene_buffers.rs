@@ -78,35 +78,28 @@ impl SceneBuffers {
         let gpu_materials: Vec<GpuMaterial> =
             scene.materials.iter().map(GpuMaterial::from).collect();
         let materials = storage_buffer(ctx, "materials", &gpu_materials)?;
-        let bytes = [
+        let all = [
             &nodes,
             &triangles,
             &indices_buf,
             &positions_buf,
             &normals_buf,
-        ]
-        .iter()
-        .map(|b| b.size())
-        .sum();
+            &materials,
+        ];
+        let bytes = all.iter().map(|b| b.size()).sum();
         let layout = Self::bind_group_layout(ctx);
         let bind_group = ctx.scoped(|| {
             ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("scene"),
                 layout: &layout,
-                entries: &[
-                    &nodes,
-                    &triangles,
-                    &indices_buf,
-                    &positions_buf,
-                    &normals_buf,
-                ]
-                .iter()
-                .enumerate()
-                .map(|(i, b)| wgpu::BindGroupEntry {
-                    binding: i as u32,
-                    resource: b.as_entire_binding(),
-                })
-                .collect::<Vec<_>>(),
+                entries: &all
+                    .iter()
+                    .enumerate()
+                    .map(|(i, b)| wgpu::BindGroupEntry {
+                        binding: i as u32,
+                        resource: b.as_entire_binding(),
+                    })
+                    .collect::<Vec<_>>(),
             })
         })?;
         Ok(SceneBuffers {

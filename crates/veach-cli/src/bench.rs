@@ -1,0 +1,154 @@
+//! `veach bench`: BVH build time and ray throughput on procedural scenes.
+
+use anyhow::Result;
+use glam::Vec3;
+use serde_json::json;
+use std::path::PathBuf;
+use veach::Scene;
+use veach::bvh::Bvh;
+use veach::gpu::layout::GpuRay;
+use veach::gpu::raycast::CastKind;
+use veach::gpu::{GpuContext, RayCaster, SceneBuffers};
+use veach::scene::procedural::sphere_field;
+
+#[derive(clap::Args)]
+pub struct BenchArgs {
+    /// Write the results as JSON to this file.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Smaller scenes and fewer runs (under a minute on lavapipe).
+    #[arg(long)]
+    quick: bool,
+}
+
+/// A tiny deterministic generator for benchmark rays.
+struct Lcg(u64);
+impl Lcg {
+    fn f(&mut self) -> f32 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((self.0 >> 40) as f32) / (1u64 << 24) as f32
+    }
+    fn sphere(&mut self) -> Vec3 {
+        let z = 2.0 * self.f() - 1.0;
+        let phi = std::f32::consts::TAU * self.f();
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        Vec3::new(r * phi.cos(), r * phi.sin(), z)
+    }
+}
+
+/// Incoherent rays: random origins in the scene's box, uniformly random directions.
+fn incoherent_rays(n: usize, seed: u64) -> Vec<GpuRay> {
+    let mut rng = Lcg(seed);
+    (0..n)
+        .map(|_| {
+            let o = Vec3::new(rng.f(), rng.f(), rng.f()) * 2.0 - 1.0;
+            GpuRay::new(o, rng.sphere(), 0.0, f32::MAX)
+        })
+        .collect()
+}
+
+/// Coherent rays: a pinhole camera's primary rays, row by row, looking at the scene.
+fn camera_rays(side: usize) -> Vec<GpuRay> {
+    let eye = Vec3::new(0.3, 0.4, 3.2);
+    let fwd = (Vec3::ZERO - eye).normalize();
+    let right = fwd.cross(Vec3::Y).normalize();
+    let up = right.cross(fwd);
+    let tan = (25f32.to_radians()).tan();
+    let mut rays = Vec::with_capacity(side * side);
+    for y in 0..side {
+        for x in 0..side {
+            let sx = ((x as f32 + 0.5) / side as f32 * 2.0 - 1.0) * tan;
+            let sy = (1.0 - (y as f32 + 0.5) / side as f32 * 2.0) * tan;
+            rays.push(GpuRay::new(eye, (fwd + right * sx + up * sy).normalize(), 0.0, f32::MAX));
+        }
+    }
+    rays
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+pub fn run(args: &BenchArgs) -> Result<()> {
+    let ctx = GpuContext::new()?;
+    println!("adapter: {}", ctx.adapter_summary());
+    let caster = RayCaster::new(&ctx)?;
+    let sizes: &[usize] = if args.quick { &[10_000, 100_000] } else { &[10_000, 100_000, 1_000_000, 4_000_000] };
+    let runs = if args.quick { 3 } else { 5 };
+    let n_rays = if args.quick { 1 << 18 } else { 1 << 20 };
+    let side = if args.quick { 512 } else { 1024 };
+    let incoherent = incoherent_rays(n_rays, 7);
+    let coherent = camera_rays(side);
+    println!(
+        "{:>10} {:>9} {:>6} {:>8} {:>10} | Mrays/s (wall, median of {runs}) {:>10} {:>10} {:>10} {:>10}",
+        "triangles", "nodes", "depth", "SAH", "build ms", "incoh-CH", "incoh-AH", "coh-CH", "coh-AH"
+    );
+    let mut rows = Vec::new();
+    for &target in sizes {
+        let (p, t) = sphere_field(target);
+        let mut scene = Scene::new();
+        let m = scene.add_material(veach::Material::diffuse(Vec3::splat(0.5)));
+        scene.add_mesh(&p, &[], &t, m)?;
+        // Build time: median of several builds (the first warms the thread pool).
+        let mut builds = Vec::new();
+        let mut bvh = None;
+        for _ in 0..runs.min(3) {
+            let b = Bvh::build(&scene.positions, &scene.triangles);
+            builds.push(b.stats.build_seconds);
+            bvh = Some(b);
+        }
+        let bvh = bvh.expect("at least one build");
+        let stats = bvh.stats.clone();
+        let build_ms = median(builds) * 1e3;
+        let buffers = match SceneBuffers::from_bvh(&ctx, &scene, bvh) {
+            Ok(b) => b,
+            Err(e) => {
+                println!("{:>10} skipped: {e}", scene.triangles.len());
+                rows.push(json!({"triangles": scene.triangles.len(), "skipped": e.to_string(), "build_ms": build_ms, "nodes": stats.nodes}));
+                continue;
+            }
+        };
+        let mut rates = Vec::new();
+        for (rays, kind) in [
+            (&incoherent, CastKind::Closest),
+            (&incoherent, CastKind::Any),
+            (&coherent, CastKind::Closest),
+            (&coherent, CastKind::Any),
+        ] {
+            let batch = caster.upload(kind, rays)?;
+            caster.run(&buffers, &batch, 1)?; // warm-up
+            let times: Vec<f64> = (0..runs).map(|_| caster.run(&buffers, &batch, 1)).collect::<Result<_, _>>()?;
+            rates.push(rays.len() as f64 / median(times) / 1e6);
+        }
+        println!(
+            "{:>10} {:>9} {:>6} {:>8.1} {:>10.1} | {:>42.2} {:>10.2} {:>10.2} {:>10.2}",
+            scene.triangles.len(), stats.nodes, stats.depth, stats.sah_cost, build_ms, rates[0], rates[1], rates[2], rates[3]
+        );
+        rows.push(json!({
+            "triangles": scene.triangles.len(),
+            "nodes": stats.nodes,
+            "depth": stats.depth,
+            "sah_cost": stats.sah_cost,
+            "build_ms": build_ms,
+            "gpu_bytes": buffers.bytes,
+            "gpu_bytes_per_triangle": buffers.bytes as f64 / scene.triangles.len() as f64,
+            "incoherent_closest_mrays_s": rates[0],
+            "incoherent_any_mrays_s": rates[1],
+            "coherent_closest_mrays_s": rates[2],
+            "coherent_any_mrays_s": rates[3],
+        }));
+    }
+    if let Some(path) = &args.json {
+        let out = json!({
+            "adapter": ctx.adapter_summary(),
+            "timing": "wall clock per submission (includes submit and wait)",
+            "rays_incoherent": n_rays,
+            "rays_coherent": side * side,
+            "scenes": rows,
+        });
+        std::fs::write(path, serde_json::to_string_pretty(&out)?)?;
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}

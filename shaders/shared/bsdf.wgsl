@@ -1,0 +1,343 @@
+// The glTF 2.0 metallic-roughness BSDF (Appendix B) with KHR_materials_specular, _ior and
+// _transmission, as DESIGN.md §5 states it, with importance sampling.
+//
+//   f = metallic · f_metal + (1 − metallic) · ((1 − transmission) · f_opaque + transmission · f_glass)
+//
+//   f_metal  = F_s(base, 1; v·h) · D(h) · G1(l) G1(v) / (4 |n·l| |n·v|)             GGX, Schlick
+//   f_opaque = (1 − max(F)) · base / π + F · D(h) · G1(l) G1(v) / (4 |n·l| |n·v|)     KHR_materials_specular
+//              F = F_s(F0, F90; v·h), F0 = min(((ior − 1)/(ior + 1))² · specularColor, 1) · specularFactor,
+//              F90 = specularFactor
+//   f_glass  = a smooth dielectric interface with the exact unpolarised Fresnel reflectance
+//              F_r(ior): reflects with F_r, transmits with (1 − F_r) · base (tinted by baseColor,
+//              as KHR_materials_transmission tints the transmitted light).
+//
+// with α = roughness², D = GGX, G1 = Smith GGX in the separable (uncorrelated) form the
+// specification prints, F_s(F0, F90; c) = F0 + (F90 − F0)(1 − c)⁵. α < BSDF_SMOOTH_ALPHA makes
+// the metal and specular lobes perfect mirrors (delta). specularFactor 0 makes f_opaque exactly
+// Lambert (F0 = F90 = 0).
+//
+// Deliberate simplifications, stated here so they are not mistaken for bugs:
+// - The transmission component is always smooth: roughness is treated as 0 for the whole glass
+//   interface (its reflection and its refraction), which is therefore a pair of delta lobes. A
+//   rough glTF transmission lobe would need a microfacet BTDF.
+// - The glass interface uses the exact Fresnel reflectance of ior alone; specularFactor and
+//   specularColorFactor do not scale it (they do scale f_opaque's layer).
+// - Thin-walled glass (params.w = 1, no KHR_materials_volume) is a slab of two parallel
+//   interfaces with incoherent inter-reflection (pbrt-v4's ThinDielectricBxDF): it transmits
+//   without bending (wi = −wo) and reflects R' = R + T²R/(1 − R²) = 2R/(1 + R), R = F_r(cos θo).
+// - The glTF model is not energy conserving: the Fresnel-weighted Lambert term does not account
+//   for the energy the specular layer reflects at grazing wo (F is taken at v·h, not at the
+//   layer's directional albedo), so a white dielectric can reflect more than it receives at
+//   grazing incidence. We implement it as printed.
+//
+// Conventions (world space): n is the unit shading normal; wo and wi are unit vectors pointing
+// away from the surface, on either side of n. Reflection lobes use n flipped to wo's side and
+// are 0 when wi is on the other side; cosines are |n·w|. Glass refracts from the side wo is on:
+// wo on the front of n (n·wo ≥ 0) is outside (relative ior = ior), on the back is inside
+// (1/ior). `mode` is the transported quantity: BSDF_RADIANCE (camera subpaths) scales
+// refracted throughput by 1/η² (η = η_t/η_i, pbrt-v3 §16.1), BSDF_IMPORTANCE (light subpaths)
+// does not. wo within BSDF_MIN_COS of the horizon gives f = 0, pdf 0 and failed samples.
+#import material
+#import sampling
+#import math
+
+// BsdfSample.flags: the sampled lobe is a delta lobe (pdf_w is then a discrete probability).
+const BSDF_DELTA: u32 = 1u;
+// BsdfSample.flags: wi is on the other side of the surface than wo.
+const BSDF_TRANSMISSION: u32 = 2u;
+// Transport modes.
+const BSDF_RADIANCE: u32 = 0u;
+const BSDF_IMPORTANCE: u32 = 1u;
+// α below which GGX is treated as a perfect mirror (pbrt-v4's
+// TrowbridgeReitzDistribution::EffectivelySmooth uses the same bound): roughness < ~0.0316.
+const BSDF_SMOOTH_ALPHA: f32 = 1e-3;
+// |n·wo| below which wo counts as on the horizon.
+const BSDF_MIN_COS: f32 = 1e-6;
+
+struct BsdfSample {
+    // Sampled direction (unit, away from the surface); zero for a failed sample.
+    wi: vec3<f32>,
+    // f · |n·wi| / pdf_w; for a delta lobe, that lobe's f · |cos| / (its selection probability).
+    weight: vec3<f32>,
+    // Solid-angle pdf of wi (non-delta samples: bsdf_pdf(wi), every non-delta lobe included
+    // with its selection probability); for a delta lobe the discrete probability of choosing it.
+    // 0 marks a failed sample (weight 0).
+    pdf_w: f32,
+    // BSDF_DELTA | BSDF_TRANSMISSION.
+    flags: u32,
+}
+
+// The material's parameters, clamped and combined into lobe weights.
+struct BsdfParams {
+    base: vec3<f32>,
+    alpha: f32,
+    // F0 and F90 of the opaque dielectric's specular layer (KHR_materials_specular).
+    spec_f0: vec3<f32>,
+    spec_f90: f32,
+    // Mixture weights: metallic, (1 − metallic)(1 − transmission), (1 − metallic) transmission.
+    w_metal: f32,
+    w_opaque: f32,
+    w_glass: f32,
+    ior: f32,
+    thin: bool,
+    smooth: bool,
+}
+
+fn bsdf_params(m: Material) -> BsdfParams {
+    var p: BsdfParams;
+    p.base = max(m.base_color.rgb, vec3<f32>(0.0));
+    let metallic = clamp(m.base_color.w, 0.0, 1.0);
+    let transmission = clamp(m.params.z, 0.0, 1.0);
+    let roughness = clamp(m.params.x, 0.0, 1.0);
+    p.alpha = roughness * roughness;
+    p.smooth = p.alpha < BSDF_SMOOTH_ALPHA;
+    p.ior = max(m.params.y, 1.0);
+    p.thin = m.params.w > 0.5;
+    let spec_factor = clamp(m.specular.w, 0.0, 1.0);
+    let r = (p.ior - 1.0) / (p.ior + 1.0);
+    p.spec_f0 = min(r * r * max(m.specular.rgb, vec3<f32>(0.0)), vec3<f32>(1.0)) * spec_factor;
+    p.spec_f90 = spec_factor;
+    p.w_metal = metallic;
+    p.w_opaque = (1.0 - metallic) * (1.0 - transmission);
+    p.w_glass = (1.0 - metallic) * transmission;
+    return p;
+}
+
+fn max3(v: vec3<f32>) -> f32 {
+    return max(v.x, max(v.y, v.z));
+}
+
+fn avg3(v: vec3<f32>) -> f32 {
+    return (v.x + v.y + v.z) * (1.0 / 3.0);
+}
+
+// Schlick's Fresnel approximation F0 + (F90 − F0)(1 − c)⁵.
+fn fresnel_schlick(f0: vec3<f32>, f90: f32, c: f32) -> vec3<f32> {
+    let m = clamp(1.0 - c, 0.0, 1.0);
+    let m2 = m * m;
+    return f0 + (vec3<f32>(f90) - f0) * (m2 * m2 * m);
+}
+
+// Exact unpolarised Fresnel reflectance of a dielectric interface (pbrt-v4 FrDielectric):
+// cos_i = cosine of the incident direction with the normal on its side (≥ 0), eta = η_t / η_i.
+// Returns 1 under total internal reflection.
+fn fresnel_dielectric(cos_i: f32, eta: f32) -> f32 {
+    let c = clamp(cos_i, 0.0, 1.0);
+    let sin2_i = max(0.0, 1.0 - c * c);
+    let sin2_t = sin2_i / (eta * eta);
+    if sin2_t >= 1.0 {
+        return 1.0;
+    }
+    let cos_t = sqrt(max(0.0, 1.0 - sin2_t));
+    let r_parl = (eta * c - cos_t) / max(eta * c + cos_t, 1e-30);
+    let r_perp = (c - eta * cos_t) / max(c + eta * cos_t, 1e-30);
+    return clamp(0.5 * (r_parl * r_parl + r_perp * r_perp), 0.0, 1.0);
+}
+
+// Reflectance of the glass interface seen from wo (cos_o ≥ 0 with the normal on wo's side;
+// outside = wo on the front of the geometric orientation of n).
+fn glass_reflectance(p: BsdfParams, cos_o: f32, outside: bool) -> f32 {
+    if p.thin {
+        let r = fresnel_dielectric(cos_o, p.ior);
+        return 2.0 * r / (1.0 + r);
+    }
+    let eta = select(1.0 / p.ior, p.ior, outside);
+    return fresnel_dielectric(cos_o, eta);
+}
+
+// Lobe selection probabilities (metal, opaque specular, diffuse, glass) at |n·wo| = cos_o,
+// proportional to each lobe's mixture weight times an estimate of its albedo (Fresnel at n·wo),
+// the albedo floored at 0.02 so that no lobe that is on gets probability 0. Sums to 1.
+fn bsdf_lobe_probs(p: BsdfParams, cos_o: f32) -> vec4<f32> {
+    let floor_albedo = 0.02;
+    let e_metal = p.w_metal * max(avg3(fresnel_schlick(p.base, 1.0, cos_o)), floor_albedo);
+    let fs = max3(fresnel_schlick(p.spec_f0, p.spec_f90, cos_o));
+    let e_spec = select(0.0, p.w_opaque * max(fs, floor_albedo), p.spec_f90 > 0.0);
+    let e_diff = p.w_opaque * max((1.0 - fs) * avg3(p.base), floor_albedo);
+    let e_glass = p.w_glass;
+    let e = vec4<f32>(e_metal, e_spec, e_diff, e_glass);
+    let total = e.x + e.y + e.z + e.w;
+    if total <= 0.0 {
+        return vec4<f32>(0.0, 0.0, 1.0, 0.0);
+    }
+    return e / total;
+}
+
+// f (rgb, no cosine) and pdf_w (a) of the non-delta lobes for (wo, wi). Reflection only: 0
+// when wi is not on wo's side. `mode` is unused (no non-delta lobe transmits).
+fn bsdf_eval_pdf(m: Material, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>, mode: u32) -> vec4<f32> {
+    let p = bsdf_params(m);
+    let cos_o_signed = dot(n, wo);
+    if !(abs(cos_o_signed) >= BSDF_MIN_COS) {
+        return vec4<f32>(0.0);
+    }
+    let nf = select(-n, n, cos_o_signed >= 0.0);
+    let cos_o = abs(cos_o_signed);
+    let cos_i = dot(nf, wi);
+    if !(cos_i > 0.0) {
+        return vec4<f32>(0.0);
+    }
+    let probs = bsdf_lobe_probs(p, cos_o);
+    // Half vector: wo and wi are both above the horizon of nf, so |wo + wi| > 0.
+    let hv = wo + wi;
+    let h = hv * inverseSqrt(max(dot(hv, hv), 1e-30));
+    let v_h = clamp(dot(wo, h), 0.0, 1.0);
+    var f = vec3<f32>(0.0);
+    var pdf = 0.0;
+    if !p.smooth && (p.w_metal > 0.0 || (p.w_opaque > 0.0 && p.spec_f90 > 0.0)) {
+        let cos_h = dot(nf, h);
+        let nxh = cross(nf, h);
+        let d = ggx_d_cs(cos_h * cos_h, dot(nxh, nxh), p.alpha);
+        let g1o = ggx_g1_over_cos(cos_o, p.alpha);
+        let g1i = ggx_g1_over_cos(cos_i, p.alpha);
+        // D G1(l) G1(v) / (4 |n·l| |n·v|), written with G1/cos (finite at the horizon).
+        let spec = 0.25 * d * g1o * g1i;
+        let refl_pdf = ggx_vndf_reflect_pdf(d, cos_o, p.alpha);
+        if p.w_metal > 0.0 {
+            f += p.w_metal * fresnel_schlick(p.base, 1.0, v_h) * spec;
+            pdf += probs.x * refl_pdf;
+        }
+        if p.w_opaque > 0.0 && p.spec_f90 > 0.0 {
+            f += p.w_opaque * fresnel_schlick(p.spec_f0, p.spec_f90, v_h) * spec;
+            pdf += probs.y * refl_pdf;
+        }
+    }
+    if p.w_opaque > 0.0 {
+        let fd = max3(fresnel_schlick(p.spec_f0, p.spec_f90, v_h));
+        f += p.w_opaque * (1.0 - fd) * p.base * INV_PI;
+        pdf += probs.z * cosine_hemisphere_pdf(cos_i);
+    }
+    return vec4<f32>(f, pdf);
+}
+
+// f of the non-delta lobes (no cosine factor).
+fn bsdf_eval(m: Material, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>, mode: u32) -> vec3<f32> {
+    return bsdf_eval_pdf(m, n, wo, wi, mode).rgb;
+}
+
+// Solid-angle pdf with which bsdf_sample produces wi through a non-delta lobe (lobe selection
+// probabilities included). Integrates over the sphere to 1 minus the delta lobes' selection
+// probability minus the mass of VNDF samples reflected below the horizon.
+fn bsdf_pdf(m: Material, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
+    return bsdf_eval_pdf(m, n, wo, wi, BSDF_RADIANCE).a;
+}
+
+fn bsdf_failed() -> BsdfSample {
+    return BsdfSample(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, 0u);
+}
+
+// Samples wi for wo: u.z chooses a lobe by bsdf_lobe_probs, u.xy drive its warp (and u.x the
+// reflect/refract choice of glass, which is made with probability equal to the reflectance).
+fn bsdf_sample(m: Material, n: vec3<f32>, wo: vec3<f32>, u: vec3<f32>, mode: u32) -> BsdfSample {
+    let p = bsdf_params(m);
+    let cos_o_signed = dot(n, wo);
+    if !(abs(cos_o_signed) >= BSDF_MIN_COS) {
+        return bsdf_failed();
+    }
+    let outside = cos_o_signed >= 0.0;
+    let nf = select(-n, n, outside);
+    let cos_o = abs(cos_o_signed);
+    let probs = bsdf_lobe_probs(p, cos_o);
+    // Lobe choice; the last lobe with non-zero probability takes what rounding leaves over.
+    let c1 = probs.x;
+    let c2 = c1 + probs.y;
+    let c3 = c2 + probs.z;
+    var lobe = 3u;
+    if u.z < c1 {
+        lobe = 0u;
+    } else if u.z < c2 {
+        lobe = 1u;
+    } else if u.z < c3 || probs.w <= 0.0 {
+        lobe = 2u;
+    }
+    if lobe == 2u && probs.z <= 0.0 {
+        lobe = select(0u, 1u, probs.y > 0.0);
+    }
+    let mirror = 2.0 * cos_o * nf - wo;
+    var wi: vec3<f32>;
+    if lobe == 3u {
+        // Glass: a smooth interface (roughness treated as 0).
+        let fr = glass_reflectance(p, cos_o, outside);
+        if u.x < fr {
+            return BsdfSample(normalize(mirror), vec3<f32>(p.w_glass / probs.w), probs.w * fr,
+                BSDF_DELTA);
+        }
+        var scale = 1.0;
+        if p.thin {
+            wi = -wo;
+        } else {
+            // Snell: wi = −wo/η + (cos_o/η − cos_t) nf, η = η_t/η_i (pbrt-v4 Refract).
+            let eta = select(1.0 / p.ior, p.ior, outside);
+            let sin2_t = max(0.0, 1.0 - cos_o * cos_o) / (eta * eta);
+            if sin2_t >= 1.0 {
+                return bsdf_failed();
+            }
+            let cos_t = sqrt(1.0 - sin2_t);
+            wi = normalize(-wo / eta + (cos_o / eta - cos_t) * nf);
+            if mode == BSDF_RADIANCE {
+                scale = 1.0 / (eta * eta);
+            }
+        }
+        return BsdfSample(wi, p.w_glass * p.base * (scale / probs.w), probs.w * (1.0 - fr),
+            BSDF_DELTA | BSDF_TRANSMISSION);
+    }
+    if (lobe == 0u || lobe == 1u) && p.smooth {
+        // Perfect mirror.
+        var fr: vec3<f32>;
+        var w: f32;
+        var prob: f32;
+        if lobe == 0u {
+            fr = fresnel_schlick(p.base, 1.0, cos_o);
+            w = p.w_metal;
+            prob = probs.x;
+        } else {
+            fr = fresnel_schlick(p.spec_f0, p.spec_f90, cos_o);
+            w = p.w_opaque;
+            prob = probs.y;
+        }
+        return BsdfSample(normalize(mirror), w * fr / prob, prob, BSDF_DELTA);
+    }
+    let frame = frame_from_normal(nf);
+    if lobe == 2u {
+        wi = to_world(frame, sample_cosine_hemisphere(u.xy));
+    } else {
+        let wo_l = to_local(frame, wo);
+        let h = ggx_sample_vndf(wo_l, p.alpha, u.xy);
+        let wi_l = 2.0 * dot(wo_l, h) * h - wo_l;
+        if !(wi_l.z > 0.0) {
+            return bsdf_failed();
+        }
+        wi = to_world(frame, wi_l);
+    }
+    wi = normalize(wi);
+    let fp = bsdf_eval_pdf(m, n, wo, wi, mode);
+    let cos_i = dot(nf, wi);
+    if !(fp.a > 0.0) || !(cos_i > 0.0) {
+        return bsdf_failed();
+    }
+    let weight = fp.rgb * (cos_i / fp.a);
+    if is_non_finite(weight.x) || is_non_finite(weight.y) || is_non_finite(weight.z)
+        || is_non_finite(fp.a) {
+        return bsdf_failed();
+    }
+    return BsdfSample(wi, weight, fp.a, 0u);
+}
+
+// True if the material has at least one non-delta lobe.
+fn bsdf_has_non_delta(m: Material) -> bool {
+    let p = bsdf_params(m);
+    return (p.w_metal > 0.0 && !p.smooth) || p.w_opaque > 0.0;
+}
+
+// Every lobe that is on is a delta lobe (mirror metal, smooth glass with transmission 1, ...):
+// bsdf_eval and bsdf_pdf are 0 everywhere.
+fn bsdf_is_delta(m: Material) -> bool {
+    return !bsdf_has_non_delta(m);
+}
+
+// At least one lobe that is on is a delta lobe.
+fn bsdf_has_delta(m: Material) -> bool {
+    let p = bsdf_params(m);
+    return (p.smooth && (p.w_metal > 0.0 || (p.w_opaque > 0.0 && p.spec_f90 > 0.0)))
+        || p.w_glass > 0.0;
+}
