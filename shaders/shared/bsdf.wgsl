@@ -3,40 +3,46 @@
 //
 //   f = metallic · f_metal + (1 − metallic) · ((1 − transmission) · f_opaque + transmission · f_glass)
 //
-//   f_metal  = F_s(base, 1; v·h) · D(h) · G1(l) G1(v) / (4 |n·l| |n·v|)             GGX, Schlick
-//   f_opaque = (1 − max(F)) · base / π + F · D(h) · G1(l) G1(v) / (4 |n·l| |n·v|)     KHR_materials_specular
-//              F = F_s(F0, F90; v·h), F0 = min(((ior − 1)/(ior + 1))² · specularColor, 1) · specularFactor,
+//   f_metal  = F_s(base, 1; v·h) · S                                                 GGX, Schlick
+//   f_opaque = (1 − max(F)) · base / π + F · S,   F = F_s(F0, F90; v·h)       KHR_materials_specular
+//              F0 = min(((ior − 1)/(ior + 1))² · specularColor, 1) · specularFactor,
 //              F90 = specularFactor
-//   f_glass  = a smooth dielectric interface with the exact unpolarised Fresnel reflectance
-//              F_r(ior): reflects with F_r, transmits with (1 − F_r) · base (tinted by baseColor,
-//              as KHR_materials_transmission tints the transmitted light).
+//   f_glass  = min(F_r(n·wo), F_r(n·wi)) · S  +  (1 − F_r(n·wo)) · base · δ(wi − refract(wo))
+//   S        = D(h) G1(l) G1(v) / (4 |n·l| |n·v|)
 //
-// with α = roughness², D = GGX, G1 = Smith GGX in the separable (uncorrelated) form the
-// specification prints, F_s(F0, F90; c) = F0 + (F90 − F0)(1 − c)⁵. α < BSDF_SMOOTH_ALPHA makes
-// the metal and specular lobes perfect mirrors (delta). specularFactor 0 makes f_opaque exactly
-// Lambert (F0 = F90 = 0).
+// with α = roughness², h = normalize(wo + wi), D = GGX, G1 = Smith GGX in the separable
+// (uncorrelated) form the specification prints, F_s(F0, F90; c) = F0 + (F90 − F0)(1 − c)⁵ and
+// F_r the exact unpolarised Fresnel reflectance of a dielectric of relative ior η (not Schlick).
+// α < BSDF_SMOOTH_ALPHA makes S a perfect mirror (delta): then metal, specular layer and glass
+// reflect as mirrors, and smooth glass reflects with probability exactly F_r(n·wo).
+// specularFactor 0 makes f_opaque exactly Lambert (F0 = F90 = 0, so F = 0).
 //
-// Deliberate simplifications, stated here so they are not mistaken for bugs:
-// - The transmission component is always smooth: roughness is treated as 0 for the whole glass
-//   interface (its reflection and its refraction), which is therefore a pair of delta lobes. A
-//   rough glTF transmission lobe would need a microfacet BTDF.
-// - The glass interface uses the exact Fresnel reflectance of ior alone; specularFactor and
-//   specularColorFactor do not scale it (they do scale f_opaque's layer).
+// Choices made where the specification leaves room, stated so they are not mistaken for bugs:
+// - Glass transmission is always smooth: roughness is treated as 0 for the transmitted lobe,
+//   which is a delta lobe (a rough glTF BTDF would need a microfacet transmission model). Its
+//   reflection keeps the roughness, with the Fresnel factor min(F_r(n·wo), F_r(n·wi)) instead of
+//   the microfacet F_r(v·h): it is reciprocal, tends to F_r(n·wo) as α → 0 (the smooth
+//   interface), and its albedo never exceeds the F_r(n·wo) that the transmission leaves over, so
+//   rough glass never gains energy (with F_r(v·h) it did from inside, where microfacets tilted
+//   past the critical angle reflect totally while the transmission still takes 1 − F_r(n·wo)).
+// - Transmitted light is tinted by baseColor (KHR_materials_transmission); reflected is not.
+// - The glass interface uses ior alone; specularFactor and specularColorFactor scale only the
+//   opaque layer's F.
 // - Thin-walled glass (params.w = 1, no KHR_materials_volume) is a slab of two parallel
 //   interfaces with incoherent inter-reflection (pbrt-v4's ThinDielectricBxDF): it transmits
-//   without bending (wi = −wo) and reflects R' = R + T²R/(1 − R²) = 2R/(1 + R), R = F_r(cos θo).
-// - The glTF model is not energy conserving: the Fresnel-weighted Lambert term does not account
-//   for the energy the specular layer reflects at grazing wo (F is taken at v·h, not at the
-//   layer's directional albedo), so a white dielectric can reflect more than it receives at
-//   grazing incidence. We implement it as printed.
+//   without bending (wi = −wo, no 1/η² scaling) and reflects R' = R + T²R/(1 − R²) = 2R/(1 + R),
+//   R = F_r with η = ior from either side.
+// - The glTF model is not energy conserving for dielectrics: the Lambert term is weighted by
+//   1 − F(v·h), which does not account for all the energy the specular layer reflects at grazing
+//   wo, so a white dielectric can reflect more than it receives there. Implemented as printed.
 //
 // Conventions (world space): n is the unit shading normal; wo and wi are unit vectors pointing
 // away from the surface, on either side of n. Reflection lobes use n flipped to wo's side and
 // are 0 when wi is on the other side; cosines are |n·w|. Glass refracts from the side wo is on:
-// wo on the front of n (n·wo ≥ 0) is outside (relative ior = ior), on the back is inside
-// (1/ior). `mode` is the transported quantity: BSDF_RADIANCE (camera subpaths) scales
-// refracted throughput by 1/η² (η = η_t/η_i, pbrt-v3 §16.1), BSDF_IMPORTANCE (light subpaths)
-// does not. wo within BSDF_MIN_COS of the horizon gives f = 0, pdf 0 and failed samples.
+// wo on the front of n (n·wo ≥ 0) is outside (η = ior), on the back inside (η = 1/ior), η being
+// η_t/η_i. `mode` is the transported quantity: BSDF_RADIANCE (camera subpaths) scales refracted
+// throughput by 1/η² (pbrt-v3 §16.1), BSDF_IMPORTANCE (light subpaths) does not. wo within
+// BSDF_MIN_COS of the horizon gives f = 0, pdf 0 and failed samples.
 #import material
 #import sampling
 #import math
@@ -80,7 +86,7 @@ struct BsdfParams {
     w_glass: f32,
     ior: f32,
     thin: bool,
-    smooth: bool,
+    is_smooth: bool,
 }
 
 fn bsdf_params(m: Material) -> BsdfParams {
@@ -90,7 +96,7 @@ fn bsdf_params(m: Material) -> BsdfParams {
     let transmission = clamp(m.params.z, 0.0, 1.0);
     let roughness = clamp(m.params.x, 0.0, 1.0);
     p.alpha = roughness * roughness;
-    p.smooth = p.alpha < BSDF_SMOOTH_ALPHA;
+    p.is_smooth = p.alpha < BSDF_SMOOTH_ALPHA;
     p.ior = max(m.params.y, 1.0);
     p.thin = m.params.w > 0.5;
     let spec_factor = clamp(m.specular.w, 0.0, 1.0);
@@ -145,46 +151,86 @@ fn glass_reflectance(p: BsdfParams, cos_o: f32, outside: bool) -> f32 {
     return fresnel_dielectric(cos_o, eta);
 }
 
-// Lobe selection probabilities (metal, opaque specular, diffuse, glass) at |n·wo| = cos_o,
-// proportional to each lobe's mixture weight times an estimate of its albedo (Fresnel at n·wo),
-// the albedo floored at 0.02 so that no lobe that is on gets probability 0. Sums to 1.
-fn bsdf_lobe_probs(p: BsdfParams, cos_o: f32) -> vec4<f32> {
+// Lobe selection probabilities. The glass interface as a whole gets probability proportional to
+// its weight times its albedo estimate F_r + (1 − F_r)·avg(base), then splits it F_r : (1 − F_r)
+// between its reflection and its transmission (F_r at n·wo), so that smooth glass reflects with
+// probability exactly F_r.
+struct LobeProbs {
+    metal: f32,
+    spec: f32,
+    diffuse: f32,
+    glass_r: f32,
+    glass_t: f32,
+}
+
+// Lobe selection probabilities at |n·wo| = cos_o, proportional to each lobe's mixture weight
+// times an estimate of its albedo (Fresnel at n·wo), the albedo floored at 0.02 so that no lobe
+// that is on gets probability 0 (the split of glass between reflection and transmission is the
+// exception: it is exactly F_r, which is 0 or 1 only where a side is off). Sums to 1.
+fn bsdf_lobe_probs(p: BsdfParams, cos_o: f32, fr_glass: f32) -> LobeProbs {
     let floor_albedo = 0.02;
     let e_metal = p.w_metal * max(avg3(fresnel_schlick(p.base, 1.0, cos_o)), floor_albedo);
     let fs = max3(fresnel_schlick(p.spec_f0, p.spec_f90, cos_o));
     let e_spec = select(0.0, p.w_opaque * max(fs, floor_albedo), p.spec_f90 > 0.0);
     let e_diff = p.w_opaque * max((1.0 - fs) * avg3(p.base), floor_albedo);
-    let e_glass = p.w_glass;
-    let e = vec4<f32>(e_metal, e_spec, e_diff, e_glass);
-    let total = e.x + e.y + e.z + e.w;
-    if total <= 0.0 {
-        return vec4<f32>(0.0, 0.0, 1.0, 0.0);
+    let e_glass = p.w_glass * max(fr_glass + (1.0 - fr_glass) * avg3(p.base), floor_albedo);
+    let total = e_metal + e_spec + e_diff + e_glass;
+    if !(total > 0.0) {
+        return LobeProbs(0.0, 0.0, 1.0, 0.0, 0.0);
     }
-    return e / total;
+    let g = e_glass / total;
+    return LobeProbs(e_metal / total, e_spec / total, e_diff / total, g * fr_glass,
+        g * (1.0 - fr_glass));
+}
+
+// The side and frame quantities of wo shared by eval, pdf and sample.
+struct BsdfSide {
+    // n flipped to wo's side.
+    nf: vec3<f32>,
+    // |n·wo|.
+    cos_o: f32,
+    // wo on the front of n (outside a refracting solid).
+    outside: bool,
+    // Reflectance of the glass interface at cos_o.
+    fr_glass: f32,
+}
+
+fn bsdf_side(p: BsdfParams, n: vec3<f32>, wo: vec3<f32>) -> BsdfSide {
+    let c = dot(n, wo);
+    let outside = c >= 0.0;
+    let cos_o = abs(c);
+    return BsdfSide(select(-n, n, outside), cos_o, outside, glass_reflectance(p, cos_o, outside));
+}
+
+// True when the rough (GGX) reflection lobes are evaluated: the surface is not smooth and a
+// metal, opaque-specular or glass lobe is on.
+fn has_ggx(p: BsdfParams) -> bool {
+    return !p.is_smooth
+        && (p.w_metal > 0.0 || (p.w_opaque > 0.0 && p.spec_f90 > 0.0) || p.w_glass > 0.0);
 }
 
 // f (rgb, no cosine) and pdf_w (a) of the non-delta lobes for (wo, wi). Reflection only: 0
 // when wi is not on wo's side. `mode` is unused (no non-delta lobe transmits).
 fn bsdf_eval_pdf(m: Material, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>, mode: u32) -> vec4<f32> {
     let p = bsdf_params(m);
-    let cos_o_signed = dot(n, wo);
-    if !(abs(cos_o_signed) >= BSDF_MIN_COS) {
+    if !(abs(dot(n, wo)) >= BSDF_MIN_COS) {
         return vec4<f32>(0.0);
     }
-    let nf = select(-n, n, cos_o_signed >= 0.0);
-    let cos_o = abs(cos_o_signed);
+    let side = bsdf_side(p, n, wo);
+    let nf = side.nf;
+    let cos_o = side.cos_o;
     let cos_i = dot(nf, wi);
     if !(cos_i > 0.0) {
         return vec4<f32>(0.0);
     }
-    let probs = bsdf_lobe_probs(p, cos_o);
+    let probs = bsdf_lobe_probs(p, cos_o, side.fr_glass);
     // Half vector: wo and wi are both above the horizon of nf, so |wo + wi| > 0.
     let hv = wo + wi;
     let h = hv * inverseSqrt(max(dot(hv, hv), 1e-30));
     let v_h = clamp(dot(wo, h), 0.0, 1.0);
     var f = vec3<f32>(0.0);
     var pdf = 0.0;
-    if !p.smooth && (p.w_metal > 0.0 || (p.w_opaque > 0.0 && p.spec_f90 > 0.0)) {
+    if has_ggx(p) {
         let cos_h = dot(nf, h);
         let nxh = cross(nf, h);
         let d = ggx_d_cs(cos_h * cos_h, dot(nxh, nxh), p.alpha);
@@ -195,17 +241,24 @@ fn bsdf_eval_pdf(m: Material, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>, mode: 
         let refl_pdf = ggx_vndf_reflect_pdf(d, cos_o, p.alpha);
         if p.w_metal > 0.0 {
             f += p.w_metal * fresnel_schlick(p.base, 1.0, v_h) * spec;
-            pdf += probs.x * refl_pdf;
+            pdf += probs.metal * refl_pdf;
         }
         if p.w_opaque > 0.0 && p.spec_f90 > 0.0 {
             f += p.w_opaque * fresnel_schlick(p.spec_f0, p.spec_f90, v_h) * spec;
-            pdf += probs.y * refl_pdf;
+            pdf += probs.spec * refl_pdf;
+        }
+        if p.w_glass > 0.0 {
+            // min(F_r(n·wo), F_r(n·wi)): symmetric, the smooth limit F_r(n·wo) as α → 0, and
+            // never more than the F_r(n·wo) the transmission leaves over (see the header).
+            let fr = min(side.fr_glass, glass_reflectance(p, cos_i, side.outside));
+            f += vec3<f32>(p.w_glass * fr * spec);
+            pdf += probs.glass_r * refl_pdf;
         }
     }
     if p.w_opaque > 0.0 {
         let fd = max3(fresnel_schlick(p.spec_f0, p.spec_f90, v_h));
         f += p.w_opaque * (1.0 - fd) * p.base * INV_PI;
-        pdf += probs.z * cosine_hemisphere_pdf(cos_i);
+        pdf += probs.diffuse * cosine_hemisphere_pdf(cos_i);
     }
     return vec4<f32>(f, pdf);
 }
@@ -217,7 +270,7 @@ fn bsdf_eval(m: Material, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>, mode: u32)
 
 // Solid-angle pdf with which bsdf_sample produces wi through a non-delta lobe (lobe selection
 // probabilities included). Integrates over the sphere to 1 minus the delta lobes' selection
-// probability minus the mass of VNDF samples reflected below the horizon.
+// probabilities minus the mass of VNDF samples reflected below the horizon.
 fn bsdf_pdf(m: Material, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
     return bsdf_eval_pdf(m, n, wo, wi, BSDF_RADIANCE).a;
 }
@@ -226,48 +279,49 @@ fn bsdf_failed() -> BsdfSample {
     return BsdfSample(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, 0u);
 }
 
-// Samples wi for wo: u.z chooses a lobe by bsdf_lobe_probs, u.xy drive its warp (and u.x the
-// reflect/refract choice of glass, which is made with probability equal to the reflectance).
+// Samples wi for wo: u.z chooses a lobe by bsdf_lobe_probs (metal, specular, diffuse, glass
+// reflection, glass transmission, in that order along [0, 1)), u.xy drive its warp.
 fn bsdf_sample(m: Material, n: vec3<f32>, wo: vec3<f32>, u: vec3<f32>, mode: u32) -> BsdfSample {
     let p = bsdf_params(m);
-    let cos_o_signed = dot(n, wo);
-    if !(abs(cos_o_signed) >= BSDF_MIN_COS) {
+    if !(abs(dot(n, wo)) >= BSDF_MIN_COS) {
         return bsdf_failed();
     }
-    let outside = cos_o_signed >= 0.0;
-    let nf = select(-n, n, outside);
-    let cos_o = abs(cos_o_signed);
-    let probs = bsdf_lobe_probs(p, cos_o);
-    // Lobe choice; the last lobe with non-zero probability takes what rounding leaves over.
-    let c1 = probs.x;
-    let c2 = c1 + probs.y;
-    let c3 = c2 + probs.z;
-    var lobe = 3u;
-    if u.z < c1 {
-        lobe = 0u;
-    } else if u.z < c2 {
-        lobe = 1u;
-    } else if u.z < c3 || probs.w <= 0.0 {
-        lobe = 2u;
-    }
-    if lobe == 2u && probs.z <= 0.0 {
-        lobe = select(0u, 1u, probs.y > 0.0);
-    }
-    let mirror = 2.0 * cos_o * nf - wo;
-    var wi: vec3<f32>;
-    if lobe == 3u {
-        // Glass: a smooth interface (roughness treated as 0).
-        let fr = glass_reflectance(p, cos_o, outside);
-        if u.x < fr {
-            return BsdfSample(normalize(mirror), vec3<f32>(p.w_glass / probs.w), probs.w * fr,
-                BSDF_DELTA);
+    let side = bsdf_side(p, n, wo);
+    let nf = side.nf;
+    let cos_o = side.cos_o;
+    let probs = bsdf_lobe_probs(p, cos_o, side.fr_glass);
+    // Lobe choice: 0 metal, 1 specular, 2 diffuse, 3 glass reflection, 4 glass transmission.
+    // Rounding can leave u.z above the last cumulative sum: it then goes to the last lobe with
+    // non-zero probability.
+    let pr = array<f32, 5>(probs.metal, probs.spec, probs.diffuse, probs.glass_r, probs.glass_t);
+    var lobe = 0u;
+    var last_on = 0u;
+    var cdf = 0.0;
+    var found = false;
+    for (var k = 0u; k < 5u; k++) {
+        if pr[k] > 0.0 {
+            last_on = k;
+            cdf += pr[k];
+            if !found && u.z < cdf {
+                lobe = k;
+                found = true;
+            }
         }
+    }
+    if !found {
+        lobe = last_on;
+    }
+    let prob = pr[lobe];
+    let mirror = 2.0 * cos_o * nf - wo;
+    if lobe == 4u {
+        // Glass transmission: a smooth interface whatever the roughness (delta).
+        var wi: vec3<f32>;
         var scale = 1.0;
         if p.thin {
             wi = -wo;
         } else {
             // Snell: wi = −wo/η + (cos_o/η − cos_t) nf, η = η_t/η_i (pbrt-v4 Refract).
-            let eta = select(1.0 / p.ior, p.ior, outside);
+            let eta = select(1.0 / p.ior, p.ior, side.outside);
             let sin2_t = max(0.0, 1.0 - cos_o * cos_o) / (eta * eta);
             if sin2_t >= 1.0 {
                 return bsdf_failed();
@@ -278,26 +332,28 @@ fn bsdf_sample(m: Material, n: vec3<f32>, wo: vec3<f32>, u: vec3<f32>, mode: u32
                 scale = 1.0 / (eta * eta);
             }
         }
-        return BsdfSample(wi, p.w_glass * p.base * (scale / probs.w), probs.w * (1.0 - fr),
-            BSDF_DELTA | BSDF_TRANSMISSION);
+        // f·|cos| / prob = w_glass (1 − F_r) base scale / prob.
+        let weight = p.w_glass * (1.0 - side.fr_glass) * p.base * (scale / prob);
+        return BsdfSample(wi, weight, prob, BSDF_DELTA | BSDF_TRANSMISSION);
     }
-    if (lobe == 0u || lobe == 1u) && p.smooth {
-        // Perfect mirror.
+    if p.is_smooth && lobe != 2u {
+        // Perfect mirror of the metal, specular or glass lobe.
         var fr: vec3<f32>;
         var w: f32;
-        var prob: f32;
         if lobe == 0u {
             fr = fresnel_schlick(p.base, 1.0, cos_o);
             w = p.w_metal;
-            prob = probs.x;
-        } else {
+        } else if lobe == 1u {
             fr = fresnel_schlick(p.spec_f0, p.spec_f90, cos_o);
             w = p.w_opaque;
-            prob = probs.y;
+        } else {
+            fr = vec3<f32>(side.fr_glass);
+            w = p.w_glass;
         }
         return BsdfSample(normalize(mirror), w * fr / prob, prob, BSDF_DELTA);
     }
     let frame = frame_from_normal(nf);
+    var wi: vec3<f32>;
     if lobe == 2u {
         wi = to_world(frame, sample_cosine_hemisphere(u.xy));
     } else {
@@ -326,7 +382,7 @@ fn bsdf_sample(m: Material, n: vec3<f32>, wo: vec3<f32>, u: vec3<f32>, mode: u32
 // True if the material has at least one non-delta lobe.
 fn bsdf_has_non_delta(m: Material) -> bool {
     let p = bsdf_params(m);
-    return (p.w_metal > 0.0 && !p.smooth) || p.w_opaque > 0.0;
+    return has_ggx(p) || p.w_opaque > 0.0;
 }
 
 // Every lobe that is on is a delta lobe (mirror metal, smooth glass with transmission 1, ...):
@@ -335,9 +391,10 @@ fn bsdf_is_delta(m: Material) -> bool {
     return !bsdf_has_non_delta(m);
 }
 
-// At least one lobe that is on is a delta lobe.
+// At least one lobe that is on is a delta lobe (a mirror, or any glass: its transmission is
+// always delta).
 fn bsdf_has_delta(m: Material) -> bool {
     let p = bsdf_params(m);
-    return (p.smooth && (p.w_metal > 0.0 || (p.w_opaque > 0.0 && p.spec_f90 > 0.0)))
+    return (p.is_smooth && (p.w_metal > 0.0 || (p.w_opaque > 0.0 && p.spec_f90 > 0.0)))
         || p.w_glass > 0.0;
 }

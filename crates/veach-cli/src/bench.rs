@@ -25,7 +25,10 @@ pub struct BenchArgs {
 struct Lcg(u64);
 impl Lcg {
     fn f(&mut self) -> f32 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((self.0 >> 40) as f32) / (1u64 << 24) as f32
     }
     fn sphere(&mut self) -> Vec3 {
@@ -59,7 +62,12 @@ fn camera_rays(side: usize) -> Vec<GpuRay> {
         for x in 0..side {
             let sx = ((x as f32 + 0.5) / side as f32 * 2.0 - 1.0) * tan;
             let sy = (1.0 - (y as f32 + 0.5) / side as f32 * 2.0) * tan;
-            rays.push(GpuRay::new(eye, (fwd + right * sx + up * sy).normalize(), 0.0, f32::MAX));
+            rays.push(GpuRay::new(
+                eye,
+                (fwd + right * sx + up * sy).normalize(),
+                0.0,
+                f32::MAX,
+            ));
         }
     }
     rays
@@ -74,7 +82,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let ctx = GpuContext::new()?;
     println!("adapter: {}", ctx.adapter_summary());
     let caster = RayCaster::new(&ctx)?;
-    let sizes: &[usize] = if args.quick { &[10_000, 100_000] } else { &[10_000, 100_000, 1_000_000, 4_000_000] };
+    let sizes: &[usize] = if args.quick {
+        &[10_000, 100_000]
+    } else {
+        &[10_000, 100_000, 1_000_000, 4_000_000]
+    };
     let runs = if args.quick { 3 } else { 5 };
     let n_rays = if args.quick { 1 << 18 } else { 1 << 20 };
     let side = if args.quick { 512 } else { 1024 };
@@ -82,7 +94,15 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let coherent = camera_rays(side);
     println!(
         "{:>10} {:>9} {:>6} {:>8} {:>10} | Mrays/s (wall, median of {runs}) {:>10} {:>10} {:>10} {:>10}",
-        "triangles", "nodes", "depth", "SAH", "build ms", "incoh-CH", "incoh-AH", "coh-CH", "coh-AH"
+        "triangles",
+        "nodes",
+        "depth",
+        "SAH",
+        "build ms",
+        "incoh-CH",
+        "incoh-AH",
+        "coh-CH",
+        "coh-AH"
     );
     let mut rows = Vec::new();
     for &target in sizes {
@@ -118,12 +138,22 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         ] {
             let batch = caster.upload(kind, rays)?;
             caster.run(&buffers, &batch, 1)?; // warm-up
-            let times: Vec<f64> = (0..runs).map(|_| caster.run(&buffers, &batch, 1)).collect::<Result<_, _>>()?;
+            let times: Vec<f64> = (0..runs)
+                .map(|_| caster.run(&buffers, &batch, 1))
+                .collect::<Result<_, _>>()?;
             rates.push(rays.len() as f64 / median(times) / 1e6);
         }
         println!(
             "{:>10} {:>9} {:>6} {:>8.1} {:>10.1} | {:>42.2} {:>10.2} {:>10.2} {:>10.2}",
-            scene.triangles.len(), stats.nodes, stats.depth, stats.sah_cost, build_ms, rates[0], rates[1], rates[2], rates[3]
+            scene.triangles.len(),
+            stats.nodes,
+            stats.depth,
+            stats.sah_cost,
+            build_ms,
+            rates[0],
+            rates[1],
+            rates[2],
+            rates[3]
         );
         rows.push(json!({
             "triangles": scene.triangles.len(),

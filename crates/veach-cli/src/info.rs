@@ -14,19 +14,47 @@ pub fn run(scene: Option<&Path>) -> Result<()> {
     println!("driver:    {} {}", i.driver, i.driver_info);
     let l = &ctx.limits;
     println!("limits:");
-    println!("  max_storage_buffer_binding_size   {}", l.max_storage_buffer_binding_size);
+    println!(
+        "  max_storage_buffer_binding_size   {}",
+        l.max_storage_buffer_binding_size
+    );
     println!("  max_buffer_size                   {}", l.max_buffer_size);
-    println!("  max_storage_buffers_per_stage     {}", l.max_storage_buffers_per_shader_stage);
-    println!("  max_compute_workgroups_per_dim    {}", l.max_compute_workgroups_per_dimension);
-    println!("  max_compute_invocations_per_wg    {}", l.max_compute_invocations_per_workgroup);
-    println!("  max_compute_workgroup_size_x      {}", l.max_compute_workgroup_size_x);
+    println!(
+        "  max_storage_buffers_per_stage     {}",
+        l.max_storage_buffers_per_shader_stage
+    );
+    println!(
+        "  max_compute_workgroups_per_dim    {}",
+        l.max_compute_workgroups_per_dimension
+    );
+    println!(
+        "  max_compute_invocations_per_wg    {}",
+        l.max_compute_invocations_per_workgroup
+    );
+    println!(
+        "  max_compute_workgroup_size_x      {}",
+        l.max_compute_workgroup_size_x
+    );
     println!("features used:");
     for (name, f) in [
-        ("SHADER_FLOAT32_ATOMIC", wgpu::Features::SHADER_FLOAT32_ATOMIC),
+        (
+            "SHADER_FLOAT32_ATOMIC",
+            wgpu::Features::SHADER_FLOAT32_ATOMIC,
+        ),
         ("TIMESTAMP_QUERY", wgpu::Features::TIMESTAMP_QUERY),
-        ("TIMESTAMP_QUERY_INSIDE_ENCODERS", wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS),
+        (
+            "TIMESTAMP_QUERY_INSIDE_ENCODERS",
+            wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS,
+        ),
     ] {
-        println!("  {name:<32}  {}", if ctx.features.contains(f) { "yes" } else { "no" });
+        println!(
+            "  {name:<32}  {}",
+            if ctx.features.contains(f) {
+                "yes"
+            } else {
+                "no"
+            }
+        );
     }
     let Some(path) = scene else {
         return Ok(());
@@ -34,14 +62,22 @@ pub fn run(scene: Option<&Path>) -> Result<()> {
     let scene = Scene::from_gltf(path)?;
     println!("scene:     {}", path.display());
     println!("  triangles              {}", scene.triangles.len());
-    println!("  degenerate dropped     {}", scene.stats.degenerate_triangles);
+    println!(
+        "  degenerate dropped     {}",
+        scene.stats.degenerate_triangles
+    );
     println!("  vertices               {}", scene.positions.len());
     println!("  mesh instances         {}", scene.stats.mesh_instances);
     println!("  materials              {}", scene.materials.len());
     let emissive = scene.emissive_triangles();
     println!("  emissive triangles     {}", emissive.len());
     println!("  punctual lights        {}", scene.lights.len());
-    println!("  camera                 {:?} at {:.3}, yfov {:.1}°", scene.camera.source, scene.camera.position(), scene.camera.yfov.to_degrees());
+    println!(
+        "  camera                 {:?} at {:.3}, yfov {:.1}°",
+        scene.camera.source,
+        scene.camera.position(),
+        scene.camera.yfov.to_degrees()
+    );
     for w in &scene.stats.warnings {
         println!("  warning: {w}");
     }

@@ -1,19 +1,27 @@
 //! `veach`: render glTF scenes with path tracing and its bidirectional relatives on the GPU.
 //!
-//! Subcommands: `info` (adapter, limits, scene and BVH statistics) and `bench` (BVH build and
-//! ray throughput).
+//! Subcommands: `render`, `info` (adapter, limits, scene and BVH statistics) and `bench` (BVH
+//! build and ray throughput).
 
 mod bench;
 mod info;
+mod render;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
 /// The path to the built-in default scene (the Cornell box shipped in `assets/scenes/`).
-pub const DEFAULT_SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/scenes/cornell-box.gltf");
+pub const DEFAULT_SCENE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../assets/scenes/cornell-box.gltf"
+);
 
 #[derive(Parser)]
-#[command(name = "veach", version, about = "Bidirectional path tracing of glTF scenes on the GPU")]
+#[command(
+    name = "veach",
+    version,
+    about = "Bidirectional path tracing of glTF scenes on the GPU"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -27,6 +35,8 @@ enum Command {
         /// A .gltf or .glb file.
         scene: Option<PathBuf>,
     },
+    /// Render a scene to an image.
+    Render(render::RenderArgs),
     /// Measure BVH build time and ray throughput on procedural scenes.
     Bench(bench::BenchArgs),
 }
@@ -37,6 +47,7 @@ fn main() {
     let result = match cli.command {
         Command::Info { scene } => info::run(scene.as_deref()),
         Command::Bench(args) => bench::run(&args),
+        Command::Render(args) => render::run(&args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

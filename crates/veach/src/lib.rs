@@ -3,10 +3,15 @@
 
 pub mod bvh;
 pub mod error;
+pub mod film;
 pub mod gpu;
+pub mod image;
+pub mod integrators;
 pub mod scene;
 pub mod shader;
 
 pub use error::{Error, Result};
 pub use gpu::{ContextOptions, GpuContext};
+pub use image::Image;
+pub use integrators::{Method, Progress, RenderConfig, RenderOutput, RenderStats, Renderer};
 pub use scene::{Camera, Material, PunctualLight, Scene};

@@ -21,14 +21,30 @@ pub const MODULES: &[(&str, &str)] = embed!(
         "rng",
         "material",
         "sampling",
-        "bsdf"
+        "bsdf",
+        "frame",
+        "path",
+        "lights",
+        "queue"
     ]
 );
 
 /// Kernels (one compute entry point `main` each), by name.
 pub const KERNELS: &[(&str, &str)] = embed!(
     "kernels",
-    ["cast_closest", "cast_any", "test_spawn", "test_bsdf"]
+    [
+        "cast_closest",
+        "cast_any",
+        "test_spawn",
+        "test_bsdf",
+        "camera_generate",
+        "queue_setup_extend",
+        "extend",
+        "pt_shade",
+        "queue_setup_shadow",
+        "shadow",
+        "accumulate"
+    ]
 );
 
 /// Assembles kernel `name` with its imports resolved.

@@ -174,6 +174,95 @@ impl From<&crate::scene::Material> for GpuMaterial {
     }
 }
 
+/// Light kinds of [`GpuLight::kind`].
+pub mod light_kind {
+    /// An emissive triangle.
+    pub const TRIANGLE: u32 = 0;
+    /// A point light.
+    pub const POINT: u32 = 1;
+    /// A spot light.
+    pub const SPOT: u32 = 2;
+    /// A directional light.
+    pub const DIRECTIONAL: u32 = 3;
+}
+
+/// A light (WGSL `Light` in `shaders/shared/lights.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuLight {
+    /// One of [`light_kind`].
+    pub kind: u32,
+    /// For triangles, the triangle index.
+    pub triangle: u32,
+    /// Probability of choosing this light (by power).
+    pub pick_pdf: f32,
+    /// Triangle area, or for directional lights the radius of the scene's bounding sphere.
+    pub area: f32,
+    /// Position (point, spot) or the bounding sphere's centre (directional); w unused.
+    pub position: [f32; 4],
+    /// Unit direction the light points / travels along (spot, directional); w = cos of the
+    /// outer cone angle (spot).
+    pub direction: [f32; 4],
+    /// Radiance (triangle), intensity (point, spot) or irradiance (directional); w = cos of the
+    /// inner cone angle (spot) or 1 if double-sided (triangle).
+    pub emission: [f32; 4],
+}
+
+/// Per-frame parameters of the integrators (WGSL `Frame` in `shaders/shared/frame.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuFrame {
+    /// Camera-to-world matrix, column-major.
+    pub world_from_camera: [[f32; 4]; 4],
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// First pixel of this sub-pass (row-major index).
+    pub pixel_offset: u32,
+    /// Paths in this sub-pass.
+    pub path_count: u32,
+    /// Sample pass index.
+    pub pass_index: u32,
+    /// Seed of the render.
+    pub seed: u32,
+    /// Maximum path length in edges.
+    pub max_depth: u32,
+    /// Number of lights.
+    pub light_count: u32,
+    /// tan(yfov / 2).
+    pub tan_half_fov: f32,
+    /// width / height.
+    pub aspect: f32,
+    /// Unused.
+    pub pad0: u32,
+    /// Unused.
+    pub pad1: u32,
+}
+
+/// The state of one path in flight (WGSL `PathState` in `shaders/shared/path.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuPathState {
+    /// rgb = path throughput, w = solid-angle pdf of the last BSDF sample (for MIS).
+    pub throughput: [f32; 4],
+    /// rgb = radiance gathered so far, w unused.
+    pub radiance: [f32; 4],
+    /// (pixel index, bounce, flags, rng state).
+    pub info: [u32; 4],
+}
+
+/// A queued shadow ray (WGSL `ShadowRay`): the unoccluded contribution is added to the
+/// path's radiance if nothing blocks the ray.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuShadowRay {
+    /// The ray.
+    pub ray: GpuRay,
+    /// rgb = contribution, w = path index (u32 bits).
+    pub contribution: [f32; 4],
+}
+
 /// A struct's size and field offsets as Rust lays it out.
 #[derive(Clone, Debug)]
 pub struct StructLayout {

@@ -7,7 +7,7 @@ pub mod scene_buffers;
 
 pub use context::{ContextOptions, GpuContext};
 pub use raycast::RayCaster;
-pub use scene_buffers::SceneBuffers;
+pub use scene_buffers::{LightTable, SceneBuffers, SceneFeatures};
 
 use crate::error::Result;
 use wgpu::util::DeviceExt;
@@ -76,6 +76,16 @@ pub(crate) fn kernel_pipeline(
     name: &str,
     layouts: &[&wgpu::BindGroupLayout],
 ) -> Result<wgpu::ComputePipeline> {
+    kernel_pipeline_with(ctx, name, layouts, &[])
+}
+
+/// [`kernel_pipeline`] with values for the kernel's pipeline-overridable constants.
+pub(crate) fn kernel_pipeline_with(
+    ctx: &GpuContext,
+    name: &str,
+    layouts: &[&wgpu::BindGroupLayout],
+    constants: &[(&str, f64)],
+) -> Result<wgpu::ComputePipeline> {
     let source = crate::shader::kernel_source(name)?;
     crate::shader::validate(name, &source)?;
     ctx.scoped(|| {
@@ -100,7 +110,10 @@ pub(crate) fn kernel_pipeline(
                 layout: Some(&layout),
                 module: &module,
                 entry_point: Some("main"),
-                compilation_options: Default::default(),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants,
+                    zero_initialize_workgroup_memory: true,
+                },
                 cache: None,
             })
     })

@@ -1,14 +1,16 @@
 //! The scene on the GPU: one upload, one bind group (group 0) shared by all kernels.
 
-use super::layout::GpuMaterial;
+use super::layout::{GpuLight, GpuMaterial, light_kind};
 use super::{GpuContext, storage_buffer, storage_entry};
 use crate::bvh::{Bvh, BvhStats};
 use crate::error::Result;
+use crate::scene::PunctualLight;
 use crate::scene::Scene;
 
 /// GPU buffers of a scene's geometry and BVH, and the bind group (group 0) over them:
 /// binding 0 BVH nodes, 1 leaf-ordered triangles, 2 per-triangle (i0, i1, i2, material),
-/// 3 vertex positions, 4 vertex normals, 5 materials.
+/// 3 vertex positions, 4 vertex normals, 5 materials, 6 lights, 7 the lights' pick CDF,
+/// 8 per-triangle light index.
 pub struct SceneBuffers {
     /// BVH nodes.
     pub nodes: wgpu::Buffer,
@@ -22,6 +24,12 @@ pub struct SceneBuffers {
     pub normals: wgpu::Buffer,
     /// Materials.
     pub materials: wgpu::Buffer,
+    /// Lights.
+    pub lights: wgpu::Buffer,
+    /// Number of lights.
+    pub light_count: u32,
+    /// What the scene holds, for kernel specialisation.
+    pub features: SceneFeatures,
     /// Layout of group 0.
     pub layout: wgpu::BindGroupLayout,
     /// Group 0.
@@ -38,7 +46,7 @@ impl SceneBuffers {
         ctx.device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("scene"),
-                entries: &(0..6).map(|b| storage_entry(b, true)).collect::<Vec<_>>(),
+                entries: &(0..9).map(|b| storage_entry(b, true)).collect::<Vec<_>>(),
             })
     }
 
@@ -78,6 +86,10 @@ impl SceneBuffers {
         let gpu_materials: Vec<GpuMaterial> =
             scene.materials.iter().map(GpuMaterial::from).collect();
         let materials = storage_buffer(ctx, "materials", &gpu_materials)?;
+        let table = LightTable::new(scene);
+        let lights = storage_buffer(ctx, "lights", &table.lights)?;
+        let light_cdf = storage_buffer(ctx, "light CDF", &table.cdf)?;
+        let triangle_lights = storage_buffer(ctx, "triangle lights", &table.triangle_lights)?;
         let all = [
             &nodes,
             &triangles,
@@ -85,6 +97,9 @@ impl SceneBuffers {
             &positions_buf,
             &normals_buf,
             &materials,
+            &lights,
+            &light_cdf,
+            &triangle_lights,
         ];
         let bytes = all.iter().map(|b| b.size()).sum();
         let layout = Self::bind_group_layout(ctx);
@@ -109,10 +124,160 @@ impl SceneBuffers {
             positions: positions_buf,
             normals: normals_buf,
             materials,
+            lights,
+            light_count: table.lights.len() as u32,
+            features: SceneFeatures::of(scene),
             layout,
             bind_group,
             bvh_stats: bvh.stats,
             bytes,
         })
+    }
+}
+
+/// What a scene holds that kernels can be specialised on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SceneFeatures {
+    /// Some material transmits (glass).
+    pub transmission: bool,
+    /// There are punctual (delta) lights.
+    pub punctual_lights: bool,
+}
+
+impl SceneFeatures {
+    /// The features of `scene`.
+    pub fn of(scene: &Scene) -> Self {
+        SceneFeatures {
+            transmission: scene.materials.iter().any(|m| m.is_transmissive()),
+            punctual_lights: !scene.lights.is_empty(),
+        }
+    }
+}
+
+/// The lights of a scene as uploaded: one table of emissive triangles and punctual lights
+/// with pick probabilities proportional to their power, the CDF over it, and each
+/// triangle's light index.
+pub struct LightTable {
+    /// Lights.
+    pub lights: Vec<GpuLight>,
+    /// Inclusive prefix sums of the pick probabilities.
+    pub cdf: Vec<f32>,
+    /// Per triangle, its light index or `u32::MAX`.
+    pub triangle_lights: Vec<u32>,
+    /// Total emitted power (mean over RGB), in watts.
+    pub total_power: f64,
+}
+
+fn mean(v: glam::Vec3) -> f32 {
+    (v.x + v.y + v.z) / 3.0
+}
+
+impl LightTable {
+    /// Builds the table. Power per light (mean over RGB): triangles Le·A·π (×2 double-sided),
+    /// point lights 4π·I, spot lights 2π(1 − (cos θi + cos θo)/2)·I, directional lights
+    /// π r²·E with r the scene's bounding radius.
+    pub fn new(scene: &Scene) -> Self {
+        let (lo, hi) = scene
+            .bounds()
+            .unwrap_or((glam::Vec3::ZERO, glam::Vec3::ZERO));
+        let center = (lo + hi) * 0.5;
+        let radius = ((hi - lo).length() * 0.5).max(1e-3);
+        let mut lights = Vec::new();
+        let mut power = Vec::new();
+        let mut triangle_lights = vec![u32::MAX; scene.triangles.len()];
+        for e in scene.emissive_triangles() {
+            let m = &scene.materials[scene.triangle_materials[e.triangle as usize] as usize];
+            let le = m.emission();
+            triangle_lights[e.triangle as usize] = lights.len() as u32;
+            lights.push(GpuLight {
+                kind: light_kind::TRIANGLE,
+                triangle: e.triangle,
+                pick_pdf: 0.0,
+                area: e.area,
+                position: [0.0; 4],
+                direction: [0.0; 4],
+                emission: [le.x, le.y, le.z, if m.double_sided { 1.0 } else { 0.0 }],
+            });
+            power.push(f64::from(mean(e.power)));
+        }
+        for l in &scene.lights {
+            let (gpu, p) = match *l {
+                PunctualLight::Point {
+                    position,
+                    intensity,
+                } => (
+                    GpuLight {
+                        kind: light_kind::POINT,
+                        triangle: 0,
+                        pick_pdf: 0.0,
+                        area: 0.0,
+                        position: [position.x, position.y, position.z, 1.0],
+                        direction: [0.0; 4],
+                        emission: [intensity.x, intensity.y, intensity.z, 0.0],
+                    },
+                    4.0 * std::f32::consts::PI * mean(intensity),
+                ),
+                PunctualLight::Spot {
+                    position,
+                    direction,
+                    intensity,
+                    inner_cone,
+                    outer_cone,
+                } => {
+                    let (ci, co) = (inner_cone.cos(), outer_cone.cos());
+                    (
+                        GpuLight {
+                            kind: light_kind::SPOT,
+                            triangle: 0,
+                            pick_pdf: 0.0,
+                            area: 0.0,
+                            position: [position.x, position.y, position.z, 1.0],
+                            direction: [direction.x, direction.y, direction.z, co],
+                            emission: [intensity.x, intensity.y, intensity.z, ci],
+                        },
+                        std::f32::consts::TAU * (1.0 - 0.5 * (ci + co)) * mean(intensity),
+                    )
+                }
+                PunctualLight::Directional {
+                    direction,
+                    irradiance,
+                } => (
+                    GpuLight {
+                        kind: light_kind::DIRECTIONAL,
+                        triangle: 0,
+                        pick_pdf: 0.0,
+                        area: radius,
+                        position: [center.x, center.y, center.z, 1.0],
+                        direction: [direction.x, direction.y, direction.z, 0.0],
+                        emission: [irradiance.x, irradiance.y, irradiance.z, 0.0],
+                    },
+                    std::f32::consts::PI * radius * radius * mean(irradiance),
+                ),
+            };
+            lights.push(gpu);
+            power.push(f64::from(p.max(0.0)));
+        }
+        let total: f64 = power.iter().sum();
+        let mut cdf = Vec::with_capacity(lights.len());
+        let mut acc = 0.0f64;
+        for (l, p) in lights.iter_mut().zip(&power) {
+            let pdf = if total > 0.0 {
+                p / total
+            } else {
+                1.0 / power.len() as f64
+            };
+            l.pick_pdf = pdf as f32;
+            acc += pdf;
+            cdf.push(acc as f32);
+        }
+        if let Some(last) = cdf.last_mut() {
+            *last = 1.0;
+        }
+        LightTable {
+            lights,
+            cdf,
+            triangle_lights,
+            total_power: total,
+        }
     }
 }

@@ -1,0 +1,188 @@
+//! `veach render`.
+
+use anyhow::{Context, Result, bail};
+use serde_json::json;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+use veach::gpu::GpuContext;
+use veach::{Method, RenderConfig, Renderer, Scene};
+
+#[derive(clap::Args)]
+pub struct RenderArgs {
+    /// A .gltf or .glb file; without it, the built-in default scene (the Cornell box).
+    scene: Option<PathBuf>,
+    /// Output image: .exr (linear f32 RGB) or .png (exposure, sRGB).
+    #[arg(short, long, default_value = "render.png")]
+    output: PathBuf,
+    /// Rendering method: pt.
+    #[arg(long, default_value = "pt")]
+    method: Method,
+    /// Samples per pixel.
+    #[arg(long, conflicts_with = "time")]
+    spp: Option<u32>,
+    /// Render for this many seconds instead of a fixed number of samples.
+    #[arg(long)]
+    time: Option<f64>,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 512)]
+    width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 512)]
+    height: u32,
+    /// Maximum path length in edges (direct light is 2).
+    #[arg(long, default_value_t = 10)]
+    max_depth: u32,
+    /// Random seed (the same seed gives the same image on the same adapter).
+    #[arg(long, default_value_t = 0)]
+    seed: u32,
+    /// Exposure multiplier for PNG output.
+    #[arg(long, default_value_t = 1.0)]
+    exposure: f32,
+    /// Write render statistics as JSON to this file.
+    #[arg(long)]
+    stats: Option<PathBuf>,
+}
+
+/// Fails early (before rendering) if `path` cannot be written.
+fn check_writable(path: &Path, what: &str) -> Result<()> {
+    std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .with_context(|| format!("cannot write the {what} {}", path.display()))?;
+    Ok(())
+}
+
+pub fn run(args: &RenderArgs) -> Result<()> {
+    let ext = args
+        .output
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if !matches!(ext.as_deref(), Some("exr" | "png")) {
+        bail!(
+            "output {}: use a .exr or .png file name",
+            args.output.display()
+        );
+    }
+    let spp = match (args.spp, args.time) {
+        (Some(s), _) => s,
+        (None, Some(_)) => 0,
+        (None, None) => 64,
+    };
+    if let Some(t) = args.time
+        && !(t.is_finite() && t > 0.0)
+    {
+        bail!("--time {t}: must be a positive number of seconds");
+    }
+    let config = RenderConfig {
+        method: args.method,
+        width: args.width,
+        height: args.height,
+        spp,
+        time_budget: args.time.map(Duration::from_secs_f64),
+        max_depth: args.max_depth,
+        seed: args.seed,
+        max_paths_in_flight: None,
+    };
+    let path = args
+        .scene
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(crate::DEFAULT_SCENE));
+    let existed = args.output.exists();
+    check_writable(&args.output, "output image")?;
+    if let Some(s) = &args.stats {
+        check_writable(s, "stats file")?;
+    }
+    let result = render(args, &config, &path);
+    if result.is_err() && !existed {
+        let _ = std::fs::remove_file(&args.output);
+    }
+    result
+}
+
+fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
+    let scene = Scene::from_gltf(path)?;
+    for w in &scene.stats.warnings {
+        eprintln!("warning: {w}");
+    }
+    if scene.emissive_triangles().is_empty() && scene.lights.is_empty() {
+        eprintln!(
+            "warning: {} has no emitters (no emissive material, no punctual light): the image will be black",
+            path.display()
+        );
+    }
+    let ctx = GpuContext::new()?;
+    log::info!("adapter: {}", ctx.adapter_summary());
+    let renderer = Renderer::new(&ctx, &scene)?;
+    let bar = if std::io::stderr().is_terminal() {
+        let b = match config.time_budget {
+            Some(t) => indicatif::ProgressBar::new(t.as_millis() as u64),
+            None => indicatif::ProgressBar::new(u64::from(config.spp)),
+        };
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} {msg} [{elapsed_precise}]",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        Some(b)
+    } else {
+        None
+    };
+    let out = renderer.render_with_progress(config, &mut |p| {
+        if let Some(b) = &bar {
+            if config.time_budget.is_some() {
+                b.set_position(p.elapsed.as_millis() as u64);
+                b.set_message(format!("{} spp", p.passes_done));
+            } else {
+                b.set_position(u64::from(p.passes_done));
+            }
+        }
+        true
+    })?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    out.film.mean.save(&args.output, args.exposure)?;
+    let s = &out.stats;
+    let rays = s.extension_rays + s.shadow_rays;
+    let nan_pixels = out.film.mean.non_finite_pixels();
+    eprintln!(
+        "{}: {}x{} {} spp, {} in {:.2} s ({:.2} M paths/s, {:.2} M rays/s)",
+        args.output.display(),
+        config.width,
+        config.height,
+        out.film.samples,
+        config.method,
+        s.wall_s,
+        s.paths as f64 / s.render_s.max(1e-9) / 1e6,
+        rays as f64 / s.render_s.max(1e-9) / 1e6
+    );
+    if let Some(stats_path) = &args.stats {
+        let j = json!({
+            "scene": path.display().to_string(),
+            "method": config.method.to_string(),
+            "width": config.width,
+            "height": config.height,
+            "spp": out.film.samples,
+            "max_depth": config.max_depth,
+            "seed": config.seed,
+            "wall_s": s.wall_s,
+            "render_s": s.render_s,
+            "paths": s.paths,
+            "paths_per_s": s.paths as f64 / s.render_s.max(1e-9),
+            "rays": { "extension": s.extension_rays, "shadow": s.shadow_rays, "total": rays },
+            "rays_per_s": rays as f64 / s.render_s.max(1e-9),
+            "nan_pixels": nan_pixels,
+            "nan_samples_discarded": s.nan_samples_discarded,
+            "russian_roulette_kills": s.russian_roulette_kills,
+            "cancelled": s.cancelled,
+            "adapter": renderer.context().adapter_summary(),
+        });
+        std::fs::write(stats_path, serde_json::to_string_pretty(&j)?)
+            .with_context(|| format!("writing {}", stats_path.display()))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,82 @@
+//! The film: per-pixel sums, sums of squares and sample counts on the GPU, read back as the
+//! mean image and the variance of each pixel's mean.
+
+use crate::error::Result;
+use crate::gpu::GpuContext;
+use crate::image::Image;
+
+/// Film buffers on the GPU.
+pub struct Film {
+    /// Width.
+    pub width: u32,
+    /// Height.
+    pub height: u32,
+    /// Per pixel: rgb sums, w = sample count.
+    pub sum: wgpu::Buffer,
+    /// Per pixel: rgb sums of squares.
+    pub sq: wgpu::Buffer,
+}
+
+/// The film read back: the estimate and its per-pixel variance.
+#[derive(Clone, Debug)]
+pub struct FilmImage {
+    /// Mean of each pixel's samples.
+    pub mean: Image,
+    /// Estimated variance of each pixel's mean: the sample variance over n − 1, divided by n.
+    pub variance: Image,
+    /// Samples per pixel (of the first pixel; all pixels receive the same number).
+    pub samples: u32,
+}
+
+impl Film {
+    /// A zeroed film of `width` × `height`.
+    pub fn new(ctx: &GpuContext, width: u32, height: u32) -> Result<Self> {
+        let bytes = u64::from(width) * u64::from(height) * 16;
+        ctx.check_binding("film", bytes)?;
+        let make = |label| {
+            ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: bytes.max(16),
+                usage: wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        };
+        let (sum, sq) = ctx.scoped(|| (make("film sum"), make("film squares")))?;
+        Ok(Film {
+            width,
+            height,
+            sum,
+            sq,
+        })
+    }
+
+    /// Reads the film back.
+    pub fn read(&self, ctx: &GpuContext) -> Result<FilmImage> {
+        let sum: Vec<[f32; 4]> = ctx.read_buffer(&self.sum)?;
+        let sq: Vec<[f32; 4]> = ctx.read_buffer(&self.sq)?;
+        let n = (self.width * self.height) as usize;
+        let mut mean = Image::new(self.width, self.height);
+        let mut variance = Image::new(self.width, self.height);
+        for i in 0..n {
+            let count = f64::from(sum[i][3]);
+            for c in 0..3 {
+                if count > 0.0 {
+                    let m = f64::from(sum[i][c]) / count;
+                    mean.pixels[i][c] = m as f32;
+                    if count > 1.0 {
+                        let var =
+                            (f64::from(sq[i][c]) / count - m * m).max(0.0) * count / (count - 1.0);
+                        variance.pixels[i][c] = (var / count) as f32;
+                    }
+                }
+            }
+        }
+        Ok(FilmImage {
+            mean,
+            variance,
+            samples: sum.first().map(|s| s[3] as u32).unwrap_or(0),
+        })
+    }
+}

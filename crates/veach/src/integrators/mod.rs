@@ -1,0 +1,205 @@
+//! Rendering methods. Each is a set of techniques built from the same wavefront stages
+//! (DESIGN.md §1, §4): start subpaths, extend them, connect them.
+//!
+//! - [`Method::Pt`]: path tracing — camera subpaths with emission hits (s = 0) and next-event
+//!   estimation (s = 1), combined by MIS (power heuristic).
+
+mod pt;
+
+use crate::error::{Error, Result};
+use crate::film::{Film, FilmImage};
+use crate::gpu::{GpuContext, SceneBuffers};
+use crate::scene::{Camera, Scene};
+use std::time::{Duration, Instant};
+
+/// A rendering method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// Path tracing with next-event estimation and MIS.
+    Pt,
+}
+
+impl std::str::FromStr for Method {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "pt" => Ok(Method::Pt),
+            other => Err(Error::InvalidConfig(format!(
+                "unknown method {other:?}: the methods are pt"
+            ))),
+        }
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Method::Pt => "pt",
+        })
+    }
+}
+
+/// What to render.
+#[derive(Clone, Debug)]
+pub struct RenderConfig {
+    /// The method.
+    pub method: Method,
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Samples per pixel (an upper bound when `time_budget` is set).
+    pub spp: u32,
+    /// Stop after this much wall-clock time (checked between submissions).
+    pub time_budget: Option<Duration>,
+    /// Maximum path length in edges (direct light is 2).
+    pub max_depth: u32,
+    /// Seed: the same seed gives the same image, bit for bit, on the same adapter.
+    pub seed: u32,
+    /// Paths in flight per submission; `None` picks it from the adapter's limits (at most 2^20).
+    pub max_paths_in_flight: Option<u32>,
+}
+
+impl Default for RenderConfig {
+    fn default() -> Self {
+        RenderConfig {
+            method: Method::Pt,
+            width: 256,
+            height: 256,
+            spp: 16,
+            time_budget: None,
+            max_depth: 10,
+            seed: 0,
+            max_paths_in_flight: None,
+        }
+    }
+}
+
+impl RenderConfig {
+    fn validate(&self) -> Result<()> {
+        if self.width == 0 || self.height == 0 {
+            return Err(Error::InvalidConfig(format!(
+                "image size {}x{}: width and height must be at least 1",
+                self.width, self.height
+            )));
+        }
+        if u64::from(self.width) * u64::from(self.height) > u64::from(u32::MAX / 2) {
+            return Err(Error::InvalidConfig(format!(
+                "image size {}x{} is too large",
+                self.width, self.height
+            )));
+        }
+        if self.max_depth == 0 {
+            return Err(Error::InvalidConfig("max depth must be at least 1".into()));
+        }
+        if self.spp == 0 && self.time_budget.is_none() {
+            return Err(Error::InvalidConfig("spp must be at least 1".into()));
+        }
+        Ok(())
+    }
+}
+
+/// Progress of a render, passed to the progress callback between submissions.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress {
+    /// Sample passes completed.
+    pub passes_done: u32,
+    /// Passes planned (`spp`), or `u32::MAX` for a time budget without a pass limit.
+    pub passes_total: u32,
+    /// Wall-clock time so far.
+    pub elapsed: Duration,
+}
+
+/// Counts and timings of a render.
+#[derive(Clone, Debug, Default)]
+pub struct RenderStats {
+    /// Wall-clock seconds of the whole render call.
+    pub wall_s: f64,
+    /// Seconds from submission to completion of the GPU work, summed over submissions.
+    pub render_s: f64,
+    /// Camera paths traced.
+    pub paths: u64,
+    /// Extension (closest-hit) rays traced.
+    pub extension_rays: u64,
+    /// Shadow (any-hit) rays traced.
+    pub shadow_rays: u64,
+    /// Samples with a NaN/Inf component discarded before reaching the film.
+    pub nan_samples_discarded: u64,
+    /// Paths ended by Russian roulette.
+    pub russian_roulette_kills: u64,
+    /// Whether the render was cancelled by the progress callback.
+    pub cancelled: bool,
+}
+
+/// The result of a render.
+#[derive(Clone, Debug)]
+pub struct RenderOutput {
+    /// The image and its per-pixel variance.
+    pub film: FilmImage,
+    /// Counts and timings.
+    pub stats: RenderStats,
+}
+
+/// A scene uploaded to a GPU with the pipelines to render it.
+pub struct Renderer {
+    ctx: GpuContext,
+    scene: SceneBuffers,
+    camera: Camera,
+    pt: pt::PathTracer,
+}
+
+impl Renderer {
+    /// Uploads `scene` (building its BVH) and creates the pipelines, specialised on what the
+    /// scene holds.
+    pub fn new(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
+        let buffers = SceneBuffers::new(ctx, scene)?;
+        let pt = pt::PathTracer::new(ctx, &buffers)?;
+        Ok(Renderer {
+            ctx: ctx.clone(),
+            scene: buffers,
+            camera: scene.camera,
+            pt,
+        })
+    }
+
+    /// The GPU context.
+    pub fn context(&self) -> &GpuContext {
+        &self.ctx
+    }
+
+    /// The uploaded scene.
+    pub fn scene_buffers(&self) -> &SceneBuffers {
+        &self.scene
+    }
+
+    /// Renders without progress reporting.
+    pub fn render(&self, config: &RenderConfig) -> Result<RenderOutput> {
+        self.render_with_progress(config, &mut |_| true)
+    }
+
+    /// Renders, calling `progress` between submissions; returning `false` from it cancels the
+    /// render, which then returns what it has (with `stats.cancelled` set).
+    pub fn render_with_progress(
+        &self,
+        config: &RenderConfig,
+        progress: &mut dyn FnMut(&Progress) -> bool,
+    ) -> Result<RenderOutput> {
+        config.validate()?;
+        let start = Instant::now();
+        let film = Film::new(&self.ctx, config.width, config.height)?;
+        let mut stats = match config.method {
+            Method::Pt => self.pt.render(
+                &self.ctx,
+                &self.scene,
+                &self.camera,
+                &film,
+                config,
+                start,
+                progress,
+            )?,
+        };
+        let film = film.read(&self.ctx)?;
+        stats.wall_s = start.elapsed().as_secs_f64();
+        Ok(RenderOutput { film, stats })
+    }
+}

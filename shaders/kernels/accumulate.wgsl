@@ -1,0 +1,24 @@
+// Film accumulation: adds each path's radiance to its pixel's sums (one path per pixel per
+// sub-pass, so no atomics). Samples with a NaN or Inf component (tested on the bit pattern)
+// are discarded — counted, and added as zero so the estimator stays a mean over all samples.
+// Dispatch: one invocation per path slot (frame.path_count), 2D grid of 64-wide workgroups.
+// Reads: paths. Writes: film_sum, film_sq, counters[COUNT_NAN].
+#import path
+#import math
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = grid_index(gid, groups);
+    if i >= frame.path_count {
+        return;
+    }
+    let st = paths[i];
+    var v = st.radiance.xyz;
+    if is_non_finite(v.x) || is_non_finite(v.y) || is_non_finite(v.z) {
+        atomicAdd(&counters[COUNT_NAN], 1u);
+        v = vec3<f32>(0.0);
+    }
+    let pixel = st.info.x;
+    film_sum[pixel] += vec4<f32>(v, 1.0);
+    film_sq[pixel] += vec4<f32>(v * v, 0.0);
+}

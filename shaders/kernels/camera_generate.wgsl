@@ -1,0 +1,27 @@
+// Starts camera subpaths: one primary ray per pixel of this sub-pass (pinhole, box filter,
+// uniform jitter in the pixel) and appends every path to the extension queue.
+// Dispatch: one invocation per path slot (frame.path_count), 2D grid of 64-wide workgroups.
+// Reads: frame. Writes: paths, path_rays, queue_next, counters[COUNT_NEXT].
+#import path
+#import rng
+#import math
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = grid_index(gid, groups);
+    if i == 0u {
+        atomicStore(&counters[COUNT_NEXT], frame.path_count);
+    }
+    if i >= frame.path_count {
+        return;
+    }
+    let pixel = frame.pixel_offset + i;
+    let x = pixel % frame.width;
+    let y = pixel / frame.width;
+    var rng = rng_new(pixel, frame.pass_index, frame.seed);
+    let jitter = rng_next_2d(&rng);
+    let dir = camera_ray_direction(vec2<f32>(f32(x), f32(y)) + jitter);
+    path_rays[i] = Ray(vec4<f32>(camera_position(), 0.0), vec4<f32>(dir, F32_MAX));
+    paths[i] = PathState(vec4<f32>(1.0, 1.0, 1.0, 0.0), vec4<f32>(0.0), vec4<u32>(pixel, 0u, 0u, rng.state));
+    queue_next[i] = i;
+}

@@ -1,0 +1,15 @@
+// Extension stage: the closest hit of every queued path's ray.
+// Dispatch: indirect, one invocation per entry of queue_cur (counters[COUNT_CUR]).
+// Reads: scene, queue_cur, path_rays. Writes: path_hits.
+#import path
+#import intersect
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let q = grid_index(gid, groups);
+    if q >= atomicLoad(&counters[COUNT_CUR]) {
+        return;
+    }
+    let p = queue_cur[q];
+    path_hits[p] = trace_closest(path_rays[p]);
+}

@@ -1,0 +1,19 @@
+// Shadow stage: every queued shadow ray that nothing blocks adds its contribution to its
+// path's radiance (a path queues at most one shadow ray per bounce, so no atomics are needed).
+// Dispatch: indirect, one invocation per entry of shadow_queue (counters[COUNT_SHADOW]).
+// Reads: scene, shadow_queue. Writes: paths[].radiance.
+#import path
+#import intersect
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let q = grid_index(gid, groups);
+    if q >= atomicLoad(&counters[COUNT_SHADOW]) {
+        return;
+    }
+    let s = shadow_queue[q];
+    if !trace_any(s.ray) {
+        let p = bitcast<u32>(s.contribution.w);
+        paths[p].radiance = vec4<f32>(paths[p].radiance.xyz + s.contribution.xyz, 0.0);
+    }
+}

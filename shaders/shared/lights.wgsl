@@ -1,0 +1,151 @@
+// Lights (bind group 0, bindings 6-8): emissive triangles and KHR_lights_punctual lights in one
+// table, chosen by power through a CDF; a triangle light's point is uniform by area.
+// Mirrors GpuLight in crates/veach/src/gpu/layout.rs.
+#import scene
+#import sampling
+#import math
+
+const LIGHT_TRIANGLE: u32 = 0u;
+const LIGHT_POINT: u32 = 1u;
+const LIGHT_SPOT: u32 = 2u;
+const LIGHT_DIRECTIONAL: u32 = 3u;
+const NO_LIGHT: u32 = 0xffffffffu;
+
+struct Light {
+    kind: u32,
+    triangle: u32,
+    pick_pdf: f32,
+    // Triangle area; for directional lights the scene's bounding radius.
+    area: f32,
+    position: vec4<f32>,
+    // Spot/directional direction; w = cos(outer cone) for spots.
+    direction: vec4<f32>,
+    // Radiance / intensity / irradiance; w = cos(inner cone) for spots, double-sided flag for
+    // triangles.
+    emission: vec4<f32>,
+}
+
+@group(0) @binding(6) var<storage, read> lights: array<Light>;
+// Inclusive prefix sums of pick_pdf (the last entry is 1).
+@group(0) @binding(7) var<storage, read> light_cdf: array<f32>;
+// Per triangle: its index in `lights`, or NO_LIGHT.
+@group(0) @binding(8) var<storage, read> triangle_lights: array<u32>;
+
+// The light whose CDF interval contains u (binary search for the first cdf > u).
+fn pick_light(u: f32, count: u32) -> u32 {
+    var lo = 0u;
+    var hi = count - 1u;
+    while lo < hi {
+        let mid = (lo + hi) / 2u;
+        if light_cdf[mid] > u {
+            hi = mid;
+        } else {
+            lo = mid + 1u;
+        }
+    }
+    return lo;
+}
+
+// A light sample seen from a shading point: direction to the light, distance, the light's
+// contribution before the BSDF and cosine (radiance for area lights, intensity / d² for point
+// lights, irradiance for directional), the solid-angle pdf including the pick probability
+// (for delta lights: the pick probability), and the point on the light for the shadow ray.
+struct LightSample {
+    wi: vec3<f32>,
+    dist: f32,
+    li: vec3<f32>,
+    pdf_w: f32,
+    point: vec3<f32>,
+    is_delta: bool,
+    // Normal at the light point (area lights) for offsetting the shadow ray's end.
+    n: vec3<f32>,
+    valid: bool,
+}
+
+// Spot falloff of KHR_lights_punctual: t² with t = clamp((cos θ − cos outer) / (cos inner −
+// cos outer), 0, 1).
+fn spot_falloff(l: Light, cos_theta: f32) -> f32 {
+    let t = clamp((cos_theta - l.direction.w) / max(l.emission.w - l.direction.w, 1e-4), 0.0, 1.0);
+    return t * t;
+}
+
+// Emitted radiance of a triangle light seen from direction w (pointing away from the light).
+fn triangle_emission(l: Light, ng: vec3<f32>, w: vec3<f32>) -> vec3<f32> {
+    let front = dot(ng, w) > 0.0;
+    return select(vec3<f32>(0.0), l.emission.xyz, front || l.emission.w > 0.5);
+}
+
+fn sample_light(index: u32, p: vec3<f32>, u: vec2<f32>) -> LightSample {
+    let l = lights[index];
+    var s: LightSample;
+    s.valid = false;
+    s.is_delta = true;
+    s.pdf_w = l.pick_pdf;
+    if l.kind == LIGHT_TRIANGLE {
+        let idx = scene_indices[l.triangle];
+        let p0 = scene_positions[idx.x].xyz;
+        let p1 = scene_positions[idx.y].xyz;
+        let p2 = scene_positions[idx.z].xyz;
+        let b = sample_uniform_triangle(u);
+        let q = b.x * p0 + b.y * p1 + b.z * p2;
+        let ng = normalize(cross(p1 - p0, p2 - p0));
+        let d = q - p;
+        let dist2 = dot(d, d);
+        if dist2 <= 0.0 {
+            return s;
+        }
+        let dist = sqrt(dist2);
+        let wi = d / dist;
+        let cos_l = abs(dot(ng, wi));
+        let le = triangle_emission(l, ng, -wi);
+        if cos_l <= 1e-7 || max(le.x, max(le.y, le.z)) <= 0.0 {
+            return s;
+        }
+        s.wi = wi;
+        s.dist = dist;
+        s.li = le;
+        s.pdf_w = l.pick_pdf * dist2 / (l.area * cos_l);
+        s.point = q;
+        s.n = select(-ng, ng, dot(ng, wi) < 0.0);
+        s.is_delta = false;
+        s.valid = true;
+        return s;
+    }
+    if l.kind == LIGHT_DIRECTIONAL {
+        s.wi = -l.direction.xyz;
+        s.dist = F32_MAX;
+        s.li = l.emission.xyz;
+        s.point = p + s.wi * (4.0 * l.area + length(p - l.position.xyz));
+        s.n = l.direction.xyz;
+        s.valid = true;
+        return s;
+    }
+    // Point and spot lights.
+    let d = l.position.xyz - p;
+    let dist2 = dot(d, d);
+    if dist2 <= 0.0 {
+        return s;
+    }
+    let dist = sqrt(dist2);
+    s.wi = d / dist;
+    s.dist = dist;
+    var li = l.emission.xyz / dist2;
+    if l.kind == LIGHT_SPOT {
+        li *= spot_falloff(l, dot(l.direction.xyz, -s.wi));
+    }
+    s.li = li;
+    s.point = l.position.xyz;
+    s.n = -s.wi;
+    s.valid = max(li.x, max(li.y, li.z)) > 0.0;
+    return s;
+}
+
+// Solid-angle pdf (with the pick probability) with which sample_light would have produced the
+// point `q` with geometric normal `ng` on triangle light `index`, seen from `p`.
+fn light_pdf_w(index: u32, p: vec3<f32>, q: vec3<f32>, ng: vec3<f32>) -> f32 {
+    let l = lights[index];
+    let d = q - p;
+    let dist2 = dot(d, d);
+    let cos_l = abs(dot(ng, d)) / sqrt(max(dist2, 1e-30));
+    return l.pick_pdf * dist2 / max(l.area * cos_l, 1e-30);
+}

@@ -1,0 +1,53 @@
+// Wavefront path state (bind group 1): structure-of-arrays buffers indexed by path slot,
+// the extension-ray queues (ping-ponged by bounce: `queue_cur` is read, `queue_next` appended
+// to), the shadow-ray queue, counters and the film. The indirect dispatch arguments are in
+// group 2 (queue.wgsl), bound only by the setup kernels: a buffer may not be bound for
+// writing in the dispatch that reads it as indirect arguments.
+// Mirrors GpuPathState / GpuShadowRay in crates/veach/src/gpu/layout.rs.
+#import scene
+#import frame
+
+struct PathState {
+    // rgb = throughput, w = solid-angle pdf of the last BSDF sample (0 after a delta lobe).
+    throughput: vec4<f32>,
+    // rgb = radiance gathered so far.
+    radiance: vec4<f32>,
+    // (pixel, bounce, flags, rng state).
+    info: vec4<u32>,
+}
+
+struct ShadowRay {
+    ray: Ray,
+    // rgb = unoccluded contribution, w = path slot (u32 bits).
+    contribution: vec4<f32>,
+}
+
+// PathState.info.z flags.
+const PATH_DELTA_BOUNCE: u32 = 1u;
+
+// Counters: [0] = current queue length, [1] = next queue length, [2] = shadow queue length,
+// [3] = extension rays traced (total), [4] = shadow rays traced (total), [5] = NaN/Inf samples
+// discarded, [6] = paths ended by Russian roulette.
+const COUNT_CUR: u32 = 0u;
+const COUNT_NEXT: u32 = 1u;
+const COUNT_SHADOW: u32 = 2u;
+const COUNT_EXT_RAYS: u32 = 3u;
+const COUNT_SHADOW_RAYS: u32 = 4u;
+const COUNT_NAN: u32 = 5u;
+const COUNT_RR: u32 = 6u;
+
+@group(1) @binding(1) var<storage, read_write> paths: array<PathState>;
+@group(1) @binding(2) var<storage, read_write> path_rays: array<Ray>;
+@group(1) @binding(3) var<storage, read_write> path_hits: array<Hit>;
+@group(1) @binding(4) var<storage, read_write> queue_cur: array<u32>;
+@group(1) @binding(5) var<storage, read_write> queue_next: array<u32>;
+@group(1) @binding(6) var<storage, read_write> shadow_queue: array<ShadowRay>;
+@group(1) @binding(7) var<storage, read_write> counters: array<atomic<u32>, 8>;
+// Film: per pixel rgb sums and sample count (w), and rgb sums of squares.
+@group(1) @binding(9) var<storage, read_write> film_sum: array<vec4<f32>>;
+@group(1) @binding(10) var<storage, read_write> film_sq: array<vec4<f32>>;
+
+// The 1D index of an invocation in a 2D indirect grid of 64-wide workgroups.
+fn grid_index(gid: vec3<u32>, groups: vec3<u32>) -> u32 {
+    return gid.y * groups.x * 64u + gid.x;
+}
