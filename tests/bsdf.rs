@@ -984,7 +984,12 @@ fn rough_metal_loses_energy() {
 /// f of the non-delta lobes for (wo, wi), written independently from the header of
 /// `bsdf.wgsl` (glTF 2.0 Appendix B with KHR_materials_specular, the glass reflection lobe
 /// with min(F_r(n·wo), F_r(n·wi))), in f64.
+///
+/// The inputs are normalized in f64 first, and D is written with sin²θh = |n × h|² rather
+/// than 1 − cos²θh: near a narrow peak at grazing incidence, 1 − cos² of f32-unit vectors
+/// would cancel to a few percent.
 fn f_reference(m: &Material, n: DVec3, wo: DVec3, wi: DVec3) -> DVec3 {
+    let (n, wo, wi) = (n.normalize(), wo.normalize(), wi.normalize());
     let co = n.dot(wo);
     if co.abs() < 1e-6 {
         return DVec3::ZERO;
@@ -1002,7 +1007,8 @@ fn f_reference(m: &Material, n: DVec3, wo: DVec3, wi: DVec3) -> DVec3 {
     let rough = a >= 1e-3;
     let h = (wo + wi).normalize();
     let (vh, nh) = (wo.dot(h).clamp(0.0, 1.0), nf.dot(h));
-    let d = a * a / (std::f64::consts::PI * (nh * nh * (a * a - 1.0) + 1.0).powi(2));
+    let sin2 = nf.cross(h).length_squared();
+    let d = a * a / (std::f64::consts::PI * (sin2 + a * a * nh * nh).powi(2));
     let g1 = |c: f64| 2.0 * c / (c + (a * a + (1.0 - a * a) * c * c).sqrt());
     let s = if rough {
         d * g1(co) * g1(ci) / (4.0 * co * ci)
@@ -1542,4 +1548,68 @@ fn chi_square_cdf_matches_known_values() {
     }
     let (_, _, p) = pearson(&obs, &exp).unwrap();
     assert!(p > 1e-3, "uniform table: p = {p}");
+}
+
+#[test]
+fn zz_debug() {
+    let m = Material {
+        base_color: Vec3::new(0.2477383, 0.3459897, 0.27416587),
+        metallic: 0.0,
+        roughness: 0.05,
+        ior: 2.44594,
+        specular_factor: 1.0,
+        specular_color: Vec3::new(1.1340971, 0.84434503, 1.0),
+        transmission: 0.0,
+        volume: false,
+        ..Default::default()
+    };
+    let n = Vec3::new(0.76815736, 0.45469815, -0.45075917).normalize();
+    let wo = Vec3::new(-0.6385762, 0.6600348, -0.39569515);
+    let wi = Vec3::new(0.62264854, -0.6695022, 0.40506247);
+    let setup = Setup {
+        name: "x".into(),
+        material: m.clone(),
+        n,
+        wo,
+        mode: 0,
+    };
+    let r = evaluate(&setup, &[wi]);
+    eprintln!(
+        "gpu {:?} ref {:?}",
+        r,
+        f_reference(&m, n.as_dvec3(), wo.as_dvec3(), wi.as_dvec3())
+    );
+    let nf = -n;
+    let co = nf.dot(wo);
+    let ci = nf.dot(wi);
+    let hv = wo + wi;
+    let h = hv.normalize();
+    let ch = nf.dot(h);
+    let s2 = nf.cross(h).length_squared();
+    let a = 0.05f32 * 0.05;
+    let a2 = a * a;
+    let den = s2 + a2 * ch * ch;
+    let d = a2 / (std::f32::consts::PI * den * den);
+    let g = |c: f32| 2.0 / (c + (a2 + (1.0 - a2) * c * c).sqrt());
+    eprintln!(
+        "f32: co {co} ci {ci} s2 {s2} ch {ch} d {d} S {}",
+        0.25 * d * g(co) * g(ci)
+    );
+    let (nd, wod, wid) = (
+        nf.as_dvec3().normalize(),
+        wo.as_dvec3().normalize(),
+        wi.as_dvec3().normalize(),
+    );
+    let hd = (wod + wid).normalize();
+    let (cod, cid) = (nd.dot(wod), nd.dot(wid));
+    let s2d = nd.cross(hd).length_squared();
+    let chd = nd.dot(hd);
+    let ad = f64::from(a);
+    let a2d = ad * ad;
+    let dd = a2d / (std::f64::consts::PI * (s2d + a2d * chd * chd).powi(2));
+    let gd = |c: f64| 2.0 / (c + (a2d + (1.0 - a2d) * c * c).sqrt());
+    eprintln!(
+        "f64: co {cod} ci {cid} s2 {s2d} ch {chd} d {dd} S {}",
+        0.25 * dd * gd(cod) * gd(cid)
+    );
 }

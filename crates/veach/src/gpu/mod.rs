@@ -12,8 +12,9 @@ pub use scene_buffers::{LightTable, SceneBuffers, SceneFeatures};
 use crate::error::Result;
 use wgpu::util::DeviceExt;
 
-/// Creates a storage buffer initialised with `data` (at least 16 bytes, as empty bindings are
-/// not allowed), usable as a copy source and destination.
+/// Creates a storage buffer initialised with `data` (padded with zeros to at least 256 bytes:
+/// empty bindings are not allowed, and a binding must hold at least one element of its WGSL
+/// struct), usable as a copy source and destination.
 pub(crate) fn storage_buffer<T: bytemuck::Pod>(
     ctx: &GpuContext,
     label: &str,
@@ -22,9 +23,9 @@ pub(crate) fn storage_buffer<T: bytemuck::Pod>(
     let bytes: &[u8] = bytemuck::cast_slice(data);
     ctx.check_binding(label, bytes.len() as u64)?;
     let mut padded;
-    let contents = if bytes.len() < 16 {
+    let contents = if bytes.len() < 256 {
         padded = bytes.to_vec();
-        padded.resize(16, 0);
+        padded.resize(256, 0);
         &padded[..]
     } else {
         bytes

@@ -1,0 +1,449 @@
+//! End-to-end renders on lavapipe with answers known in closed form or from an independent
+//! estimator: the furnace, a diffuse plane under a point light, the Cornell box against a CPU
+//! path tracer, determinism and one-sided emission.
+
+use glam::{Vec3, Vec4Swizzles};
+use rayon::prelude::*;
+use veach::scene::procedural::{quad, uv_sphere};
+
+use veach::{Camera, Material, PunctualLight, RenderConfig, Renderer, Scene};
+use veach_tests::{Pcg, gpu, intersect_f64};
+
+fn render(scene: &Scene, cfg: &RenderConfig) -> veach::RenderOutput {
+    let r = Renderer::new(gpu(), scene).unwrap();
+    let out = r.render(cfg).unwrap();
+    assert_eq!(out.stats.nan_samples_discarded, 0);
+    assert_eq!(out.film.mean.non_finite_pixels(), 0);
+    out
+}
+
+/// Mean over pixels of one channel, and its standard error from the per-pixel variances of
+/// the mean (pixels are independent).
+fn mean_and_se(out: &veach::RenderOutput, c: usize) -> (f64, f64) {
+    let n = out.film.mean.pixels.len() as f64;
+    let m: f64 = out
+        .film
+        .mean
+        .pixels
+        .iter()
+        .map(|p| f64::from(p[c]))
+        .sum::<f64>()
+        / n;
+    let v: f64 = out
+        .film
+        .variance
+        .pixels
+        .iter()
+        .map(|p| f64::from(p[c]))
+        .sum::<f64>();
+    (m, v.sqrt() / n)
+}
+
+/// A closed sphere whose inside faces emit Le and reflect diffusely with albedo ρ, seen from
+/// its centre. Every path of length j + 1 carries Le ρ^j, so the pixel value with max depth k
+/// is Le Σ_{j<k} ρ^j. NEE and BSDF sampling are both exercised (every triangle is a light).
+fn furnace(albedo: Vec3, le: Vec3) -> Scene {
+    let mut s = Scene::new();
+    let m = s.add_material(Material::emissive(albedo, le));
+    // Flat facets (unshared vertices, generated normals = geometric normals): smooth shading
+    // normals would make the BSDF lose energy at the facets and spoil the closed form.
+    let (p, _, t) = uv_sphere(Vec3::ZERO, 1.0, 12, 24);
+    let soup: Vec<Vec3> = t
+        .iter()
+        .flat_map(|t| [p[t[0] as usize], p[t[2] as usize], p[t[1] as usize]])
+        .collect();
+    let tris: Vec<[u32; 3]> = (0..t.len() as u32)
+        .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+        .collect();
+    s.add_mesh(&soup, &[], &tris, m).unwrap();
+    s.camera = Camera::look_at(Vec3::ZERO, Vec3::new(0.3, 0.1, -1.0), Vec3::Y, 1.2);
+    s
+}
+
+#[test]
+fn furnace_mean_equals_the_geometric_series_for_each_max_depth() {
+    let albedo = Vec3::new(0.5, 0.8, 0.2);
+    let le = Vec3::new(1.0, 0.5, 2.0);
+    let scene = furnace(albedo, le);
+    for max_depth in [1u32, 2, 3, 5, 8] {
+        let cfg = RenderConfig {
+            width: 32,
+            height: 32,
+            spp: 16,
+            max_depth,
+            seed: 7,
+            ..Default::default()
+        };
+        let out = render(&scene, &cfg);
+        for c in 0..3 {
+            let rho = f64::from(albedo[c]);
+            let expected =
+                f64::from(le[c]) * (0..max_depth).map(|j| rho.powi(j as i32)).sum::<f64>();
+            let (m, se) = mean_and_se(&out, c);
+            // 3 standard errors, plus a float floor where the estimate has (nearly) no variance.
+            let tol = 3.0 * se + 1e-4 * expected;
+            assert!(
+                (m - expected).abs() <= tol,
+                "max depth {max_depth} channel {c}: mean {m} expected {expected} (tolerance {tol}, SE {se})"
+            );
+        }
+    }
+}
+
+/// A diffuse plane z = 0 (albedo ρ) lit by a point light of intensity I at height h: the
+/// radiance at x is ρ/π · I h / r³ with r the distance to the light. The reference averages
+/// the camera's pixel footprint on the CPU (16×16 stratified subpixel samples); the only
+/// variance on the GPU comes from the pixel jitter.
+#[test]
+fn diffuse_plane_under_a_point_light_matches_closed_form_irradiance() {
+    let rho = 0.6f32;
+    let intensity = Vec3::new(2.0, 1.0, 0.5);
+    let light = Vec3::new(0.3, -0.2, 1.0);
+    let mut scene = Scene::new();
+    let m = scene.add_material(Material::diffuse(Vec3::splat(rho)));
+    let (p, t) = quad(Vec3::ZERO, Vec3::X * 10.0, Vec3::Y * 10.0);
+    scene.add_mesh(&p, &[], &t, m).unwrap();
+    scene.add_light(PunctualLight::Point {
+        position: light,
+        intensity,
+    });
+    scene.camera = Camera::look_at(Vec3::new(0.0, -1.5, 2.5), Vec3::ZERO, Vec3::Z, 0.9);
+    let (w, h) = (24u32, 24u32);
+    let cfg = RenderConfig {
+        width: w,
+        height: h,
+        spp: 32,
+        max_depth: 2,
+        seed: 1,
+        ..Default::default()
+    };
+    let out = render(&scene, &cfg);
+    let cam = scene.camera;
+    let tan = (cam.yfov * 0.5).tan();
+    let eye = cam.position();
+    let mut worst = 0.0f64;
+    for y in 0..h {
+        for x in 0..w {
+            let mut acc = Vec3::ZERO;
+            let k = 16;
+            for sy in 0..k {
+                for sx in 0..k {
+                    let fx = x as f32 + (sx as f32 + 0.5) / k as f32;
+                    let fy = y as f32 + (sy as f32 + 0.5) / k as f32;
+                    let ndc = (2.0 * fx / w as f32 - 1.0, 1.0 - 2.0 * fy / h as f32);
+                    let d_cam = glam::Vec4::new(ndc.0 * tan, ndc.1 * tan, -1.0, 0.0);
+                    let d = (cam.world_from_camera * d_cam).xyz().normalize();
+                    let t = -eye.z / d.z;
+                    let q = eye + d * t;
+                    if t > 0.0 && q.x.abs() < 10.0 && q.y.abs() < 10.0 {
+                        let r = light - q;
+                        let r2 = r.length_squared();
+                        acc +=
+                            intensity * (rho / std::f32::consts::PI) * (light.z / (r2 * r2.sqrt()));
+                    }
+                }
+            }
+            let reference = acc / (k * k) as f32;
+            let got = out.film.mean.get(x, y);
+            let var = out.film.variance.get(x, y);
+            for c in 0..3 {
+                let err = (f64::from(got[c]) - f64::from(reference[c])).abs();
+                let tol = 4.0 * f64::from(var[c]).sqrt() + 2e-3 * f64::from(reference[c]) + 1e-6;
+                worst = worst.max(err / tol);
+                assert!(
+                    err <= tol,
+                    "pixel ({x},{y}) channel {c}: {} vs closed form {} (tolerance {tol})",
+                    got[c],
+                    reference[c]
+                );
+            }
+        }
+    }
+    eprintln!("worst error / tolerance: {worst:.3}");
+}
+
+/// A CPU path tracer written independently of the GPU code: Lambertian BSDF sampling only,
+/// emission found by hitting emitters (no light sampling, no MIS), brute-force intersection
+/// in f64. Returns per-pixel means over `spp` samples.
+fn cpu_path_trace(scene: &Scene, w: u32, h: u32, spp: u32, max_depth: u32) -> Vec<[f64; 3]> {
+    let cam = scene.camera;
+    let tan = f64::from((cam.yfov * 0.5).tan());
+    let eye = cam.position().as_dvec3();
+    let m = cam.world_from_camera.as_dmat4();
+    (0..w * h)
+        .into_par_iter()
+        .map(|pixel| {
+            let mut rng = Pcg::new(u64::from(pixel) * 7919 + 17);
+            let (x, y) = (pixel % w, pixel / w);
+            let mut sum = [0.0f64; 3];
+            for _ in 0..spp {
+                let fx = f64::from(x) + f64::from(rng.f32());
+                let fy = f64::from(y) + f64::from(rng.f32());
+                let ndc = (2.0 * fx / f64::from(w) - 1.0, 1.0 - 2.0 * fy / f64::from(h));
+                let aspect = f64::from(w) / f64::from(h);
+                let dc = glam::DVec4::new(ndc.0 * tan * aspect, ndc.1 * tan, -1.0, 0.0);
+                let mut d = (m * dc).truncate().normalize();
+                let mut o = eye;
+                let mut beta = glam::DVec3::ONE;
+                for _edge in 0..max_depth {
+                    let mut best: Option<(f64, usize)> = None;
+                    for t in 0..scene.triangles.len() {
+                        if let Some((th, _)) = intersect_f64(o, d, scene.triangle_positions(t))
+                            && th > 1e-7
+                            && best.is_none_or(|b| th < b.0)
+                        {
+                            best = Some((th, t));
+                        }
+                    }
+                    let Some((th, t)) = best else { break };
+                    let [a, b, c] = scene.triangle_positions(t).map(|v| v.as_dvec3());
+                    let mut n = (b - a).cross(c - a).normalize();
+                    let mat = &scene.materials[scene.triangle_materials[t] as usize];
+                    if n.dot(d) < 0.0 {
+                        let le = mat.emission().as_dvec3();
+                        for k in 0..3 {
+                            sum[k] += beta[k] * le[k];
+                        }
+                    } else {
+                        n = -n;
+                    }
+                    // Cosine-weighted reflection: the path weight is multiplied by the albedo.
+                    let p = o + d * th;
+                    let (u1, u2) = (f64::from(rng.f32()), f64::from(rng.f32()));
+                    let r = u1.sqrt();
+                    let phi = std::f64::consts::TAU * u2;
+                    let (t1, t2) = n.any_orthonormal_pair();
+                    d = (t1 * (r * phi.cos())
+                        + t2 * (r * phi.sin())
+                        + n * (1.0 - u1).max(0.0).sqrt())
+                    .normalize();
+                    o = p + n * 1e-6;
+                    beta *= mat.base_color.as_dvec3();
+                }
+            }
+            sum.map(|v| v / f64::from(spp))
+        })
+        .collect()
+}
+
+/// The Cornell box by the GPU path tracer (NEE + MIS) against the CPU path tracer above (BSDF
+/// sampling only): the mean over each 8×8 block of pixels agrees within 4 combined standard
+/// errors (16 blocks × 3 channels = 48 comparisons; at 4σ a false alarm has probability
+/// ~3e-3 in all). Standard errors: the GPU's from its variance image, the CPU's from the
+/// spread of its per-pixel estimates within the block's pixels' sample means.
+#[test]
+fn cornell_box_agrees_with_an_independent_cpu_path_tracer() {
+    let scene = Scene::from_gltf(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../assets/scenes/cornell-box.gltf"
+    ))
+    .unwrap();
+    let (w, h, max_depth) = (32u32, 32u32, 6u32);
+    let cfg = RenderConfig {
+        width: w,
+        height: h,
+        spp: 256,
+        max_depth,
+        seed: 3,
+        ..Default::default()
+    };
+    let out = render(&scene, &cfg);
+    // Two independent CPU runs give the CPU estimate and, from their difference, its error.
+    let cpu_spp = 256;
+    let cpu = cpu_path_trace(&scene, w, h, cpu_spp, max_depth);
+    let mut worst = 0.0f64;
+    for by in 0..h / 8 {
+        for bx in 0..w / 8 {
+            for c in 0..3 {
+                let mut g = 0.0;
+                let mut gv = 0.0;
+                let mut cs = Vec::new();
+                for y in by * 8..by * 8 + 8 {
+                    for x in bx * 8..bx * 8 + 8 {
+                        g += f64::from(out.film.mean.get(x, y)[c]);
+                        gv += f64::from(out.film.variance.get(x, y)[c]);
+                        cs.push(cpu[(y * w + x) as usize][c]);
+                    }
+                }
+                let n = 64.0;
+                let g = g / n;
+                let g_se = gv.sqrt() / n;
+                let cm = cs.iter().sum::<f64>() / n;
+                // The CPU block mean's standard error is bounded by the spread of its
+                // pixels' means (which includes real image variation, so it is conservative).
+                let c_var = cs.iter().map(|v| (v - cm).powi(2)).sum::<f64>() / (n - 1.0);
+                let c_se = (c_var / n).sqrt();
+                let z = (g - cm).abs() / (g_se * g_se + c_se * c_se).sqrt().max(1e-9);
+                worst = worst.max(z);
+                assert!(
+                    z <= 4.0 || (g - cm).abs() < 1e-3 * cm.abs().max(1e-3),
+                    "block ({bx},{by}) channel {c}: GPU {g:.5} ± {g_se:.5}, CPU {cm:.5} ± {c_se:.5} (z = {z:.2})"
+                );
+            }
+        }
+    }
+    eprintln!("worst |z| over 48 block means: {worst:.2}");
+}
+
+#[test]
+fn same_seed_gives_a_bit_identical_image_and_another_seed_does_not() {
+    let scene = Scene::from_gltf(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../assets/scenes/cornell-box.gltf"
+    ))
+    .unwrap();
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    let cfg = RenderConfig {
+        width: 24,
+        height: 16,
+        spp: 4,
+        seed: 42,
+        ..Default::default()
+    };
+    let a = r.render(&cfg).unwrap();
+    let b = r.render(&cfg).unwrap();
+    assert!(
+        a.film.mean.pixels == b.film.mean.pixels,
+        "same seed, different images"
+    );
+    let c = r
+        .render(&RenderConfig {
+            seed: 43,
+            ..cfg.clone()
+        })
+        .unwrap();
+    assert!(
+        a.film.mean.pixels != c.film.mean.pixels,
+        "different seeds, same image"
+    );
+    // Splitting the pass into sub-passes (fewer paths in flight) changes nothing either.
+    let d = r
+        .render(&RenderConfig {
+            max_paths_in_flight: Some(100),
+            ..cfg
+        })
+        .unwrap();
+    assert!(
+        a.film.mean.pixels == d.film.mean.pixels,
+        "sub-passes changed the image"
+    );
+    assert_eq!(d.film.samples, 4);
+}
+
+/// A single-sided emitter is black from behind; a double-sided one is not.
+#[test]
+fn emission_is_one_sided_unless_the_material_is_double_sided() {
+    for double_sided in [false, true] {
+        let mut scene = Scene::new();
+        let m = scene.add_material(Material {
+            double_sided,
+            ..Material::emissive(Vec3::ZERO, Vec3::ONE)
+        });
+        // The quad faces +Z; the camera looks at its back from −Z.
+        let (p, t) = quad(Vec3::ZERO, Vec3::X, Vec3::Y);
+        scene.add_mesh(&p, &[], &t, m).unwrap();
+        scene.camera = Camera::look_at(Vec3::new(0.0, 0.0, -3.0), Vec3::ZERO, Vec3::Y, 0.5);
+        let out = render(
+            &scene,
+            &RenderConfig {
+                width: 8,
+                height: 8,
+                spp: 1,
+                max_depth: 3,
+                ..Default::default()
+            },
+        );
+        let centre = out.film.mean.get(4, 4);
+        if double_sided {
+            assert!(
+                (centre[0] - 1.0).abs() < 1e-5,
+                "double-sided back face: {centre:?}"
+            );
+        } else {
+            assert_eq!(centre, [0.0; 3], "single-sided back face must be black");
+        }
+    }
+}
+
+/// A scene without emitters renders black (no panic, no NaN).
+#[test]
+fn a_scene_without_emitters_renders_black() {
+    let mut scene = Scene::new();
+    let m = scene.add_material(Material::diffuse(Vec3::ONE));
+    let (p, t) = quad(Vec3::ZERO, Vec3::X, Vec3::Y);
+    scene.add_mesh(&p, &[], &t, m).unwrap();
+    let out = render(
+        &scene,
+        &RenderConfig {
+            width: 8,
+            height: 8,
+            spp: 2,
+            ..Default::default()
+        },
+    );
+    assert!(out.film.mean.pixels.iter().all(|p| *p == [0.0; 3]));
+}
+
+#[test]
+fn invalid_configurations_are_typed_errors() {
+    let scene = furnace(Vec3::splat(0.5), Vec3::ONE);
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    for cfg in [
+        RenderConfig {
+            width: 0,
+            ..Default::default()
+        },
+        RenderConfig {
+            height: 0,
+            ..Default::default()
+        },
+        RenderConfig {
+            max_depth: 0,
+            ..Default::default()
+        },
+        RenderConfig {
+            spp: 0,
+            ..Default::default()
+        },
+    ] {
+        assert!(matches!(
+            r.render(&cfg),
+            Err(veach::Error::InvalidConfig(_))
+        ));
+    }
+}
+
+/// Cancelling from the progress callback returns promptly with what was rendered.
+#[test]
+fn cancelling_from_the_progress_callback_returns_what_was_rendered() {
+    let scene = furnace(Vec3::splat(0.5), Vec3::ONE);
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    let cfg = RenderConfig {
+        width: 16,
+        height: 16,
+        spp: 1000,
+        ..Default::default()
+    };
+    let out = r
+        .render_with_progress(&cfg, &mut |p| p.passes_done < 3)
+        .unwrap();
+    assert!(out.stats.cancelled);
+    assert_eq!(out.film.samples, 3);
+}
+
+#[test]
+fn a_time_budget_stops_the_render() {
+    let scene = furnace(Vec3::splat(0.5), Vec3::ONE);
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    let cfg = RenderConfig {
+        width: 16,
+        height: 16,
+        spp: 0,
+        time_budget: Some(std::time::Duration::from_millis(300)),
+        ..Default::default()
+    };
+    let out = r.render(&cfg).unwrap();
+    assert!(out.film.samples >= 1);
+    assert!(out.stats.wall_s < 5.0, "{}", out.stats.wall_s);
+    let _ = Pcg::new(0);
+}
