@@ -901,9 +901,10 @@ fn white_lambert_reflects_everything() {
 
 /// No material reflects or transmits more than it receives: the mean weight (importance
 /// transport, where refraction does not scale) is at most 1 + 3 standard errors + 1e-5, for
-/// white (base colour 1) metals, glass and Lambert at cos θo = 0.9, 0.5, 0.1, and for white
-/// dielectrics at cos θo ≥ 0.5. (The glTF dielectric does gain energy at grazing wo, see
-/// `glTF_dielectric_gains_energy_at_grazing_incidence`.)
+/// white (base colour 1) metals, glass (smooth and rough, both sides, thin-walled) and Lambert
+/// at cos θo = 0.9, 0.5, 0.1, and for white dielectrics at cos θo = 0.9. (The glTF dielectric
+/// as printed gains energy towards grazing wo: see
+/// `gltf_dielectric_gains_energy_towards_grazing_incidence`.)
 #[test]
 fn no_material_reflects_more_than_it_receives() {
     let n = Vec3::new(0.5, 0.5, -0.7);
@@ -921,10 +922,8 @@ fn no_material_reflects_more_than_it_receives() {
         cases.push(("glass ior 2.4".into(), glass(2.4, 0.0, false), c));
         cases.push(("Lambert".into(), lambert(white), c));
     }
-    for c in [0.9f32, 0.5] {
-        for r in [0.0f32, 0.1, 0.5, 1.0] {
-            cases.push((format!("dielectric r={r}"), dielectric(white, r), c));
-        }
+    for r in [0.0f32, 0.1, 0.5, 1.0] {
+        cases.push((format!("dielectric r={r}"), dielectric(white, r), 0.9));
     }
     for (k, (name, m, c)) in cases.into_iter().enumerate() {
         let setup = Setup::new(&name, m, n, c, 1.1).mode(IMPORTANCE);
@@ -937,22 +936,26 @@ fn no_material_reflects_more_than_it_receives() {
     }
 }
 
-/// The glTF dielectric as printed (Lambert weighted by 1 − F(v·h) under a GGX layer weighted
-/// by F(v·h)) is not energy conserving at grazing incidence: this measures the gain, so that it
-/// is known and bounded rather than hidden (a white dielectric at cos θo = 0.1 may return up to
-/// 1.6 times what it receives; a change beyond that is a bug).
+/// The glTF dielectric as printed (Lambert weighted by 1 − max F(v·h) under a specular layer
+/// weighted by F(v·h)) is not energy conserving towards grazing incidence: the layer reflects
+/// about F(n·wo) while the Lambert term gives up only the smaller average of F(v·h). This
+/// measures the gain so that it is known and bounded rather than hidden (DESIGN.md §6: bias
+/// that is meant is measured). Measured with 2^17 samples: a white smooth dielectric returns
+/// 1.025 at cos θo = 0.5 and 1.55 at 0.1; roughness 0.5 gives 1.10 at 0.1, roughness 1 0.98. A
+/// value beyond 1.6 would be a bug.
 #[test]
-#[allow(non_snake_case)]
-fn glTF_dielectric_gains_energy_at_grazing_incidence() {
+fn gltf_dielectric_gains_energy_towards_grazing_incidence() {
     let n = Vec3::Z;
     for (k, r) in [0.0f32, 0.1, 0.5, 1.0].into_iter().enumerate() {
-        let setup = Setup::new("dielectric", dielectric(Vec3::ONE, r), n, 0.1, 0.0);
-        let (mean, se) = mean_weight(&setup, ENERGY_SAMPLES, 200 + k as u32);
-        eprintln!("white dielectric r={r}, cos θo = 0.1: mean weight {mean:.4} ± {se:.4}");
-        assert!(
-            mean.max_element() <= 1.6,
-            "r={r}: mean weight {mean} ± {se}"
-        );
+        for c in [0.5f32, 0.1] {
+            let setup = Setup::new("dielectric", dielectric(Vec3::ONE, r), n, c, 0.0);
+            let (mean, se) = mean_weight(&setup, ENERGY_SAMPLES, 200 + k as u32);
+            eprintln!("white dielectric r={r}, cos θo = {c}: mean weight {mean:.4} ± {se:.4}");
+            assert!(
+                mean.max_element() <= 1.6,
+                "r={r}, cos θo = {c}: mean weight {mean} ± {se}"
+            );
+        }
     }
 }
 
@@ -1034,10 +1037,12 @@ fn f_reference(m: &Material, n: DVec3, wo: DVec3, wi: DVec3) -> DVec3 {
     metallic * metal + (1.0 - metallic) * ((1.0 - t) * opaque + t * glass_r)
 }
 
-/// `bsdf_eval` equals the f64 reference formulas within 2e-3 relative (+1e-5 of the largest
-/// channel's scale for cancellations), at random and at sampled (so also near-peak) wi, for
-/// random materials, both sides of n. f32 D near a narrow peak is good to ~1e-4 relative, so
-/// 2e-3 leaves room for rounding but not for a wrong factor or angle.
+/// `bsdf_eval` equals the f64 reference formulas, at random and at sampled (so also near-peak)
+/// wi, for random materials, both sides of n, within 2e-3 relative + 1e-5, plus the
+/// conditioning of D near a narrow peak: the f32 inputs are unit only to ~1e-7, which tilts
+/// h = normalize(wo + wi) by ~2e-7 / |wo + wi| (large at grazing incidence, where wo + wi is
+/// short) and changes D by up to 4 δθh / α relative. That leaves room for rounding but not for
+/// a wrong factor or angle.
 #[test]
 fn bsdf_eval_matches_the_gltf_formulas() {
     let mut rng = Pcg::new(21);
@@ -1074,7 +1079,10 @@ fn bsdf_eval_matches_the_gltf_formulas() {
         for (wi, (f, _)) in dirs.iter().zip(evaluate(&setup, &dirs)) {
             let want = f_reference(&m, nd, wo, wi.as_dvec3());
             let err = (f.as_dvec3() - want).abs().max_element();
-            if err > 2e-3 * want.max_element() + 1e-5 {
+            let alpha = f64::from(m.roughness).powi(2);
+            let tilt = 2e-7 / (wo + wi.as_dvec3()).length().max(1e-6);
+            let rel = 2e-3 + 4.0 * tilt / alpha;
+            if err > rel * want.max_element() + 1e-5 {
                 bad.push(format!(
                     "{m:?}, n {n}, wo {}, wi {wi}: f {f} vs {want}",
                     setup.wo
@@ -1548,68 +1556,4 @@ fn chi_square_cdf_matches_known_values() {
     }
     let (_, _, p) = pearson(&obs, &exp).unwrap();
     assert!(p > 1e-3, "uniform table: p = {p}");
-}
-
-#[test]
-fn zz_debug() {
-    let m = Material {
-        base_color: Vec3::new(0.2477383, 0.3459897, 0.27416587),
-        metallic: 0.0,
-        roughness: 0.05,
-        ior: 2.44594,
-        specular_factor: 1.0,
-        specular_color: Vec3::new(1.1340971, 0.84434503, 1.0),
-        transmission: 0.0,
-        volume: false,
-        ..Default::default()
-    };
-    let n = Vec3::new(0.76815736, 0.45469815, -0.45075917).normalize();
-    let wo = Vec3::new(-0.6385762, 0.6600348, -0.39569515);
-    let wi = Vec3::new(0.62264854, -0.6695022, 0.40506247);
-    let setup = Setup {
-        name: "x".into(),
-        material: m.clone(),
-        n,
-        wo,
-        mode: 0,
-    };
-    let r = evaluate(&setup, &[wi]);
-    eprintln!(
-        "gpu {:?} ref {:?}",
-        r,
-        f_reference(&m, n.as_dvec3(), wo.as_dvec3(), wi.as_dvec3())
-    );
-    let nf = -n;
-    let co = nf.dot(wo);
-    let ci = nf.dot(wi);
-    let hv = wo + wi;
-    let h = hv.normalize();
-    let ch = nf.dot(h);
-    let s2 = nf.cross(h).length_squared();
-    let a = 0.05f32 * 0.05;
-    let a2 = a * a;
-    let den = s2 + a2 * ch * ch;
-    let d = a2 / (std::f32::consts::PI * den * den);
-    let g = |c: f32| 2.0 / (c + (a2 + (1.0 - a2) * c * c).sqrt());
-    eprintln!(
-        "f32: co {co} ci {ci} s2 {s2} ch {ch} d {d} S {}",
-        0.25 * d * g(co) * g(ci)
-    );
-    let (nd, wod, wid) = (
-        nf.as_dvec3().normalize(),
-        wo.as_dvec3().normalize(),
-        wi.as_dvec3().normalize(),
-    );
-    let hd = (wod + wid).normalize();
-    let (cod, cid) = (nd.dot(wod), nd.dot(wid));
-    let s2d = nd.cross(hd).length_squared();
-    let chd = nd.dot(hd);
-    let ad = f64::from(a);
-    let a2d = ad * ad;
-    let dd = a2d / (std::f64::consts::PI * (s2d + a2d * chd * chd).powi(2));
-    let gd = |c: f64| 2.0 / (c + (a2d + (1.0 - a2d) * c * c).sqrt());
-    eprintln!(
-        "f64: co {cod} ci {cid} s2 {s2d} ch {chd} d {dd} S {}",
-        0.25 * dd * gd(cod) * gd(cid)
-    );
 }

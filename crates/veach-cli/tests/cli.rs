@@ -1,0 +1,142 @@
+//! The `veach` binary on bad input: a clear message and a non-zero exit, never a panic.
+
+use std::process::Command;
+
+fn veach(args: &[&str]) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_veach"))
+        .args(args)
+        .output()
+        .expect("run veach");
+    let text =
+        String::from_utf8_lossy(&out.stderr).to_string() + &String::from_utf8_lossy(&out.stdout);
+    assert!(
+        !text.contains("panicked"),
+        "veach {args:?} panicked: {text}"
+    );
+    (out.status.code().unwrap_or(-1), text)
+}
+
+fn tmp(name: &str) -> String {
+    let dir = std::env::temp_dir().join(format!("veach-cli-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name).to_string_lossy().into_owned()
+}
+
+#[test]
+fn unknown_method_is_rejected_naming_the_methods() {
+    let (code, text) = veach(&["render", "--method", "magic", "-o", &tmp("a.png")]);
+    assert_ne!(code, 0);
+    assert!(
+        text.contains("unknown method") && text.contains("pt"),
+        "{text}"
+    );
+}
+
+#[test]
+fn zero_and_negative_sizes_are_rejected() {
+    let (code, text) = veach(&["render", "--width", "0", "-o", &tmp("b.png")]);
+    assert_ne!(code, 0);
+    assert!(text.contains("width"), "{text}");
+    let (code, text) = veach(&["render", "--height", "-4", "-o", &tmp("c.png")]);
+    assert_ne!(code, 0);
+    assert!(text.contains("height") || text.contains("-4"), "{text}");
+    let (code, _) = veach(&["render", "--spp", "0", "-o", &tmp("d.png")]);
+    assert_ne!(code, 0);
+}
+
+#[test]
+fn unwritable_output_fails_before_rendering() {
+    let (code, text) = veach(&["render", "-o", "/nonexistent-dir/x/out.png"]);
+    assert_ne!(code, 0);
+    assert!(
+        text.contains("cannot write") && text.contains("/nonexistent-dir/x/out.png"),
+        "{text}"
+    );
+    let (code, text) = veach(&["render", "-o", &tmp("out.jpg")]);
+    assert_ne!(code, 0);
+    assert!(text.contains(".exr or .png"), "{text}");
+}
+
+#[test]
+fn missing_scene_file_names_the_file() {
+    let (code, text) = veach(&["render", "/no/such/scene.gltf", "-o", &tmp("e.png")]);
+    assert_ne!(code, 0);
+    assert!(text.contains("/no/such/scene.gltf"), "{text}");
+}
+
+#[test]
+fn a_scene_without_emitters_warns_and_renders_black() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/triangle.glb");
+    let out = tmp("black.exr");
+    let stats = tmp("black.json");
+    let (code, text) = veach(&[
+        "render", scene, "-o", &out, "--spp", "1", "--width", "8", "--height", "8", "--stats",
+        &stats,
+    ]);
+    assert_eq!(code, 0, "{text}");
+    assert!(text.contains("no emitters"), "{text}");
+    let img = veach::Image::load_exr(&out).unwrap();
+    assert!(img.pixels.iter().all(|p| *p == [0.0; 3]));
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    for key in [
+        "method",
+        "width",
+        "height",
+        "spp",
+        "max_depth",
+        "seed",
+        "wall_s",
+        "render_s",
+        "paths_per_s",
+        "rays",
+        "rays_per_s",
+        "nan_pixels",
+        "adapter",
+    ] {
+        assert!(j.get(key).is_some(), "stats JSON lacks {key}: {j}");
+    }
+    assert!(j["rays"].get("extension").is_some() && j["rays"].get("shadow").is_some());
+}
+
+#[test]
+fn default_scene_renders_to_png_and_exr() {
+    for name in ["default.png", "default.exr"] {
+        let out = tmp(name);
+        let (code, text) = veach(&[
+            "render", "-o", &out, "--spp", "2", "--width", "16", "--height", "16",
+        ]);
+        assert_eq!(code, 0, "{text}");
+        assert!(std::fs::metadata(&out).unwrap().len() > 0);
+    }
+    let img = veach::Image::load_exr(tmp("default.exr")).unwrap();
+    assert_eq!((img.width, img.height), (16, 16));
+    assert!(img.mean() > 0.01);
+}
+
+#[test]
+fn info_prints_adapter_and_scene_counts() {
+    let scene = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../assets/scenes/cornell-box.gltf"
+    );
+    let (code, text) = veach(&["info", scene]);
+    assert_eq!(code, 0, "{text}");
+    for key in [
+        "adapter:",
+        "backend:",
+        "max_storage_buffer_binding_size",
+        "triangles",
+        "degenerate dropped",
+        "materials",
+        "emissive triangles",
+        "punctual lights",
+        "camera",
+        "nodes",
+        "depth",
+        "SAH cost",
+        "build time",
+    ] {
+        assert!(text.contains(key), "info lacks {key}: {text}");
+    }
+}
