@@ -23,6 +23,7 @@ const WORKGROUP: u32 = 64;
 const TASK_SAMPLE: u32 = 0;
 const TASK_EVAL: u32 = 1;
 const TASK_PAIRS: u32 = 2;
+const TASK_WARPS: u32 = 3;
 const RADIANCE: u32 = 0;
 const IMPORTANCE: u32 = 1;
 const DELTA: u32 = 1;
@@ -146,6 +147,19 @@ fn dispatch(
     dirs: &[[f32; 4]],
     per_item: usize,
 ) -> Vec<[f32; 4]> {
+    dispatch_aux(setup, task, count, seed, dirs, per_item, 0.0)
+}
+
+/// [`dispatch`] with `aux` in `params.wo.w` (the cone's cos θmax of task 3).
+fn dispatch_aux(
+    setup: &Setup,
+    task: u32,
+    count: usize,
+    seed: u32,
+    dirs: &[[f32; 4]],
+    per_item: usize,
+    aux: f32,
+) -> Vec<[f32; 4]> {
     let ctx = gpu();
     let h = harness();
     let count32 = u32::try_from(count).unwrap();
@@ -155,7 +169,7 @@ fn dispatch(
     let gy = groups.div_ceil(gx);
     let params = BsdfTestParams {
         material: GpuMaterial::from(&setup.material),
-        wo: [setup.wo.x, setup.wo.y, setup.wo.z, 0.0],
+        wo: [setup.wo.x, setup.wo.y, setup.wo.z, aux],
         n: [setup.n.x, setup.n.y, setup.n.z, 0.0],
         mode: setup.mode,
         count: count32,
@@ -1387,6 +1401,152 @@ fn delta_classification_follows_the_lobes() {
     }
 }
 
+// ---- the warps of sampling.wgsl ----
+
+/// Chi-square tests of the warps in `sampling.wgsl` against their stated pdfs, with 2^18
+/// samples each, at a family-wise 1 % (Šidák over the five): uniform sphere (16 z × 32 φ
+/// equal-area bins), uniform hemisphere (8 × 32), cosine hemisphere (8 z × 32 φ, expected
+/// ∝ ∫ z dz / π), uniform cone of cos θmax = 0.6 (8 × 32 over z ∈ [0.6, 1]) and uniform
+/// triangle (16 × 16 cells of (b0, b1), expected ∝ the cell's area inside b0 + b1 ≤ 1). Each warp's reported pdf must also equal its analytic value, and the
+/// directions be unit, and frame_from_normal must give a right-handed orthonormal basis.
+#[test]
+fn sampling_warps_follow_their_pdfs() {
+    let count = 1 << 18;
+    let cos_max = 0.6f64;
+    let mut rng = Pcg::new(31);
+    let normals: Vec<[f32; 4]> = (0..count)
+        .map(|i| {
+            let n = match i % 4 {
+                0 => rng.sphere(),
+                1 => Vec3::new(rng.range(-1e-3, 1e-3), rng.range(-1e-3, 1e-3), -1.0).normalize(),
+                2 => Vec3::new(0.0, 0.0, if i % 8 == 2 { 1.0 } else { -1.0 }),
+                _ => Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), 0.0).normalize(),
+            };
+            [n.x, n.y, n.z, 0.0]
+        })
+        .collect();
+    let setup = Setup::new("warps", lambert(Vec3::ONE), Vec3::Z, 1.0, 0.0);
+    let out = dispatch_aux(&setup, TASK_WARPS, count, 5, &normals, 7, cos_max as f32);
+    let tau = std::f64::consts::TAU;
+    let phi_bin = |w: DVec3| (((w.y.atan2(w.x).rem_euclid(tau)) / tau * 32.0) as usize).min(31);
+    // (name, z range, z bins, pdf of z per unit z, which output)
+    let dirs: [(&str, f64, f64, usize, usize); 4] = [
+        ("uniform sphere", -1.0, 1.0, 16, 0),
+        ("uniform hemisphere", 0.0, 1.0, 8, 1),
+        ("cosine hemisphere", 0.0, 1.0, 8, 2),
+        ("uniform cone", cos_max, 1.0, 8, 3),
+    ];
+    let alpha = 1.0 - 0.99f64.powf(1.0 / 5.0);
+    let mut failures = Vec::new();
+    for (name, z0, z1, nz, k) in dirs {
+        let mut obs = vec![0.0; nz * 32 + 1];
+        for (i, c) in out.chunks_exact(7).enumerate() {
+            let w = v3(c[k]).as_dvec3();
+            assert!(
+                (w.length() - 1.0).abs() < 1e-5,
+                "{name} {i}: |w| = {}",
+                w.length()
+            );
+            let want_pdf = match k {
+                0 => 0.25 / std::f64::consts::PI,
+                1 => 0.5 / std::f64::consts::PI,
+                2 => w.z.max(0.0) / std::f64::consts::PI,
+                _ => 1.0 / (tau * (1.0 - cos_max)),
+            };
+            assert!(
+                (f64::from(c[k][3]) - want_pdf).abs() <= 1e-5 * want_pdf.max(1e-3),
+                "{name} {i}: pdf {} vs {want_pdf}",
+                c[k][3]
+            );
+            let zb = ((w.z - z0) / (z1 - z0) * nz as f64).floor();
+            if w.z < z0 - 1e-6 || w.z > z1 + 1e-6 {
+                obs[nz * 32] += 1.0;
+                continue;
+            }
+            obs[(zb.clamp(0.0, nz as f64 - 1.0) as usize) * 32 + phi_bin(w)] += 1.0;
+        }
+        let mut exp = Vec::with_capacity(nz * 32 + 1);
+        for iz in 0..nz {
+            let (a, b) = (
+                z0 + (z1 - z0) * iz as f64 / nz as f64,
+                z0 + (z1 - z0) * (iz + 1) as f64 / nz as f64,
+            );
+            // ∫ pdf dω over the bin, dω = dz dφ.
+            let p = match k {
+                2 => (b * b - a * a) / 2.0 / std::f64::consts::PI * (tau / 32.0),
+                _ => (b - a) / (z1 - z0) / 32.0,
+            };
+            exp.extend(std::iter::repeat_n(p * count as f64, 32));
+        }
+        exp.push(0.0);
+        match pearson(&obs, &exp) {
+            Ok((chi2, dof, p)) => {
+                eprintln!("{name}: chi2 = {chi2:.1}, dof = {dof}, p = {p:.4}");
+                if p < alpha {
+                    failures.push(format!(
+                        "{name}: chi2 = {chi2:.1}, dof = {dof}, p = {p:.2e}"
+                    ));
+                }
+            }
+            Err(e) => failures.push(format!("{name}: {e}")),
+        }
+    }
+    // The triangle: barycentrics sum to 1, (b0, b1) uniform on b0, b1 ≥ 0, b0 + b1 ≤ 1.
+    let cells = 16usize;
+    let mut obs = vec![0.0; cells * cells];
+    for c in out.chunks_exact(7) {
+        let b = v3(c[4]).as_dvec3();
+        assert!(
+            (b.x + b.y + b.z - 1.0).abs() < 1e-6 && b.min_element() >= -1e-7,
+            "{b}"
+        );
+        let i = ((b.x * cells as f64) as usize).min(cells - 1);
+        let j = ((b.y * cells as f64) as usize).min(cells - 1);
+        obs[i * cells + j] += 1.0;
+    }
+    // Cells wholly inside the triangle have area 1/cells², those the diagonal b0 + b1 = 1 cuts
+    // (i + j = cells − 1) exactly half of it; the density is 2.
+    let exp: Vec<f64> = (0..cells * cells)
+        .map(|ij| {
+            let (i, j) = (ij / cells, ij % cells);
+            let fraction = match (i + j + 1).cmp(&cells) {
+                std::cmp::Ordering::Less => 1.0,
+                std::cmp::Ordering::Equal => 0.5,
+                std::cmp::Ordering::Greater => 0.0,
+            };
+            2.0 * fraction / (cells * cells) as f64 * count as f64
+        })
+        .collect();
+    match pearson(&obs, &exp) {
+        Ok((chi2, dof, p)) => {
+            eprintln!("uniform triangle: chi2 = {chi2:.1}, dof = {dof}, p = {p:.4}");
+            if p < alpha {
+                failures.push(format!(
+                    "triangle: chi2 = {chi2:.1}, dof = {dof}, p = {p:.2e}"
+                ));
+            }
+        }
+        Err(e) => failures.push(format!("triangle: {e}")),
+    }
+    // Frames.
+    for (c, n) in out.chunks_exact(7).zip(&normals) {
+        let (t, b, n) = (v3(c[5]), v3(c[6]), v3(*n));
+        let err = [
+            t.length() - 1.0,
+            b.length() - 1.0,
+            t.dot(b),
+            t.dot(n),
+            b.dot(n),
+            (t.cross(b) - n).length(),
+        ]
+        .map(f32::abs)
+        .into_iter()
+        .fold(0.0, f32::max);
+        assert!(err < 1e-5, "frame of {n}: t {t}, b {b} (error {err})");
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
 // ---- robustness ----
 
 /// No NaN or Inf in any output (sample's wi, weight, pdf; eval and pdf at a second direction),
@@ -1418,7 +1578,11 @@ fn outputs_are_finite_for_corner_case_materials_and_directions() {
                             specular_color: tints[(k / 9) % 3],
                             ..Default::default()
                         };
-                        let n = if k % 2 == 0 { Vec3::Z } else { rng.sphere() };
+                        let n = if k.is_multiple_of(2) {
+                            Vec3::Z
+                        } else {
+                            rng.sphere()
+                        };
                         let (t, _) = n.any_orthonormal_pair();
                         let grazing = [0.0f32, 1e-9, 1e-7, 1e-6, 2e-6, 1e-5, 1e-3];
                         let pick = |rng: &mut Pcg, wo: Vec3| -> Vec3 {

@@ -9,6 +9,10 @@
 //   task 1 (evaluate, wo = params.wo): 1 vec4 per direction: (bsdf_eval(wi), bsdf_pdf(wi)).
 //   task 2 (per-item wo = dirs[2i], wi = dirs[2i + 1]): 3 vec4 per item: the sample's (wi,
 //     pdf_w), (weight, bitcast(flags)), and (bsdf_eval, bsdf_pdf) at the given wi.
+//   task 3 (the warps of shaders/shared/sampling.wgsl, u = rng_next_2d of stream (index, seed,
+//     0)): 7 vec4 per item: (uniform sphere, pdf), (uniform hemisphere, pdf), (cosine
+//     hemisphere, pdf), (uniform cone of cos θmax = params.wo.w, pdf), (triangle barycentrics,
+//     0), and the t and b columns of frame_from_normal(dirs[i]).
 #import bsdf
 #import rng
 
@@ -44,6 +48,20 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     var rng = rng_new(i, params.seed, 0x62736466u);
+    if params.task == 3u {
+        let u2 = rng_next_2d(&rng);
+        let cos_max = params.wo.w;
+        let c = sample_cosine_hemisphere(u2);
+        out[7u * i] = vec4<f32>(sample_uniform_sphere(u2), uniform_sphere_pdf());
+        out[7u * i + 1u] = vec4<f32>(sample_uniform_hemisphere(u2), uniform_hemisphere_pdf());
+        out[7u * i + 2u] = vec4<f32>(c, cosine_hemisphere_pdf(c.z));
+        out[7u * i + 3u] = vec4<f32>(sample_uniform_cone(u2, cos_max), uniform_cone_pdf(cos_max));
+        out[7u * i + 4u] = vec4<f32>(sample_uniform_triangle(u2), 0.0);
+        let frame = frame_from_normal(dirs[i].xyz);
+        out[7u * i + 5u] = vec4<f32>(frame[0], 0.0);
+        out[7u * i + 6u] = vec4<f32>(frame[1], 0.0);
+        return;
+    }
     let u = vec3<f32>(rng_next_f32(&rng), rng_next_f32(&rng), rng_next_f32(&rng));
     if params.task == 2u {
         let wo = dirs[2u * i].xyz;

@@ -39,6 +39,9 @@ pub struct RenderArgs {
     /// Exposure multiplier for PNG output.
     #[arg(long, default_value_t = 1.0)]
     exposure: f32,
+    /// Time each GPU stage (timestamp queries) and report it in the stats.
+    #[arg(long)]
+    profile: bool,
     /// Write render statistics as JSON to this file.
     #[arg(long)]
     stats: Option<PathBuf>,
@@ -85,6 +88,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         max_depth: args.max_depth,
         seed: args.seed,
         max_paths_in_flight: None,
+        profile: args.profile,
     };
     let path = args
         .scene
@@ -160,6 +164,9 @@ fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
         s.paths as f64 / s.render_s.max(1e-9) / 1e6,
         rays as f64 / s.render_s.max(1e-9) / 1e6
     );
+    for (stage, t) in &s.stage_seconds {
+        eprintln!("  {stage:<20} {:>8.3} s GPU", t);
+    }
     if let Some(stats_path) = &args.stats {
         let j = json!({
             "scene": path.display().to_string(),
@@ -179,6 +186,7 @@ fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
             "nan_samples_discarded": s.nan_samples_discarded,
             "russian_roulette_kills": s.russian_roulette_kills,
             "cancelled": s.cancelled,
+            "stage_seconds": s.stage_seconds.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
             "adapter": renderer.context().adapter_summary(),
         });
         std::fs::write(stats_path, serde_json::to_string_pretty(&j)?)

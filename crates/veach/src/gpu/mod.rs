@@ -2,6 +2,7 @@
 
 pub mod context;
 pub mod layout;
+pub mod profile;
 pub mod raycast;
 pub mod scene_buffers;
 

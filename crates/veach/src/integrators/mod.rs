@@ -58,6 +58,9 @@ pub struct RenderConfig {
     pub seed: u32,
     /// Paths in flight per submission; `None` picks it from the adapter's limits (at most 2^20).
     pub max_paths_in_flight: Option<u32>,
+    /// Time each GPU stage with timestamp queries (where available) into
+    /// [`RenderStats::stage_seconds`].
+    pub profile: bool,
 }
 
 impl Default for RenderConfig {
@@ -71,6 +74,7 @@ impl Default for RenderConfig {
             max_depth: 10,
             seed: 0,
             max_paths_in_flight: None,
+            profile: false,
         }
     }
 }
@@ -129,6 +133,8 @@ pub struct RenderStats {
     pub russian_roulette_kills: u64,
     /// Whether the render was cancelled by the progress callback.
     pub cancelled: bool,
+    /// GPU seconds per stage (kernel name), when profiling was asked for and is available.
+    pub stage_seconds: Vec<(String, f64)>,
 }
 
 /// The result of a render.

@@ -18,6 +18,7 @@ use super::{Progress, RenderConfig, RenderStats};
 use crate::error::Result;
 use crate::film::Film;
 use crate::gpu::layout::{GpuFrame, GpuHit, GpuPathState, GpuRay, GpuShadowRay};
+use crate::gpu::profile::Profiler;
 use crate::gpu::{
     GpuContext, SceneBuffers, grid_2d, kernel_pipeline, kernel_pipeline_with, storage_entry,
     uniform_entry,
@@ -194,6 +195,11 @@ impl PathTracer {
         } else {
             config.spp
         };
+        let mut profiler = if config.profile {
+            Profiler::new(ctx, 2 + 5 * config.max_depth)
+        } else {
+            None
+        };
         let mut pass = 0u32;
         'passes: while pass < passes_total {
             let mut offset = 0u32;
@@ -217,8 +223,18 @@ impl PathTracer {
                 ctx.queue
                     .write_buffer(&bufs.frame, 0, bytemuck::bytes_of(&frame));
                 let t = Instant::now();
-                self.submit_sub_pass(ctx, scene, &bufs, count, config.max_depth);
+                self.submit_sub_pass(
+                    ctx,
+                    scene,
+                    &bufs,
+                    count,
+                    config.max_depth,
+                    profiler.as_mut(),
+                );
                 ctx.wait()?;
+                if let Some(p) = profiler.as_mut() {
+                    p.collect(ctx)?;
+                }
                 stats.render_s += t.elapsed().as_secs_f64();
                 stats.paths += u64::from(count);
                 offset += count;
@@ -242,6 +258,13 @@ impl PathTracer {
         stats.shadow_rays = u64::from(c[4]);
         stats.nan_samples_discarded = u64::from(c[5]);
         stats.russian_roulette_kills = u64::from(c[6]);
+        if let Some(p) = profiler {
+            stats.stage_seconds = p
+                .totals
+                .into_iter()
+                .map(|(s, t)| (s.to_string(), t))
+                .collect();
+        }
         Ok(stats)
     }
 
@@ -252,36 +275,77 @@ impl PathTracer {
         bufs: &PathBuffers,
         count: u32,
         max_depth: u32,
+        mut profiler: Option<&mut Profiler>,
     ) {
         let (gx, gy, _) = grid_2d(ctx, count, WORKGROUP);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        {
+        // Each stage is its own compute pass (timestamped when profiling); wgpu orders them.
+        let mut stage = |enc: &mut wgpu::CommandEncoder,
+                         name: &'static str,
+                         pipeline: &wgpu::ComputePipeline,
+                         group: &wgpu::BindGroup,
+                         dispatch: Dispatch| {
+            let timestamp_writes = profiler.as_mut().and_then(|p| p.writes(name));
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("pt sub-pass"),
-                timestamp_writes: None,
+                label: Some(name),
+                timestamp_writes,
             });
+            pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &scene.bind_group, &[]);
+            pass.set_bind_group(1, group, &[]);
             pass.set_bind_group(2, &bufs.args_group, &[]);
-            // Generation appends to queue A, which is bind group 1's "next" queue.
-            pass.set_bind_group(1, &bufs.bind_groups[1], &[]);
-            pass.set_pipeline(&self.generate);
-            pass.dispatch_workgroups(gx, gy, 1);
-            for bounce in 0..max_depth {
-                pass.set_bind_group(1, &bufs.bind_groups[(bounce % 2) as usize], &[]);
-                pass.set_pipeline(&self.setup_extend);
-                pass.dispatch_workgroups(1, 1, 1);
-                pass.set_pipeline(&self.extend);
-                pass.dispatch_workgroups_indirect(&bufs.dispatch_args, 0);
-                pass.set_pipeline(&self.shade);
-                pass.dispatch_workgroups_indirect(&bufs.dispatch_args, 0);
-                pass.set_pipeline(&self.setup_shadow);
-                pass.dispatch_workgroups(1, 1, 1);
-                pass.set_pipeline(&self.shadow);
-                pass.dispatch_workgroups_indirect(&bufs.dispatch_args, 12);
+            match dispatch {
+                Dispatch::Direct(x, y) => pass.dispatch_workgroups(x, y, 1),
+                Dispatch::Indirect(offset) => {
+                    pass.dispatch_workgroups_indirect(&bufs.dispatch_args, offset)
+                }
             }
-            pass.set_pipeline(&self.accumulate);
-            pass.dispatch_workgroups(gx, gy, 1);
+        };
+        // Generation appends to queue A, which is bind group 1's "next" queue.
+        stage(
+            &mut enc,
+            "camera_generate",
+            &self.generate,
+            &bufs.bind_groups[1],
+            Dispatch::Direct(gx, gy),
+        );
+        for bounce in 0..max_depth {
+            let g = &bufs.bind_groups[(bounce % 2) as usize];
+            stage(
+                &mut enc,
+                "queue_setup_extend",
+                &self.setup_extend,
+                g,
+                Dispatch::Direct(1, 1),
+            );
+            stage(&mut enc, "extend", &self.extend, g, Dispatch::Indirect(0));
+            stage(&mut enc, "pt_shade", &self.shade, g, Dispatch::Indirect(0));
+            stage(
+                &mut enc,
+                "queue_setup_shadow",
+                &self.setup_shadow,
+                g,
+                Dispatch::Direct(1, 1),
+            );
+            stage(&mut enc, "shadow", &self.shadow, g, Dispatch::Indirect(12));
+        }
+        stage(
+            &mut enc,
+            "accumulate",
+            &self.accumulate,
+            &bufs.bind_groups[0],
+            Dispatch::Direct(gx, gy),
+        );
+        if let Some(p) = profiler {
+            p.resolve(&mut enc);
         }
         ctx.queue.submit([enc.finish()]);
     }
+}
+
+/// How a stage is dispatched.
+#[derive(Clone, Copy)]
+enum Dispatch {
+    Direct(u32, u32),
+    Indirect(u64),
 }
