@@ -1,9 +1,10 @@
 //! The material BSDF (`shaders/shared/bsdf.wgsl`) tested through the real WGSL code on lavapipe,
 //! via the test kernel `shaders/kernels/test_bsdf.wgsl`: the distribution of `bsdf_sample`
 //! against `bsdf_pdf` (Pearson chi-square), the consistency of the sampled pdf and weight with
-//! `bsdf_pdf` and `bsdf_eval`, the pdf's total mass, energy (white furnace), the delta lobes
-//! (mirror, exact Fresnel, Snell, thin-walled, total internal reflection), the delta
-//! classification, and finiteness on corner cases.
+//! `bsdf_pdf` and `bsdf_eval`, the pdf's total mass, `bsdf_eval` against the glTF formulas in
+//! f64, energy (white furnace), the delta lobes (mirror, exact Fresnel, Snell, thin-walled,
+//! total internal reflection), the delta classification, finiteness on corner cases, and
+//! chi-square tests of the warps of `shaders/shared/sampling.wgsl`.
 //!
 //! Statistical tolerances: every chi-square test is run at a family-wise significance of 1 %,
 //! split over the configurations by Šidák's correction; every mean is compared within 3

@@ -119,3 +119,192 @@ pub fn brute_force_closest(scene: &veach::Scene, o: Vec3, d: Vec3, tmax: f32) ->
     }
     best
 }
+
+/// ln Γ(x) (Lanczos, g = 7), accurate to ~1e-13 for x > 0.
+fn ln_gamma(x: f64) -> f64 {
+    const C: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        return (std::f64::consts::PI / (std::f64::consts::PI * x).sin()).ln() - ln_gamma(1.0 - x);
+    }
+    let x = x - 1.0;
+    let mut a = C[0];
+    let t = x + 7.5;
+    for (i, c) in C.iter().enumerate().skip(1) {
+        a += c / (x + i as f64);
+    }
+    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
+}
+
+/// The regularized upper incomplete gamma function Q(a, x) (series for x < a + 1, continued
+/// fraction otherwise; Numerical Recipes §6.2).
+pub fn gamma_q(a: f64, x: f64) -> f64 {
+    if x <= 0.0 {
+        return 1.0;
+    }
+    let gln = ln_gamma(a);
+    if x < a + 1.0 {
+        let mut sum = 1.0 / a;
+        let mut del = sum;
+        let mut ap = a;
+        for _ in 0..10_000 {
+            ap += 1.0;
+            del *= x / ap;
+            sum += del;
+            if del.abs() < sum.abs() * 1e-15 {
+                break;
+            }
+        }
+        1.0 - sum * (-x + a * x.ln() - gln).exp()
+    } else {
+        let tiny = 1e-300;
+        let mut b = x + 1.0 - a;
+        let mut c = 1.0 / tiny;
+        let mut d = 1.0 / b;
+        let mut h = d;
+        for i in 1..10_000 {
+            let an = -(i as f64) * (i as f64 - a);
+            b += 2.0;
+            d = an * d + b;
+            if d.abs() < tiny {
+                d = tiny;
+            }
+            c = b + an / c;
+            if c.abs() < tiny {
+                c = tiny;
+            }
+            d = 1.0 / d;
+            let del = d * c;
+            h *= del;
+            if (del - 1.0).abs() < 1e-15 {
+                break;
+            }
+        }
+        (-x + a * x.ln() - gln).exp() * h
+    }
+}
+
+/// Pearson's chi-square test of observed counts against expected counts, merging cells with
+/// expected < 5 into a pooled cell (as Mitsuba's chi2 test does). Returns (statistic, degrees
+/// of freedom, p-value).
+pub fn chi_square(observed: &[f64], expected: &[f64]) -> (f64, usize, f64) {
+    let mut idx: Vec<usize> = (0..expected.len()).collect();
+    idx.sort_by(|&a, &b| expected[a].total_cmp(&expected[b]));
+    let (mut pool_o, mut pool_e) = (0.0, 0.0);
+    let mut stat = 0.0;
+    let mut cells = 0usize;
+    for &i in &idx {
+        if expected[i] < 5.0 || pool_e > 0.0 && pool_e < 5.0 {
+            pool_o += observed[i];
+            pool_e += expected[i];
+            continue;
+        }
+        stat += (observed[i] - expected[i]).powi(2) / expected[i];
+        cells += 1;
+    }
+    if pool_e > 0.0 {
+        stat += (pool_o - pool_e).powi(2) / pool_e;
+        cells += 1;
+    } else if pool_o > 0.0 {
+        return (f64::INFINITY, cells, 0.0);
+    }
+    let dof = cells.saturating_sub(1).max(1);
+    (stat, dof, gamma_q(dof as f64 / 2.0, stat / 2.0))
+}
+
+/// Runs a test kernel (entry `main`) with the scene bind group as group 0 and, as group 1, a
+/// uniform `params` (binding 0) and a read-write storage buffer of `out_len` × `T` (binding 1);
+/// returns the output. `groups` = (x, y) workgroup counts.
+pub fn run_test_kernel<P: bytemuck::Pod, T: bytemuck::Pod>(
+    kernel: &str,
+    scene: &veach::gpu::SceneBuffers,
+    params: &P,
+    out_len: usize,
+    groups: (u32, u32),
+) -> Vec<T> {
+    use wgpu::util::DeviceExt;
+    let ctx = gpu();
+    let src = veach::shader::kernel_source(kernel).unwrap();
+    veach::shader::validate(kernel, &src).unwrap();
+    let dev = &ctx.device;
+    let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(kernel),
+        source: wgpu::ShaderSource::Wgsl(src.into()),
+    });
+    let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    };
+    let layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: None,
+        entries: &[
+            entry(0, wgpu::BufferBindingType::Uniform),
+            entry(1, wgpu::BufferBindingType::Storage { read_only: false }),
+        ],
+    });
+    let pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: None,
+        bind_group_layouts: &[Some(&scene.layout), Some(&layout)],
+        immediate_size: 0,
+    });
+    let pipeline = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(kernel),
+        layout: Some(&pl),
+        module: &module,
+        entry_point: Some("main"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    let ubuf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: None,
+        contents: bytemuck::bytes_of(params),
+        usage: wgpu::BufferUsages::UNIFORM,
+    });
+    let out = dev.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: (out_len * std::mem::size_of::<T>()).max(16) as u64,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let bg = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: None,
+        layout: &layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: ubuf.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: out.as_entire_binding(),
+            },
+        ],
+    });
+    let mut enc = dev.create_command_encoder(&Default::default());
+    {
+        let mut pass = enc.begin_compute_pass(&Default::default());
+        pass.set_pipeline(&pipeline);
+        pass.set_bind_group(0, &scene.bind_group, &[]);
+        pass.set_bind_group(1, &bg, &[]);
+        pass.dispatch_workgroups(groups.0, groups.1, 1);
+    }
+    ctx.queue.submit([enc.finish()]);
+    let mut v: Vec<T> = ctx.read_buffer(&out).unwrap();
+    v.truncate(out_len);
+    v
+}

@@ -43,7 +43,8 @@ pub const KERNELS: &[(&str, &str)] = embed!(
         "pt_shade",
         "queue_setup_shadow",
         "shadow",
-        "accumulate"
+        "accumulate",
+        "test_lights"
     ]
 );
 

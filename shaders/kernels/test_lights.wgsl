@@ -1,0 +1,40 @@
+// Test kernel for light sampling: from a fixed shading point, each invocation picks a light
+// by power and samples it, writing what the statistical tests compare.
+// Dispatch: one invocation per sample, 2D grid of 64-wide workgroups.
+// Reads: scene, lights, params. Writes: out[2i] = (point on the light, light index bits),
+// out[2i+1] = (pdf_w, light_pdf_w re-evaluated at that point (triangles), li.x, valid).
+#import lights
+#import rng
+#import cast
+
+struct LightTestParams {
+    point: vec4<f32>,
+    count: u32,
+    seed: u32,
+    light_count: u32,
+    row_pitch: u32,
+}
+
+@group(1) @binding(0) var<uniform> params: LightTestParams;
+@group(1) @binding(1) var<storage, read_write> out: array<vec4<f32>>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = dispatch_index(gid, params.row_pitch);
+    if i >= params.count {
+        return;
+    }
+    var rng = rng_new(i, params.seed, 12345u);
+    let p = params.point.xyz;
+    let li = pick_light(rng_next_f32(&rng), params.light_count);
+    let s = sample_light(li, p, rng_next_2d(&rng));
+    var pdf_again = s.pdf_w;
+    if !s.is_delta {
+        let idx = scene_indices[lights[li].triangle];
+        let p0 = scene_positions[idx.x].xyz;
+        let ng = normalize(cross(scene_positions[idx.y].xyz - p0, scene_positions[idx.z].xyz - p0));
+        pdf_again = light_pdf_w(li, p, s.point, ng);
+    }
+    out[2u * i] = vec4<f32>(s.point, bitcast<f32>(li));
+    out[2u * i + 1u] = vec4<f32>(s.pdf_w, pdf_again, s.li.x, select(0.0, 1.0, s.valid));
+}
