@@ -17,7 +17,7 @@ use glam::{DVec3, Vec3};
 use std::sync::OnceLock;
 use veach::Material;
 use veach::gpu::layout::GpuMaterial;
-use veach_tests::{Pcg, gpu};
+use veach_tests::{Pcg, gamma_q, gpu, pearson};
 use wgpu::util::DeviceExt;
 
 const WORKGROUP: u32 = 64;
@@ -358,121 +358,6 @@ fn fresnel_exact(cos_i: f64, eta: f64) -> f64 {
 
 fn reflect(wo: DVec3, n: DVec3) -> DVec3 {
     2.0 * wo.dot(n) * n - wo
-}
-
-// ---- chi-square ----
-
-/// ln Γ(x) for x > 0 (Lanczos, g = 7, n = 9; ~1e-15 relative).
-fn ln_gamma(x: f64) -> f64 {
-    const G: [f64; 9] = [
-        0.999_999_999_999_809_9,
-        676.520_368_121_885_1,
-        -1_259.139_216_722_402_8,
-        771.323_428_777_653_1,
-        -176.615_029_162_140_6,
-        12.507_343_278_686_905,
-        -0.138_571_095_265_720_12,
-        9.984_369_578_019_572e-6,
-        1.505_632_735_149_311_6e-7,
-    ];
-    if x < 0.5 {
-        let pi = std::f64::consts::PI;
-        return (pi / (pi * x).sin()).ln() - ln_gamma(1.0 - x);
-    }
-    let x = x - 1.0;
-    let mut a = G[0];
-    let t = x + 7.5;
-    for (i, g) in G.iter().enumerate().skip(1) {
-        a += g / (x + i as f64);
-    }
-    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
-}
-
-/// The regularized upper incomplete gamma function Q(a, x) = Γ(a, x) / Γ(a): by its series
-/// for x < a + 1, else by its continued fraction (Numerical Recipes §6.2, modified Lentz).
-fn gamma_q(a: f64, x: f64) -> f64 {
-    if x <= 0.0 {
-        return 1.0;
-    }
-    let ln_pre = a * x.ln() - x - ln_gamma(a);
-    if x < a + 1.0 {
-        let (mut ap, mut del) = (a, 1.0 / a);
-        let mut sum = del;
-        for _ in 0..100_000 {
-            ap += 1.0;
-            del *= x / ap;
-            sum += del;
-            if del.abs() < sum.abs() * 1e-15 {
-                break;
-            }
-        }
-        1.0 - sum * ln_pre.exp()
-    } else {
-        let tiny = 1e-300;
-        let mut b = x + 1.0 - a;
-        let mut c = 1.0 / tiny;
-        let mut d = 1.0 / b;
-        let mut h = d;
-        for i in 1..100_000 {
-            let an = -(i as f64) * (i as f64 - a);
-            b += 2.0;
-            d = an * d + b;
-            if d.abs() < tiny {
-                d = tiny;
-            }
-            c = b + an / c;
-            if c.abs() < tiny {
-                c = tiny;
-            }
-            d = 1.0 / d;
-            let del = d * c;
-            h *= del;
-            if (del - 1.0).abs() < 1e-15 {
-                break;
-            }
-        }
-        ln_pre.exp() * h
-    }
-}
-
-/// Pearson's statistic of `observed` against `expected` counts with the cells whose expected
-/// count is below 5 pooled, in increasing order of expected count, until each pool reaches 5
-/// (as Mitsuba's `ChiSquareTest` does). Returns (statistic, degrees of freedom, p-value) or an
-/// error when samples landed in a cell of expected count 0.
-fn pearson(observed: &[f64], expected: &[f64]) -> Result<(f64, usize, f64), String> {
-    let mut idx: Vec<usize> = (0..observed.len()).collect();
-    idx.sort_by(|&a, &b| expected[a].total_cmp(&expected[b]));
-    let (mut chi2, mut cells) = (0.0, 0usize);
-    let (mut pool_o, mut pool_e) = (0.0, 0.0);
-    for &i in &idx {
-        let (o, e) = (observed[i], expected[i]);
-        if e <= 0.0 {
-            if o > 0.0 {
-                return Err(format!(
-                    "{o} samples in cell {i} whose expected count is {e}"
-                ));
-            }
-            continue;
-        }
-        pool_o += o;
-        pool_e += e;
-        if pool_e >= 5.0 {
-            chi2 += (pool_o - pool_e) * (pool_o - pool_e) / pool_e;
-            cells += 1;
-            pool_o = 0.0;
-            pool_e = 0.0;
-        }
-    }
-    if pool_e > 0.0 {
-        // A remainder below 5 can only be the whole table's: count it as one cell.
-        chi2 += (pool_o - pool_e) * (pool_o - pool_e) / pool_e;
-        cells += 1;
-    }
-    if cells < 2 {
-        return Ok((chi2, 0, 1.0));
-    }
-    let dof = cells - 1;
-    Ok((chi2, dof, gamma_q(dof as f64 / 2.0, chi2 / 2.0)))
 }
 
 const THETA_BINS: usize = 16;

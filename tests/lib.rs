@@ -120,9 +120,9 @@ pub fn brute_force_closest(scene: &veach::Scene, o: Vec3, d: Vec3, tmax: f32) ->
     best
 }
 
-/// ln Γ(x) (Lanczos, g = 7), accurate to ~1e-13 for x > 0.
+/// ln Γ(x) for x > 0 (Lanczos, g = 7, n = 9; ~1e-15 relative).
 fn ln_gamma(x: f64) -> f64 {
-    const C: [f64; 9] = [
+    const G: [f64; 9] = [
         0.999_999_999_999_809_9,
         676.520_368_121_885_1,
         -1_259.139_216_722_402_8,
@@ -134,29 +134,29 @@ fn ln_gamma(x: f64) -> f64 {
         1.505_632_735_149_311_6e-7,
     ];
     if x < 0.5 {
-        return (std::f64::consts::PI / (std::f64::consts::PI * x).sin()).ln() - ln_gamma(1.0 - x);
+        let pi = std::f64::consts::PI;
+        return (pi / (pi * x).sin()).ln() - ln_gamma(1.0 - x);
     }
     let x = x - 1.0;
-    let mut a = C[0];
+    let mut a = G[0];
     let t = x + 7.5;
-    for (i, c) in C.iter().enumerate().skip(1) {
-        a += c / (x + i as f64);
+    for (i, g) in G.iter().enumerate().skip(1) {
+        a += g / (x + i as f64);
     }
     0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
 }
 
-/// The regularized upper incomplete gamma function Q(a, x) (series for x < a + 1, continued
-/// fraction otherwise; Numerical Recipes §6.2).
+/// The regularized upper incomplete gamma function Q(a, x) = Γ(a, x) / Γ(a): by its series
+/// for x < a + 1, else by its continued fraction (Numerical Recipes §6.2, modified Lentz).
 pub fn gamma_q(a: f64, x: f64) -> f64 {
     if x <= 0.0 {
         return 1.0;
     }
-    let gln = ln_gamma(a);
+    let ln_pre = a * x.ln() - x - ln_gamma(a);
     if x < a + 1.0 {
-        let mut sum = 1.0 / a;
-        let mut del = sum;
-        let mut ap = a;
-        for _ in 0..10_000 {
+        let (mut ap, mut del) = (a, 1.0 / a);
+        let mut sum = del;
+        for _ in 0..100_000 {
             ap += 1.0;
             del *= x / ap;
             sum += del;
@@ -164,14 +164,14 @@ pub fn gamma_q(a: f64, x: f64) -> f64 {
                 break;
             }
         }
-        1.0 - sum * (-x + a * x.ln() - gln).exp()
+        1.0 - sum * ln_pre.exp()
     } else {
         let tiny = 1e-300;
         let mut b = x + 1.0 - a;
         let mut c = 1.0 / tiny;
         let mut d = 1.0 / b;
         let mut h = d;
-        for i in 1..10_000 {
+        for i in 1..100_000 {
             let an = -(i as f64) * (i as f64 - a);
             b += 2.0;
             d = an * d + b;
@@ -189,36 +189,48 @@ pub fn gamma_q(a: f64, x: f64) -> f64 {
                 break;
             }
         }
-        (-x + a * x.ln() - gln).exp() * h
+        ln_pre.exp() * h
     }
 }
 
-/// Pearson's chi-square test of observed counts against expected counts, merging cells with
-/// expected < 5 into a pooled cell (as Mitsuba's chi2 test does). Returns (statistic, degrees
-/// of freedom, p-value).
-pub fn chi_square(observed: &[f64], expected: &[f64]) -> (f64, usize, f64) {
-    let mut idx: Vec<usize> = (0..expected.len()).collect();
+/// Pearson's statistic of `observed` against `expected` counts with the cells whose expected
+/// count is below 5 pooled, in increasing order of expected count, until each pool reaches 5
+/// (as Mitsuba's `ChiSquareTest` does). Returns (statistic, degrees of freedom, p-value) or an
+/// error when samples landed in a cell of expected count 0.
+pub fn pearson(observed: &[f64], expected: &[f64]) -> Result<(f64, usize, f64), String> {
+    let mut idx: Vec<usize> = (0..observed.len()).collect();
     idx.sort_by(|&a, &b| expected[a].total_cmp(&expected[b]));
+    let (mut chi2, mut cells) = (0.0, 0usize);
     let (mut pool_o, mut pool_e) = (0.0, 0.0);
-    let mut stat = 0.0;
-    let mut cells = 0usize;
     for &i in &idx {
-        if expected[i] < 5.0 || pool_e > 0.0 && pool_e < 5.0 {
-            pool_o += observed[i];
-            pool_e += expected[i];
+        let (o, e) = (observed[i], expected[i]);
+        if e <= 0.0 {
+            if o > 0.0 {
+                return Err(format!(
+                    "{o} samples in cell {i} whose expected count is {e}"
+                ));
+            }
             continue;
         }
-        stat += (observed[i] - expected[i]).powi(2) / expected[i];
-        cells += 1;
+        pool_o += o;
+        pool_e += e;
+        if pool_e >= 5.0 {
+            chi2 += (pool_o - pool_e) * (pool_o - pool_e) / pool_e;
+            cells += 1;
+            pool_o = 0.0;
+            pool_e = 0.0;
+        }
     }
     if pool_e > 0.0 {
-        stat += (pool_o - pool_e).powi(2) / pool_e;
+        // A remainder below 5 can only be the whole table's: count it as one cell.
+        chi2 += (pool_o - pool_e) * (pool_o - pool_e) / pool_e;
         cells += 1;
-    } else if pool_o > 0.0 {
-        return (f64::INFINITY, cells, 0.0);
     }
-    let dof = cells.saturating_sub(1).max(1);
-    (stat, dof, gamma_q(dof as f64 / 2.0, stat / 2.0))
+    if cells < 2 {
+        return Ok((chi2, 0, 1.0));
+    }
+    let dof = cells - 1;
+    Ok((chi2, dof, gamma_q(dof as f64 / 2.0, chi2 / 2.0)))
 }
 
 /// Runs a test kernel (entry `main`) with the scene bind group as group 0 and, as group 1, a

@@ -5,7 +5,7 @@
 use glam::Vec3;
 use veach::gpu::SceneBuffers;
 use veach::{Material, PunctualLight, Scene};
-use veach_tests::{chi_square, gpu, run_test_kernel};
+use veach_tests::{gpu, pearson, run_test_kernel};
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -188,7 +188,7 @@ fn lights_are_picked_by_power_and_sampled_uniformly_by_area() {
         }
     }
     assert_eq!(pdf_mismatch, 0, "sampled pdf differs from the MIS pdf");
-    let (stat, dof, p) = chi_square(&observed, &expected);
+    let (stat, dof, p) = pearson(&observed, &expected).unwrap();
     eprintln!("chi-square {stat:.1} with {dof} dof: p = {p:.4}");
     assert!(
         p > 0.01,
@@ -204,8 +204,8 @@ fn chi_square_rejects_a_wrong_distribution() {
     let mut expected = observed.clone();
     expected[0] = 1500.0;
     expected[1] = 500.0;
-    let (_, _, p) = chi_square(&observed, &expected);
+    let (_, _, p) = pearson(&observed, &expected).unwrap();
     assert!(p < 1e-6, "{p}");
-    let (_, _, p) = chi_square(&observed, &observed);
+    let (_, _, p) = pearson(&observed, &observed).unwrap();
     assert!(p > 0.99, "{p}");
 }

@@ -232,6 +232,7 @@ fn cpu_path_trace(scene: &Scene, w: u32, h: u32, spp: u32, max_depth: u32) -> Ve
 /// ~3e-3 in all). Standard errors: the GPU's from its variance image, the CPU's from the
 /// spread of its per-pixel estimates within the block's pixels' sample means.
 #[test]
+#[allow(clippy::needless_range_loop)] // channels index three parallel arrays
 fn cornell_box_agrees_with_an_independent_cpu_path_tracer() {
     let scene = Scene::from_gltf(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -248,7 +249,6 @@ fn cornell_box_agrees_with_an_independent_cpu_path_tracer() {
         ..Default::default()
     };
     let out = render(&scene, &cfg);
-    // Two independent CPU runs give the CPU estimate and, from their difference, its error.
     let cpu_spp = 256;
     let cpu = cpu_path_trace(&scene, w, h, cpu_spp, max_depth);
     let mut worst = 0.0f64;

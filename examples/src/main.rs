@@ -1,2 +1,0 @@
-//! Placeholder until the embedding examples land.
-fn main() {}
