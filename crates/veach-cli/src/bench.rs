@@ -1,4 +1,5 @@
-//! `veach bench`: BVH build time and ray throughput on procedural scenes.
+//! `veach bench`: BVH build time and ray throughput on procedural scenes, and paths/s of each
+//! method on the default Cornell box.
 
 use anyhow::Result;
 use glam::Vec3;
@@ -169,8 +170,57 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             "coherent_any_mrays_s": rates[3],
         }));
     }
+    // Methods on the default Cornell box at 256×256, max depth 10.
+    let scene = Scene::from_gltf(crate::DEFAULT_SCENE)?;
+    let renderer = veach::Renderer::new(&ctx, &scene)?;
+    let spp = if args.quick { 4 } else { 16 };
+    let mut methods = Vec::new();
+    println!(
+        "{:>8} {:>12} {:>12} {:>12} {:>12}   (Cornell box 256x256, max depth 10, {spp} spp, median of {runs})",
+        "method", "M paths/s", "M rays/s", "ext rays", "shadow rays"
+    );
+    for method in [veach::Method::Pt] {
+        let cfg = veach::RenderConfig {
+            method,
+            width: 256,
+            height: 256,
+            spp,
+            max_depth: 10,
+            ..Default::default()
+        };
+        renderer.render(&veach::RenderConfig {
+            spp: 1,
+            ..cfg.clone()
+        })?; // warm-up
+        let mut outs: Vec<veach::RenderOutput> = (0..runs)
+            .map(|_| renderer.render(&cfg))
+            .collect::<Result<_, _>>()?;
+        outs.sort_by(|a, b| a.stats.render_s.total_cmp(&b.stats.render_s));
+        let s = &outs[outs.len() / 2].stats;
+        let rays = s.extension_rays + s.shadow_rays;
+        let paths_s = s.paths as f64 / s.render_s / 1e6;
+        let rays_s = rays as f64 / s.render_s / 1e6;
+        println!(
+            "{:>8} {:>12.3} {:>12.3} {:>12} {:>12}",
+            method.to_string(),
+            paths_s,
+            rays_s,
+            s.extension_rays,
+            s.shadow_rays
+        );
+        methods.push(json!({
+            "method": method.to_string(),
+            "width": 256, "height": 256, "max_depth": 10, "spp": spp,
+            "render_s": s.render_s,
+            "paths_per_s": paths_s * 1e6,
+            "rays_per_s": rays_s * 1e6,
+            "extension_rays": s.extension_rays,
+            "shadow_rays": s.shadow_rays,
+        }));
+    }
     if let Some(path) = &args.json {
         let out = json!({
+            "methods": methods,
             "adapter": ctx.adapter_summary(),
             "timing": "wall clock per submission (includes submit and wait)",
             "rays_incoherent": n_rays,
