@@ -3,6 +3,7 @@
 
 struct Frame {
     world_from_camera: mat4x4<f32>,
+    camera_from_world: mat4x4<f32>,
     width: u32,
     height: u32,
     pixel_offset: u32,
@@ -13,8 +14,10 @@ struct Frame {
     light_count: u32,
     tan_half_fov: f32,
     aspect: f32,
-    pad0: u32,
-    pad1: u32,
+    // Light subpaths per sample pass over the whole image (= pixels).
+    light_paths: u32,
+    // TECHNIQUE_* flags (bpt.wgsl).
+    techniques: u32,
 }
 
 @group(1) @binding(0) var<uniform> frame: Frame;
@@ -29,4 +32,28 @@ fn camera_ray_direction(film: vec2<f32>) -> vec3<f32> {
 
 fn camera_position() -> vec3<f32> {
     return frame.world_from_camera[3].xyz;
+}
+
+fn camera_forward() -> vec3<f32> {
+    return normalize(-frame.world_from_camera[2].xyz);
+}
+
+// Distance from the pinhole to the image plane, in pixels (SmallVCM's convention: the image
+// plane is placed so that a pixel has unit area).
+fn image_plane_distance() -> f32 {
+    return f32(frame.height) / (2.0 * frame.tan_half_fov);
+}
+
+// The raster position (x, y in pixels, y down) of world point p, and whether it is in front
+// of the camera and inside the image.
+fn camera_raster(p: vec3<f32>) -> vec3<f32> {
+    let c = (frame.camera_from_world * vec4<f32>(p, 1.0)).xyz;
+    if c.z >= 0.0 {
+        return vec3<f32>(0.0, 0.0, 0.0);
+    }
+    let ndc = vec2<f32>(c.x / (-c.z * frame.tan_half_fov * frame.aspect), c.y / (-c.z * frame.tan_half_fov));
+    let x = (ndc.x + 1.0) * 0.5 * f32(frame.width);
+    let y = (1.0 - ndc.y) * 0.5 * f32(frame.height);
+    let inside = x >= 0.0 && y >= 0.0 && x < f32(frame.width) && y < f32(frame.height);
+    return vec3<f32>(x, y, select(0.0, 1.0, inside));
 }

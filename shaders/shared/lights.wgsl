@@ -46,10 +46,12 @@ fn pick_light(u: f32, count: u32) -> u32 {
     return lo;
 }
 
-// A light sample seen from a shading point: direction to the light, distance, the light's
-// contribution before the BSDF and cosine (radiance for area lights, intensity / d² for point
-// lights, irradiance for directional), the solid-angle pdf including the pick probability
-// (for delta lights: the pick probability), and the point on the light for the shadow ray.
+// A light sample seen from a shading point (SmallVCM's `Illuminate` conventions): direction
+// to the light, distance, the emitted quantity (radiance for area lights, intensity for point
+// and spot lights, irradiance for directional ones), and `pdf_w`, the solid-angle pdf of the
+// sample including the pick probability — for point and spot lights pick · d² (so that
+// li / pdf_w = intensity / d² / pick), for directional ones the pick probability. The
+// contribution is f · |cos| · li / pdf_w in every case.
 struct LightSample {
     wi: vec3<f32>,
     dist: f32,
@@ -60,6 +62,11 @@ struct LightSample {
     // Normal at the light point (area lights) for offsetting the shadow ray's end.
     n: vec3<f32>,
     valid: bool,
+    // Pdf (with the pick probability) that the light emits this sample's ray when it starts a
+    // light subpath: area · solid angle for area lights (bidirectional MIS).
+    emission_pdf_w: f32,
+    // |cos| at the light (1 for punctual lights).
+    cos_light: f32,
 }
 
 // Spot falloff of KHR_lights_punctual: t² with t = clamp((cos θ − cos outer) / (cos inner −
@@ -105,6 +112,8 @@ fn sample_light(index: u32, p: vec3<f32>, u: vec2<f32>) -> LightSample {
         s.dist = dist;
         s.li = le;
         s.pdf_w = l.pick_pdf * dist2 / (l.area * cos_l);
+        s.emission_pdf_w = l.pick_pdf / l.area * cos_l * INV_PI * select(1.0, 0.5, l.emission.w > 0.5);
+        s.cos_light = cos_l;
         s.point = q;
         s.n = select(-ng, ng, dot(ng, wi) < 0.0);
         s.is_delta = false;
@@ -117,6 +126,8 @@ fn sample_light(index: u32, p: vec3<f32>, u: vec2<f32>) -> LightSample {
         s.li = l.emission.xyz;
         s.point = p + s.wi * (4.0 * l.area + length(p - l.position.xyz));
         s.n = l.direction.xyz;
+        s.emission_pdf_w = l.pick_pdf / (PI * l.area * l.area);
+        s.cos_light = 1.0;
         s.valid = true;
         return s;
     }
@@ -129,11 +140,15 @@ fn sample_light(index: u32, p: vec3<f32>, u: vec2<f32>) -> LightSample {
     let dist = sqrt(dist2);
     s.wi = d / dist;
     s.dist = dist;
-    var li = l.emission.xyz / dist2;
+    var li = l.emission.xyz;
+    s.emission_pdf_w = l.pick_pdf * uniform_sphere_pdf();
     if l.kind == LIGHT_SPOT {
         li *= spot_falloff(l, dot(l.direction.xyz, -s.wi));
+        s.emission_pdf_w = l.pick_pdf * uniform_cone_pdf(l.direction.w);
     }
     s.li = li;
+    s.pdf_w = l.pick_pdf * dist2;
+    s.cos_light = 1.0;
     s.point = l.position.xyz;
     s.n = -s.wi;
     s.valid = max(li.x, max(li.y, li.z)) > 0.0;
@@ -148,4 +163,93 @@ fn light_pdf_w(index: u32, p: vec3<f32>, q: vec3<f32>, ng: vec3<f32>) -> f32 {
     let dist2 = dot(d, d);
     let cos_l = abs(dot(ng, d)) / sqrt(max(dist2, 1e-30));
     return l.pick_pdf * dist2 / max(l.area * cos_l, 1e-30);
+}
+
+// Emission pdfs of a triangle light at a point with geometric normal ng, emitting along w
+// (unit, away from the light): (direct_pdf_a, emission_pdf_w), both with the pick
+// probability — the pdfs of light sampling (area measure) and of starting a light subpath
+// there in that direction (area · solid angle), for bidirectional MIS at emission hits.
+fn triangle_emission_pdfs(index: u32, ng: vec3<f32>, w: vec3<f32>) -> vec2<f32> {
+    let l = lights[index];
+    let a = l.pick_pdf / l.area;
+    return vec2<f32>(a, a * abs(dot(ng, w)) * INV_PI * select(1.0, 0.5, l.emission.w > 0.5));
+}
+
+// A light subpath's first vertex and direction (SmallVCM's `Emit`): origin, unit direction,
+// emitted quantity along it (radiance, or intensity), pdfs with the pick probability.
+struct EmissionSample {
+    origin: vec3<f32>,
+    dir: vec3<f32>,
+    le: vec3<f32>,
+    // Pdf of this (point, direction): area × solid angle (area lights), solid angle (point,
+    // spot), area of the disk (directional).
+    emission_pdf_w: f32,
+    // Pdf that light sampling picks this point (area measure; punctual: the pick probability).
+    direct_pdf_a: f32,
+    // |cos| between the direction and the light's normal (1 for punctual lights).
+    cos_light: f32,
+    // Geometric normal at the origin, on the emitting side (area lights), for offsetting.
+    n: vec3<f32>,
+    is_delta: bool,
+    is_finite: bool,
+    valid: bool,
+}
+
+fn sample_emission(index: u32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32) -> EmissionSample {
+    let l = lights[index];
+    var e: EmissionSample;
+    e.valid = false;
+    e.is_delta = l.kind != LIGHT_TRIANGLE;
+    e.is_finite = l.kind != LIGHT_DIRECTIONAL;
+    e.cos_light = 1.0;
+    e.direct_pdf_a = l.pick_pdf;
+    if l.kind == LIGHT_TRIANGLE {
+        let idx = scene_indices[l.triangle];
+        let p0 = scene_positions[idx.x].xyz;
+        let p1 = scene_positions[idx.y].xyz;
+        let p2 = scene_positions[idx.z].xyz;
+        let b = sample_uniform_triangle(u_pos);
+        e.origin = b.x * p0 + b.y * p1 + b.z * p2;
+        var ng = normalize(cross(p1 - p0, p2 - p0));
+        let double_sided = l.emission.w > 0.5;
+        if double_sided && u_side < 0.5 {
+            ng = -ng;
+        }
+        let local = sample_cosine_hemisphere(u_dir);
+        e.dir = to_world(frame_from_normal(ng), local);
+        e.cos_light = local.z;
+        e.n = ng;
+        e.le = l.emission.xyz;
+        e.direct_pdf_a = l.pick_pdf / l.area;
+        e.emission_pdf_w = e.direct_pdf_a * cosine_hemisphere_pdf(local.z) * select(1.0, 0.5, double_sided);
+        e.valid = local.z > 1e-7;
+        return e;
+    }
+    if l.kind == LIGHT_DIRECTIONAL {
+        // A disk of the scene's bounding radius, facing the light, pushed back beyond the scene.
+        let d = l.direction.xyz;
+        let f = frame_from_normal(d);
+        let disk = sample_uniform_disk_concentric(u_pos) * l.area;
+        e.origin = l.position.xyz - d * (2.0 * l.area) + f[0] * disk.x + f[1] * disk.y;
+        e.dir = d;
+        e.n = d;
+        e.le = l.emission.xyz;
+        e.emission_pdf_w = l.pick_pdf / (PI * l.area * l.area);
+        e.valid = true;
+        return e;
+    }
+    e.origin = l.position.xyz;
+    e.n = vec3<f32>(0.0, 0.0, 1.0);
+    if l.kind == LIGHT_SPOT {
+        let local = sample_uniform_cone(u_dir, l.direction.w);
+        e.dir = to_world(frame_from_normal(l.direction.xyz), local);
+        e.le = l.emission.xyz * spot_falloff(l, local.z);
+        e.emission_pdf_w = l.pick_pdf * uniform_cone_pdf(l.direction.w);
+    } else {
+        e.dir = sample_uniform_sphere(u_dir);
+        e.le = l.emission.xyz;
+        e.emission_pdf_w = l.pick_pdf * uniform_sphere_pdf();
+    }
+    e.valid = max(e.le.x, max(e.le.y, e.le.z)) > 0.0;
+    return e;
 }

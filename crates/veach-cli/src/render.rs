@@ -15,7 +15,7 @@ pub struct RenderArgs {
     /// Output image: .exr (linear f32 RGB) or .png (exposure, sRGB).
     #[arg(short, long, default_value = "render.png")]
     output: PathBuf,
-    /// Rendering method: pt.
+    /// Rendering method: pt (path tracing), lt (light tracing), bpt (bidirectional).
     #[arg(long, default_value = "pt")]
     method: Method,
     /// Samples per pixel.
@@ -39,6 +39,9 @@ pub struct RenderArgs {
     /// Exposure multiplier for PNG output.
     #[arg(long, default_value_t = 1.0)]
     exposure: f32,
+    /// Bidirectional MIS with the balance heuristic (default: power heuristic).
+    #[arg(long)]
+    balance: bool,
     /// Time each GPU stage (timestamp queries) and report it in the stats.
     #[arg(long)]
     profile: bool,
@@ -89,6 +92,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         seed: args.seed,
         max_paths_in_flight: None,
         profile: args.profile,
+        balance_heuristic: args.balance,
     };
     let path = args
         .scene

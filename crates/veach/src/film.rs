@@ -15,6 +15,11 @@ pub struct Film {
     pub sum: wgpu::Buffer,
     /// Per pixel: rgb sums of squares.
     pub sq: wgpu::Buffer,
+    /// Per pixel: rgb splat sums (f32 bits; light tracing and connections add here with
+    /// atomics, from any path).
+    pub splat: wgpu::Buffer,
+    /// Sample passes rendered (the splat sums' divisor).
+    pub passes: u32,
 }
 
 /// The film read back: the estimate and its per-pixel variance.
@@ -22,7 +27,10 @@ pub struct Film {
 pub struct FilmImage {
     /// Mean of each pixel's samples.
     pub mean: Image,
-    /// Estimated variance of each pixel's mean: the sample variance over n − 1, divided by n.
+    /// Estimated variance of each pixel's mean: the sample variance over n − 1, divided by n,
+    /// of the per-path (camera) estimates. Splatted contributions (light tracing, and
+    /// bidirectional connections) are not in it: estimate their variance from independent
+    /// renders.
     pub variance: Image,
     /// Samples per pixel (of the first pixel; all pixels receive the same number).
     pub samples: u32,
@@ -43,12 +51,24 @@ impl Film {
                 mapped_at_creation: false,
             })
         };
-        let (sum, sq) = ctx.scoped(|| (make("film sum"), make("film squares")))?;
+        let (sum, sq, splat) = ctx.scoped(|| {
+            let splat = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("film splat"),
+                size: (bytes / 16 * 12).max(16),
+                usage: wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            (make("film sum"), make("film squares"), splat)
+        })?;
         Ok(Film {
             width,
             height,
             sum,
             sq,
+            splat,
+            passes: 0,
         })
     }
 
@@ -56,15 +76,18 @@ impl Film {
     pub fn read(&self, ctx: &GpuContext) -> Result<FilmImage> {
         let sum: Vec<[f32; 4]> = ctx.read_buffer(&self.sum)?;
         let sq: Vec<[f32; 4]> = ctx.read_buffer(&self.sq)?;
+        let splat: Vec<[f32; 3]> = ctx.read_buffer(&self.splat)?;
+        let passes = f64::from(self.passes.max(1));
         let n = (self.width * self.height) as usize;
         let mut mean = Image::new(self.width, self.height);
         let mut variance = Image::new(self.width, self.height);
         for i in 0..n {
             let count = f64::from(sum[i][3]);
             for c in 0..3 {
+                mean.pixels[i][c] = (f64::from(splat[i][c]) / passes) as f32;
                 if count > 0.0 {
                     let m = f64::from(sum[i][c]) / count;
-                    mean.pixels[i][c] = m as f32;
+                    mean.pixels[i][c] += m as f32;
                     if count > 1.0 {
                         let var =
                             (f64::from(sq[i][c]) / count - m * m).max(0.0) * count / (count - 1.0);
@@ -76,7 +99,7 @@ impl Film {
         Ok(FilmImage {
             mean,
             variance,
-            samples: sum.first().map(|s| s[3] as u32).unwrap_or(0),
+            samples: self.passes,
         })
     }
 }

@@ -25,7 +25,10 @@ pub const MODULES: &[(&str, &str)] = embed!(
         "frame",
         "path",
         "lights",
-        "queue"
+        "queue",
+        "bpt",
+        "splat_f32",
+        "splat_cas"
     ]
 );
 
@@ -44,12 +47,21 @@ pub const KERNELS: &[(&str, &str)] = embed!(
         "queue_setup_shadow",
         "shadow",
         "accumulate",
-        "test_lights"
+        "test_lights",
+        "light_generate",
+        "light_shade",
+        "bpt_shade",
+        "splat_shadow"
     ]
 );
 
 /// Assembles kernel `name` with its imports resolved.
 pub fn kernel_source(name: &str) -> Result<String> {
+    kernel_source_with(name, &[("splat", "splat_f32")])
+}
+
+/// Assembles kernel `name`, resolving `#import A` to module B for each alias `(A, B)`.
+pub fn kernel_source_with(name: &str, aliases: &[(&str, &str)]) -> Result<String> {
     let src = KERNELS
         .iter()
         .find(|(n, _)| *n == name)
@@ -60,7 +72,7 @@ pub fn kernel_source(name: &str) -> Result<String> {
         })?;
     let mut out = String::new();
     let mut included = Vec::new();
-    expand(name, src, &mut out, &mut included, 0)?;
+    expand(name, src, &mut out, &mut included, 0, aliases)?;
     Ok(out)
 }
 
@@ -70,6 +82,7 @@ fn expand(
     out: &mut String,
     included: &mut Vec<String>,
     depth: usize,
+    aliases: &[(&str, &str)],
 ) -> Result<()> {
     if depth > 16 {
         return Err(Error::Shader {
@@ -80,6 +93,11 @@ fn expand(
     for line in src.lines() {
         if let Some(rest) = line.trim_start().strip_prefix("#import") {
             let module = rest.trim();
+            let module = aliases
+                .iter()
+                .find(|(a, _)| *a == module)
+                .map(|(_, b)| *b)
+                .unwrap_or(module);
             if included.iter().any(|m| m == module) {
                 continue;
             }
@@ -93,7 +111,7 @@ fn expand(
                 })?;
             included.push(module.to_string());
             out.push_str(&format!("// ---- module {module} ----\n"));
-            expand(module, body, out, included, depth + 1)?;
+            expand(module, body, out, included, depth + 1, aliases)?;
             out.push_str(&format!("// ---- end {module} ----\n"));
         } else {
             out.push_str(line);

@@ -214,6 +214,8 @@ pub struct GpuLight {
 pub struct GpuFrame {
     /// Camera-to-world matrix, column-major.
     pub world_from_camera: [[f32; 4]; 4],
+    /// World-to-camera matrix, column-major.
+    pub camera_from_world: [[f32; 4]; 4],
     /// Image width in pixels.
     pub width: u32,
     /// Image height in pixels.
@@ -234,10 +236,28 @@ pub struct GpuFrame {
     pub tan_half_fov: f32,
     /// width / height.
     pub aspect: f32,
-    /// Unused.
-    pub pad0: u32,
-    /// Unused.
-    pub pad1: u32,
+    /// Light subpaths traced per sample pass over the whole image (the light tracing
+    /// estimator's divisor; the pixel count).
+    pub light_paths: u32,
+    /// Techniques on (bit flags of `TECHNIQUE_*` in `shaders/shared/bpt.wgsl`).
+    pub techniques: u32,
+}
+
+/// A stored light subpath vertex (WGSL `LightVertex` in `shaders/shared/bpt.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuLightVertex {
+    /// xyz = position, w = material index (u32 bits).
+    pub position: [f32; 4],
+    /// xyz = shading normal (on the geometric normal's side), w = dVCM.
+    pub normal: [f32; 4],
+    /// xyz = geometric normal, w = dVC.
+    pub geo_normal: [f32; 4],
+    /// xyz = unit direction towards the previous vertex, w = path length in edges from the
+    /// light (u32 bits).
+    pub wo: [f32; 4],
+    /// rgb = throughput of the light subpath up to this vertex, w unused.
+    pub throughput: [f32; 4],
 }
 
 /// The state of one path in flight (WGSL `PathState` in `shaders/shared/path.wgsl`).

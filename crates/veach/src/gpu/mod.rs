@@ -88,7 +88,19 @@ pub(crate) fn kernel_pipeline_with(
     layouts: &[&wgpu::BindGroupLayout],
     constants: &[(&str, f64)],
 ) -> Result<wgpu::ComputePipeline> {
-    let source = crate::shader::kernel_source(name)?;
+    kernel_pipeline_from(ctx, name, layouts, constants, &[])
+}
+
+/// [`kernel_pipeline_with`] with module aliases: `#import A` includes module B for each
+/// `(A, B)` (variants of a module, e.g. the splat film with or without f32 atomics).
+pub(crate) fn kernel_pipeline_from(
+    ctx: &GpuContext,
+    name: &str,
+    layouts: &[&wgpu::BindGroupLayout],
+    constants: &[(&str, f64)],
+    aliases: &[(&str, &str)],
+) -> Result<wgpu::ComputePipeline> {
+    let source = crate::shader::kernel_source_with(name, aliases)?;
     crate::shader::validate(name, &source)?;
     ctx.scoped(|| {
         let module = ctx

@@ -3,8 +3,11 @@
 //!
 //! - [`Method::Pt`]: path tracing — camera subpaths with emission hits (s = 0) and next-event
 //!   estimation (s = 1), combined by MIS (power heuristic).
+//! - [`Method::Lt`]: light tracing — light subpaths connected to the camera (t = 1), splatted.
+//! - [`Method::Bpt`]: bidirectional path tracing — every (s, t), combined by MIS (power or
+//!   balance heuristic) through the recursive quantities of Georgiev et al. 2012.
 
-mod pt;
+mod wavefront;
 
 use crate::error::{Error, Result};
 use crate::film::{Film, FilmImage};
@@ -17,6 +20,10 @@ use std::time::{Duration, Instant};
 pub enum Method {
     /// Path tracing with next-event estimation and MIS.
     Pt,
+    /// Light tracing: light subpaths connected to the camera.
+    Lt,
+    /// Bidirectional path tracing with MIS over all (s, t).
+    Bpt,
 }
 
 impl std::str::FromStr for Method {
@@ -24,8 +31,10 @@ impl std::str::FromStr for Method {
     fn from_str(s: &str) -> Result<Self> {
         match s {
             "pt" => Ok(Method::Pt),
+            "lt" => Ok(Method::Lt),
+            "bpt" => Ok(Method::Bpt),
             other => Err(Error::InvalidConfig(format!(
-                "unknown method {other:?}: the methods are pt"
+                "unknown method {other:?}: the methods are pt, lt, bpt"
             ))),
         }
     }
@@ -35,6 +44,8 @@ impl std::fmt::Display for Method {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(match self {
             Method::Pt => "pt",
+            Method::Lt => "lt",
+            Method::Bpt => "bpt",
         })
     }
 }
@@ -58,6 +69,8 @@ pub struct RenderConfig {
     pub seed: u32,
     /// Paths in flight per submission; `None` picks it from the adapter's limits (at most 2^20).
     pub max_paths_in_flight: Option<u32>,
+    /// Bidirectional MIS with the balance heuristic instead of the power heuristic.
+    pub balance_heuristic: bool,
     /// Time each GPU stage with timestamp queries (where available) into
     /// [`RenderStats::stage_seconds`].
     pub profile: bool,
@@ -75,6 +88,7 @@ impl Default for RenderConfig {
             seed: 0,
             max_paths_in_flight: None,
             profile: false,
+            balance_heuristic: false,
         }
     }
 }
@@ -151,7 +165,7 @@ pub struct Renderer {
     ctx: GpuContext,
     scene: SceneBuffers,
     camera: Camera,
-    pt: pt::PathTracer,
+    wavefront: wavefront::Wavefront,
 }
 
 impl Renderer {
@@ -159,12 +173,12 @@ impl Renderer {
     /// scene holds.
     pub fn new(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
         let buffers = SceneBuffers::new(ctx, scene)?;
-        let pt = pt::PathTracer::new(ctx, &buffers)?;
+        let wavefront = wavefront::Wavefront::new(ctx, &buffers)?;
         Ok(Renderer {
             ctx: ctx.clone(),
             scene: buffers,
             camera: scene.camera,
-            pt,
+            wavefront,
         })
     }
 
@@ -192,18 +206,16 @@ impl Renderer {
     ) -> Result<RenderOutput> {
         config.validate()?;
         let start = Instant::now();
-        let film = Film::new(&self.ctx, config.width, config.height)?;
-        let mut stats = match config.method {
-            Method::Pt => self.pt.render(
-                &self.ctx,
-                &self.scene,
-                &self.camera,
-                &film,
-                config,
-                start,
-                progress,
-            )?,
-        };
+        let mut film = Film::new(&self.ctx, config.width, config.height)?;
+        let mut stats = self.wavefront.render(
+            &self.ctx,
+            &self.scene,
+            &self.camera,
+            &mut film,
+            config,
+            start,
+            progress,
+        )?;
         let film = film.read(&self.ctx)?;
         stats.wall_s = start.elapsed().as_secs_f64();
         Ok(RenderOutput { film, stats })

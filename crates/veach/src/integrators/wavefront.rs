@@ -1,0 +1,498 @@
+//! The wavefront integrator: every method is a fixed plan of dispatches per sub-pass over the
+//! same path-state buffers, read top to bottom as a recipe (pbrt-v4's wavefront `Render()`).
+//! The stages are shared; methods differ in which subpaths they trace and which shading kernel
+//! evaluates which techniques.
+//!
+//! ```text
+//! pt:   camera_generate
+//!       repeat max_depth: queue_setup_extend, extend, pt_shade, queue_setup_shadow, shadow
+//!       accumulate
+//! lt:   light_generate
+//!       repeat max_depth: queue_setup_extend, extend, light_shade, queue_setup_shadow, splat_shadow
+//! bpt:  the lt plan (storing light vertices), then
+//!       camera_generate
+//!       repeat max_depth: queue_setup_extend, extend, bpt_shade, queue_setup_shadow, splat_shadow
+//!       accumulate
+//! ```
+//!
+//! `extend` is the closest-hit stage, `shadow`/`splat_shadow` the any-hit stage (the first adds
+//! to the path's radiance, the second splats at a pixel with atomics). The extension queues
+//! ping-pong between two buffers by alternating two bind groups; light and camera subpaths of
+//! the same slot pair up for bidirectional connections.
+
+use super::{Method, Progress, RenderConfig, RenderStats};
+use crate::error::Result;
+use crate::film::Film;
+use crate::gpu::layout::{GpuFrame, GpuHit, GpuLightVertex, GpuPathState, GpuRay, GpuShadowRay};
+use crate::gpu::profile::Profiler;
+use crate::gpu::{
+    GpuContext, SceneBuffers, grid_2d, kernel_pipeline_from, storage_entry, uniform_entry,
+};
+use crate::scene::Camera;
+use std::time::Instant;
+
+const WORKGROUP: u32 = 64;
+
+/// Technique flags of `Frame.techniques` (shaders/shared/bpt.wgsl).
+pub(crate) mod technique {
+    pub const EMISSION: u32 = 1;
+    pub const NEE: u32 = 2;
+    pub const CAMERA: u32 = 4;
+    pub const CONNECT: u32 = 8;
+    pub const NO_MIS: u32 = 16;
+    pub const BALANCE: u32 = 32;
+}
+
+/// Bindings of the path-state group (group 1); binding 8 is unused (the dispatch arguments
+/// live in group 2).
+const PATH_BINDINGS: [u32; 13] = [0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13];
+
+pub(crate) struct Wavefront {
+    layout: wgpu::BindGroupLayout,
+    args_layout: wgpu::BindGroupLayout,
+    camera_generate: wgpu::ComputePipeline,
+    light_generate: wgpu::ComputePipeline,
+    setup_extend: wgpu::ComputePipeline,
+    extend: wgpu::ComputePipeline,
+    pt_shade: wgpu::ComputePipeline,
+    light_shade: wgpu::ComputePipeline,
+    bpt_shade: wgpu::ComputePipeline,
+    setup_shadow: wgpu::ComputePipeline,
+    shadow: wgpu::ComputePipeline,
+    splat_shadow: wgpu::ComputePipeline,
+    accumulate: wgpu::ComputePipeline,
+}
+
+/// Per-render GPU state: path slots, queues, counters.
+struct PathBuffers {
+    frame: wgpu::Buffer,
+    counters: wgpu::Buffer,
+    dispatch_args: wgpu::Buffer,
+    args_group: wgpu::BindGroup,
+    /// [0]: current = queue A, next = queue B; [1]: the reverse.
+    bind_groups: [wgpu::BindGroup; 2],
+}
+
+/// How a stage is dispatched.
+#[derive(Clone, Copy)]
+enum Dispatch {
+    Direct(u32, u32),
+    Indirect(u64),
+}
+
+impl Wavefront {
+    pub(crate) fn new(ctx: &GpuContext, scene: &SceneBuffers) -> Result<Self> {
+        let entries: Vec<_> = PATH_BINDINGS
+            .iter()
+            .map(|&b| {
+                if b == 0 {
+                    uniform_entry(0)
+                } else {
+                    storage_entry(b, false)
+                }
+            })
+            .collect();
+        let layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("path state"),
+                entries: &entries,
+            });
+        let args_layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("dispatch args"),
+                entries: &[storage_entry(0, false)],
+            });
+        let layouts = [&scene.layout, &layout];
+        let setup_layouts = [&scene.layout, &layout, &args_layout];
+        let f = scene.features;
+        let constants = [
+            ("HAS_TRANSMISSION", if f.transmission { 1.0 } else { 0.0 }),
+            ("HAS_PUNCTUAL", if f.punctual_lights { 1.0 } else { 0.0 }),
+        ];
+        let float_atomics = ctx.features.contains(wgpu::Features::SHADER_FLOAT32_ATOMIC);
+        // Splats use f32 atomics where the adapter has them, else a compare-exchange loop.
+        let splat = if float_atomics {
+            "splat_f32"
+        } else {
+            "splat_cas"
+        };
+        log::info!("splat film: {splat}");
+        let aliases = [("splat", splat)];
+        let k = |name: &str, layouts: &[&wgpu::BindGroupLayout], constants: &[(&str, f64)]| {
+            kernel_pipeline_from(ctx, name, layouts, constants, &aliases)
+        };
+        Ok(Wavefront {
+            camera_generate: k("camera_generate", &layouts, &[])?,
+            light_generate: k("light_generate", &layouts, &[])?,
+            setup_extend: k("queue_setup_extend", &setup_layouts, &[])?,
+            extend: k("extend", &layouts, &[])?,
+            pt_shade: k("pt_shade", &layouts, &constants)?,
+            light_shade: k("light_shade", &layouts, &constants[..1])?,
+            bpt_shade: k("bpt_shade", &layouts, &constants)?,
+            setup_shadow: k("queue_setup_shadow", &setup_layouts, &[])?,
+            shadow: k("shadow", &layouts, &[])?,
+            splat_shadow: k("splat_shadow", &layouts, &[])?,
+            accumulate: k("accumulate", &layouts, &[])?,
+            layout,
+            args_layout,
+        })
+    }
+
+    /// Shadow rays a path may queue per bounce, and light vertices it may store.
+    fn per_path(method: Method, max_depth: u32) -> (u64, u64) {
+        match method {
+            Method::Pt | Method::Lt => (1, 0),
+            Method::Bpt => (u64::from(max_depth) + 1, u64::from(max_depth)),
+        }
+    }
+
+    /// The most paths in flight that the adapter's binding limit allows for `method`.
+    pub(crate) fn max_paths(ctx: &GpuContext, method: Method, max_depth: u32) -> u32 {
+        let (shadows, vertices) = Self::per_path(method, max_depth);
+        let lim = ctx.limits.max_storage_buffer_binding_size;
+        let by_shadow = lim / (shadows * std::mem::size_of::<GpuShadowRay>() as u64);
+        let by_vertex = if vertices > 0 {
+            lim / (vertices * std::mem::size_of::<GpuLightVertex>() as u64)
+        } else {
+            u64::MAX
+        };
+        by_shadow.min(by_vertex).min(1 << 20) as u32
+    }
+
+    fn buffers(
+        &self,
+        ctx: &GpuContext,
+        film: &Film,
+        paths: u32,
+        method: Method,
+        max_depth: u32,
+    ) -> Result<PathBuffers> {
+        let n = u64::from(paths);
+        let (shadows, vertices) = Self::per_path(method, max_depth);
+        let bpt = vertices > 0;
+        let sizes = [
+            ("paths", n * std::mem::size_of::<GpuPathState>() as u64),
+            ("path rays", n * std::mem::size_of::<GpuRay>() as u64),
+            ("path hits", n * std::mem::size_of::<GpuHit>() as u64),
+            ("queue A", n * 4),
+            ("queue B", n * 4),
+            (
+                "shadow queue",
+                n * shadows * std::mem::size_of::<GpuShadowRay>() as u64,
+            ),
+            (
+                "light vertices",
+                if bpt {
+                    n * vertices * std::mem::size_of::<GpuLightVertex>() as u64
+                } else {
+                    256
+                },
+            ),
+            ("path MIS", n * 16),
+        ];
+        for (what, bytes) in sizes {
+            ctx.check_binding(what, bytes)?;
+        }
+        let storage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_DST
+            | wgpu::BufferUsages::COPY_SRC;
+        let make = |label: &str, size: u64, usage| {
+            ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: size.max(16),
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        let (frame, bufs, counters, dispatch_args) = ctx.scoped(|| {
+            let frame = make(
+                "frame",
+                std::mem::size_of::<GpuFrame>() as u64,
+                wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            );
+            let bufs: Vec<wgpu::Buffer> = sizes.iter().map(|(l, s)| make(l, *s, storage)).collect();
+            let counters = make("counters", 32, storage);
+            let args = make("dispatch args", 32, storage | wgpu::BufferUsages::INDIRECT);
+            (frame, bufs, counters, args)
+        })?;
+        let group = |cur: &wgpu::Buffer, next: &wgpu::Buffer| {
+            let res = [
+                &frame,
+                &bufs[0],
+                &bufs[1],
+                &bufs[2],
+                cur,
+                next,
+                &bufs[5],
+                &counters,
+                &film.sum,
+                &film.sq,
+                &bufs[6],
+                &bufs[7],
+                &film.splat,
+            ];
+            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("path state"),
+                layout: &self.layout,
+                entries: &res
+                    .iter()
+                    .zip(PATH_BINDINGS)
+                    .map(|(b, i)| wgpu::BindGroupEntry {
+                        binding: i,
+                        resource: b.as_entire_binding(),
+                    })
+                    .collect::<Vec<_>>(),
+            })
+        };
+        let bind_groups = ctx.scoped(|| [group(&bufs[3], &bufs[4]), group(&bufs[4], &bufs[3])])?;
+        let args_group = ctx.scoped(|| {
+            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("dispatch args"),
+                layout: &self.args_layout,
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: dispatch_args.as_entire_binding(),
+                }],
+            })
+        })?;
+        Ok(PathBuffers {
+            frame,
+            counters,
+            dispatch_args,
+            args_group,
+            bind_groups,
+        })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn render(
+        &self,
+        ctx: &GpuContext,
+        scene: &SceneBuffers,
+        camera: &Camera,
+        film: &mut Film,
+        config: &RenderConfig,
+        start: Instant,
+        progress: &mut dyn FnMut(&Progress) -> bool,
+    ) -> Result<RenderStats> {
+        let pixels = config.width * config.height;
+        let limit_paths = Self::max_paths(ctx, config.method, config.max_depth);
+        let in_flight = config
+            .max_paths_in_flight
+            .unwrap_or(limit_paths)
+            .clamp(1, limit_paths)
+            .min(pixels);
+        let bufs = self.buffers(ctx, film, in_flight, config.method, config.max_depth)?;
+        ctx.queue.write_buffer(&bufs.counters, 0, &[0u8; 32]);
+        let m = camera.world_from_camera;
+        let techniques = match config.method {
+            Method::Pt => 0,
+            Method::Lt => technique::CAMERA | technique::NO_MIS,
+            Method::Bpt => {
+                technique::EMISSION
+                    | technique::NEE
+                    | technique::CAMERA
+                    | technique::CONNECT
+                    | if config.balance_heuristic {
+                        technique::BALANCE
+                    } else {
+                        0
+                    }
+            }
+        };
+        let mut stats = RenderStats::default();
+        let passes_total = if config.time_budget.is_some() && config.spp == 0 {
+            u32::MAX
+        } else {
+            config.spp
+        };
+        let mut profiler = if config.profile {
+            Profiler::new(ctx, 4 + 10 * config.max_depth)
+        } else {
+            None
+        };
+        let mut pass = 0u32;
+        while pass < passes_total {
+            let mut offset = 0u32;
+            while offset < pixels {
+                let count = (pixels - offset).min(in_flight);
+                let frame = GpuFrame {
+                    world_from_camera: m.to_cols_array_2d(),
+                    camera_from_world: m.inverse().to_cols_array_2d(),
+                    width: config.width,
+                    height: config.height,
+                    pixel_offset: offset,
+                    path_count: count,
+                    pass_index: pass,
+                    seed: config.seed,
+                    max_depth: config.max_depth,
+                    light_count: scene.light_count,
+                    tan_half_fov: (camera.yfov * 0.5).tan(),
+                    aspect: config.width as f32 / config.height as f32,
+                    light_paths: pixels,
+                    techniques,
+                };
+                ctx.queue
+                    .write_buffer(&bufs.frame, 0, bytemuck::bytes_of(&frame));
+                let t = Instant::now();
+                self.submit_sub_pass(ctx, scene, &bufs, count, config, profiler.as_mut());
+                ctx.wait()?;
+                if let Some(p) = profiler.as_mut() {
+                    p.collect(ctx)?;
+                }
+                stats.render_s += t.elapsed().as_secs_f64();
+                stats.paths += u64::from(count);
+                offset += count;
+            }
+            pass += 1;
+            film.passes = pass;
+            let p = Progress {
+                passes_done: pass,
+                passes_total,
+                elapsed: start.elapsed(),
+            };
+            if !progress(&p) {
+                stats.cancelled = true;
+                break;
+            }
+            if config.time_budget.is_some_and(|b| start.elapsed() >= b) {
+                break;
+            }
+        }
+        let c: Vec<u32> = ctx.read_buffer(&bufs.counters)?;
+        stats.extension_rays = u64::from(c[3]);
+        stats.shadow_rays = u64::from(c[4]);
+        stats.nan_samples_discarded = u64::from(c[5]);
+        stats.russian_roulette_kills = u64::from(c[6]);
+        if let Some(p) = profiler {
+            stats.stage_seconds = p
+                .totals
+                .into_iter()
+                .map(|(s, t)| (s.to_string(), t))
+                .collect();
+        }
+        Ok(stats)
+    }
+
+    fn submit_sub_pass(
+        &self,
+        ctx: &GpuContext,
+        scene: &SceneBuffers,
+        bufs: &PathBuffers,
+        count: u32,
+        config: &RenderConfig,
+        mut profiler: Option<&mut Profiler>,
+    ) {
+        let (gx, gy, _) = grid_2d(ctx, count, WORKGROUP);
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        // Each stage is its own compute pass (timestamped when profiling); wgpu orders them.
+        let mut stage = |enc: &mut wgpu::CommandEncoder,
+                         name: &'static str,
+                         pipeline: &wgpu::ComputePipeline,
+                         group: &wgpu::BindGroup,
+                         dispatch: Dispatch| {
+            let timestamp_writes = profiler.as_mut().and_then(|p| p.writes(name));
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some(name),
+                timestamp_writes,
+            });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &scene.bind_group, &[]);
+            pass.set_bind_group(1, group, &[]);
+            pass.set_bind_group(2, &bufs.args_group, &[]);
+            match dispatch {
+                Dispatch::Direct(x, y) => pass.dispatch_workgroups(x, y, 1),
+                Dispatch::Indirect(offset) => {
+                    pass.dispatch_workgroups_indirect(&bufs.dispatch_args, offset)
+                }
+            }
+        };
+        let bounces = |enc: &mut wgpu::CommandEncoder,
+                       stage: &mut dyn FnMut(
+            &mut wgpu::CommandEncoder,
+            &'static str,
+            &wgpu::ComputePipeline,
+            &wgpu::BindGroup,
+            Dispatch,
+        ),
+                       shade: (&'static str, &wgpu::ComputePipeline),
+                       shadow: (&'static str, &wgpu::ComputePipeline)| {
+            for bounce in 0..config.max_depth {
+                let g = &bufs.bind_groups[(bounce % 2) as usize];
+                stage(
+                    enc,
+                    "queue_setup_extend",
+                    &self.setup_extend,
+                    g,
+                    Dispatch::Direct(1, 1),
+                );
+                stage(enc, "extend", &self.extend, g, Dispatch::Indirect(0));
+                stage(enc, shade.0, shade.1, g, Dispatch::Indirect(0));
+                stage(
+                    enc,
+                    "queue_setup_shadow",
+                    &self.setup_shadow,
+                    g,
+                    Dispatch::Direct(1, 1),
+                );
+                stage(enc, shadow.0, shadow.1, g, Dispatch::Indirect(12));
+            }
+        };
+        // Generation appends to queue A, bind group 1's "next" queue; the next-queue counter
+        // is cleared first (light generation appends with atomics).
+        let gen_group = &bufs.bind_groups[1];
+        if config.method != Method::Pt {
+            enc.clear_buffer(&bufs.counters, 4, Some(4));
+            stage(
+                &mut enc,
+                "light_generate",
+                &self.light_generate,
+                gen_group,
+                Dispatch::Direct(gx, gy),
+            );
+            bounces(
+                &mut enc,
+                &mut stage,
+                ("light_shade", &self.light_shade),
+                ("splat_shadow", &self.splat_shadow),
+            );
+        }
+        if config.method != Method::Lt {
+            stage(
+                &mut enc,
+                "camera_generate",
+                &self.camera_generate,
+                gen_group,
+                Dispatch::Direct(gx, gy),
+            );
+            if config.method == Method::Pt {
+                bounces(
+                    &mut enc,
+                    &mut stage,
+                    ("pt_shade", &self.pt_shade),
+                    ("shadow", &self.shadow),
+                );
+            } else {
+                bounces(
+                    &mut enc,
+                    &mut stage,
+                    ("bpt_shade", &self.bpt_shade),
+                    ("splat_shadow", &self.splat_shadow),
+                );
+            }
+            stage(
+                &mut enc,
+                "accumulate",
+                &self.accumulate,
+                &bufs.bind_groups[0],
+                Dispatch::Direct(gx, gy),
+            );
+        }
+        if let Some(p) = profiler {
+            p.resolve(&mut enc);
+        }
+        ctx.queue.submit([enc.finish()]);
+    }
+}

@@ -1,0 +1,198 @@
+// Camera subpath shading stage of bidirectional path tracing: at each hit of a camera
+// subpath, the MIS quantities are updated and every enabled technique that ends here is
+// evaluated, then the BSDF is sampled to continue. With t = bounce + 2 camera vertices here
+// (the pinhole counts) and path length k = s + t − 1 edges:
+//   s = 0  emission at this vertex:            w = 1 / (1 + mis(pdf_direct_a)·dVCM + mis(pdf_emit)·dVC)
+//   s = 1  light sampling (shadow ray):         w = 1 / (1 + mis(pdf_bsdf / pdf_light)
+//                                                    + mis(pdf_emit cos_v / (pdf_light cos_l))·(dVCM + dVC·mis(pdf_rev)))
+//   s ≥ 2  connection to each stored vertex of this slot's light subpath (shadow ray):
+//          w = 1 / (1 + mis(pdf_cam→light_a)·(dVCM_l + dVC_l·mis(pdf_rev_l))
+//                     + mis(pdf_light→cam_a)·(dVCM_c + dVC_c·mis(pdf_rev_c)))
+// (SmallVCM's GetLightRadiance, DirectIllumination and ConnectVertices without merging.)
+// Emission goes to the path's radiance; shadow-ray contributions are splatted at the path's
+// pixel (a path queues several per bounce).
+// Dispatch: indirect, one invocation per entry of queue_cur (counters[COUNT_CUR]).
+// Reads: scene, lights, frame, queue_cur, paths, path_rays, path_hits, path_mis,
+// light_vertices. Writes: paths, path_rays, path_mis, queue_next, shadow_queue, counters.
+#import bpt
+#import lights
+#import bsdf
+#import rng
+#import math
+
+override HAS_TRANSMISSION: bool = true;
+override HAS_PUNCTUAL: bool = true;
+
+fn queue_shadow(from_p: vec3<f32>, ng: vec3<f32>, to_p: vec3<f32>, to_n: vec3<f32>, end_offset: bool, contrib: vec3<f32>, pixel: u32) {
+    let ng_out = select(-ng, ng, dot(ng, to_p - from_p) > 0.0);
+    let o = offset_ray_origin(from_p, ng_out);
+    var end = to_p;
+    if end_offset {
+        end = offset_ray_origin(to_p, select(-to_n, to_n, dot(to_n, from_p - to_p) > 0.0));
+    }
+    let s = atomicAdd(&counters[COUNT_SHADOW], 1u);
+    shadow_queue[s] = ShadowRay(Ray(vec4<f32>(o, 0.0), vec4<f32>(end - o, 1.0)), vec4<f32>(contrib, bitcast<f32>(pixel)));
+}
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let q = grid_index(gid, groups);
+    if q >= atomicLoad(&counters[COUNT_CUR]) {
+        return;
+    }
+    let pi = queue_cur[q];
+    let h = path_hits[pi];
+    if h.prim == NO_HIT {
+        return;
+    }
+    var st = paths[pi];
+    let ray = path_rays[pi];
+    var rng = Rng(st.info.w);
+    let bounce = st.info.y;
+    let pixel = st.info.x;
+    var beta = st.throughput.xyz;
+    var radiance = st.radiance.xyz;
+    let pm = path_mis[pi];
+
+    let sp = surface_point(h);
+    var m = materials[sp.material];
+    if !HAS_TRANSMISSION {
+        m.params.z = 0.0;
+    }
+    let wo = -ray.direction.xyz; // unit
+    let ns = select(-sp.ns, sp.ns, dot(sp.ns, sp.ng) >= 0.0);
+    var mq = mis_after_hit(pm.xy, h.t, abs(dot(ns, wo)), true);
+    let edges = bounce + 1u;
+
+    // s = 0: emission.
+    let front = dot(sp.ng, wo) > 0.0;
+    if (frame.techniques & TECHNIQUE_EMISSION) != 0u && max3(m.emission.xyz) > 0.0 && (front || m.emission.w > 0.5) {
+        var w = 1.0;
+        let li = triangle_lights[h.prim];
+        if bounce > 0u && li != NO_LIGHT {
+            let pdfs = triangle_emission_pdfs(li, sp.ng, wo);
+            w = mis_weight(mis(pdfs.x) * mq.x + mis(pdfs.y) * mq.y);
+        }
+        radiance += beta * m.emission.xyz * w;
+    }
+
+    let non_delta = !bsdf_is_delta(m);
+    // s = 1: light sampling.
+    if (frame.techniques & TECHNIQUE_NEE) != 0u && non_delta && edges + 1u <= frame.max_depth && frame.light_count > 0u {
+        let li = pick_light(rng_next_f32(&rng), frame.light_count);
+        let ls = sample_light(li, sp.p, rng_next_2d(&rng));
+        if ls.valid && (HAS_PUNCTUAL || !ls.is_delta) {
+            let same_side_s = dot(ns, wo) * dot(ns, ls.wi) > 0.0;
+            let same_side_g = dot(sp.ng, wo) * dot(sp.ng, ls.wi) > 0.0;
+            let ep = bsdf_eval_pdf(m, ns, wo, ls.wi, BSDF_RADIANCE);
+            if max3(ep.xyz) > 0.0 && same_side_s == same_side_g {
+                let cos_v = abs(dot(ns, ls.wi));
+                let rev = bsdf_pdf(m, ns, ls.wi, wo);
+                let w_light = select(mis(ep.w / ls.pdf_w), 0.0, ls.is_delta);
+                let w_camera = mis(ls.emission_pdf_w * cos_v / (ls.pdf_w * ls.cos_light)) * (mq.x + mq.y * mis(rev));
+                let w = mis_weight(w_light + w_camera);
+                let contrib = beta * ep.xyz * ls.li * (w * cos_v / ls.pdf_w);
+                if max3(contrib) > 0.0 {
+                    if ls.dist >= F32_MAX {
+                        let o = offset_ray_origin(sp.p, select(-sp.ng, sp.ng, dot(sp.ng, ls.wi) > 0.0));
+                        let s = atomicAdd(&counters[COUNT_SHADOW], 1u);
+                        shadow_queue[s] = ShadowRay(Ray(vec4<f32>(o, 0.0), vec4<f32>(ls.wi, F32_MAX)), vec4<f32>(contrib, bitcast<f32>(pixel)));
+                    } else {
+                        queue_shadow(sp.p, sp.ng, ls.point, ls.n, !ls.is_delta, contrib, pixel);
+                    }
+                }
+            }
+        }
+    }
+
+    // s ≥ 2: connections to the stored vertices of this slot's light subpath.
+    if (frame.techniques & TECHNIQUE_CONNECT) != 0u && non_delta {
+        let count = bitcast<u32>(pm.z);
+        for (var k = 0u; k < count; k++) {
+            let lv = light_vertices[pi * frame.max_depth + k];
+            let light_edges = bitcast<u32>(lv.wo.w);
+            if light_edges + 1u + edges > frame.max_depth {
+                continue;
+            }
+            let d = lv.position.xyz - sp.p;
+            let dist2 = dot(d, d);
+            if dist2 <= 0.0 {
+                continue;
+            }
+            let dist = sqrt(dist2);
+            let dir = d / dist;
+            let lns = lv.normal.xyz;
+            let lng = lv.geo_normal.xyz;
+            let lwo = lv.wo.xyz;
+            let cam_ok = (dot(ns, wo) * dot(ns, dir) > 0.0) == (dot(sp.ng, wo) * dot(sp.ng, dir) > 0.0);
+            let light_ok = (dot(lns, lwo) * dot(lns, -dir) > 0.0) == (dot(lng, lwo) * dot(lng, -dir) > 0.0);
+            if !cam_ok || !light_ok {
+                continue;
+            }
+            let cam = bsdf_eval_pdf(m, ns, wo, dir, BSDF_RADIANCE);
+            let lm = materials[bitcast<u32>(lv.position.w)];
+            let lf = bsdf_eval_pdf(lm, lns, lwo, -dir, BSDF_IMPORTANCE);
+            let f = cam.xyz * lf.xyz * shading_correction(lwo, -dir, lns, lng);
+            if max3(f) <= 0.0 {
+                continue;
+            }
+            let cos_c = abs(dot(ns, dir));
+            let cos_l = abs(dot(lns, dir));
+            let g = cos_c * cos_l / dist2;
+            let cam_rev = bsdf_pdf(m, ns, dir, wo);
+            let light_rev = bsdf_pdf(lm, lns, -dir, lwo);
+            let cam_to_light_a = cam.w * cos_l / dist2;
+            let light_to_cam_a = lf.w * cos_c / dist2;
+            let w_light = mis(cam_to_light_a) * (lv.normal.w + lv.geo_normal.w * mis(light_rev));
+            let w_camera = mis(light_to_cam_a) * (mq.x + mq.y * mis(cam_rev));
+            let w = mis_weight(w_light + w_camera);
+            let contrib = beta * lv.throughput.xyz * f * (w * g);
+            if max3(contrib) > 0.0 {
+                queue_shadow(sp.p, sp.ng, lv.position.xyz, lng, true, contrib, pixel);
+            }
+        }
+    }
+
+    // BSDF sampling of the next direction.
+    if edges + 1u <= frame.max_depth {
+        let u = vec3<f32>(rng_next_f32(&rng), rng_next_f32(&rng), rng_next_f32(&rng));
+        let bs = bsdf_sample(m, ns, wo, u, BSDF_RADIANCE);
+        let same_side_s = dot(ns, wo) * dot(ns, bs.wi) > 0.0;
+        let same_side_g = dot(sp.ng, wo) * dot(sp.ng, bs.wi) > 0.0;
+        if bs.pdf_w > 0.0 && max3(bs.weight) > 0.0 && same_side_s == same_side_g {
+            beta *= bs.weight;
+            let delta = (bs.flags & BSDF_DELTA) != 0u;
+            var rev = bs.pdf_w;
+            if !delta {
+                rev = bsdf_pdf(m, ns, bs.wi, wo);
+            }
+            mq = mis_after_scatter(mq, abs(dot(ns, bs.wi)), bs.pdf_w, rev, delta);
+            var alive = true;
+            if bounce >= 3u {
+                let survive = min(max3(beta), 0.95);
+                if rng_next_f32(&rng) >= survive {
+                    alive = false;
+                    atomicAdd(&counters[COUNT_RR], 1u);
+                } else {
+                    beta /= survive;
+                }
+            }
+            if alive {
+                let ng_out = select(-sp.ng, sp.ng, dot(sp.ng, bs.wi) > 0.0);
+                path_rays[pi] = Ray(vec4<f32>(offset_ray_origin(sp.p, ng_out), 0.0), vec4<f32>(bs.wi, F32_MAX));
+                st.throughput = vec4<f32>(beta, 0.0);
+                st.info = vec4<u32>(pixel, bounce + 1u, 0u, rng.state);
+                st.radiance = vec4<f32>(radiance, 0.0);
+                paths[pi] = st;
+                path_mis[pi] = vec4<f32>(mq, pm.z, pm.w);
+                let n = atomicAdd(&counters[COUNT_NEXT], 1u);
+                queue_next[n] = pi;
+                return;
+            }
+        }
+    }
+    st.radiance = vec4<f32>(radiance, 0.0);
+    st.info.w = rng.state;
+    paths[pi] = st;
+    path_mis[pi] = vec4<f32>(mq, pm.z, pm.w);
+}

@@ -1,0 +1,45 @@
+// Starts light subpaths: picks a light by power, samples a point and a direction on it
+// (cosine-weighted for area lights, the light's distribution for punctual ones), and
+// initialises throughput and the MIS quantities (SmallVCM's GenerateLightSample):
+//   throughput = Le |cos| / pdf_emit,  dVCM = mis(pdf_direct_a / pdf_emit),
+//   dVC = mis(|cos| / pdf_emit) (0 for delta lights).
+// Dispatch: one invocation per path slot (frame.path_count), 2D grid of 64-wide workgroups.
+// Reads: frame, lights. Writes: paths, path_rays, path_mis, queue_next, counters[COUNT_NEXT].
+#import bpt
+#import lights
+#import rng
+#import math
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = grid_index(gid, groups);
+    if i >= frame.path_count {
+        return;
+    }
+    let slot_id = frame.pixel_offset + i;
+    // A stream apart from the camera paths' (which are keyed by pixel).
+    var rng = rng_new(slot_id, frame.pass_index, frame.seed ^ 0x9e3779b9u);
+    paths[i] = PathState(vec4<f32>(0.0), vec4<f32>(0.0), vec4<u32>(slot_id, 0u, 0u, rng.state));
+    path_mis[i] = vec4<f32>(0.0, 0.0, bitcast<f32>(0u), bitcast<f32>(0u));
+    if frame.light_count == 0u {
+        return;
+    }
+    let li = pick_light(rng_next_f32(&rng), frame.light_count);
+    let e = sample_emission(li, rng_next_2d(&rng), rng_next_2d(&rng), rng_next_f32(&rng));
+    if !e.valid || e.emission_pdf_w <= 0.0 {
+        paths[i].info.w = rng.state;
+        return;
+    }
+    let beta = e.le * (e.cos_light / e.emission_pdf_w);
+    let dvcm = mis(e.direct_pdf_a / e.emission_pdf_w);
+    let dvc = select(mis(e.cos_light / e.emission_pdf_w), 0.0, e.is_delta);
+    var o = e.origin;
+    if !e.is_delta {
+        o = offset_ray_origin(e.origin, e.n);
+    }
+    path_rays[i] = Ray(vec4<f32>(o, 0.0), vec4<f32>(e.dir, F32_MAX));
+    paths[i] = PathState(vec4<f32>(beta, 0.0), vec4<f32>(0.0), vec4<u32>(slot_id, 0u, 0u, rng.state));
+    path_mis[i] = vec4<f32>(dvcm, dvc, bitcast<f32>(0u), bitcast<f32>(select(0u, LIGHT_PATH_FINITE, e.is_finite)));
+    let n = atomicAdd(&counters[COUNT_NEXT], 1u);
+    queue_next[n] = i;
+}

@@ -1,0 +1,137 @@
+// Light subpath shading stage (lt, bpt): at each hit of a light subpath, updates the MIS
+// quantities, stores the vertex for connections (bpt), connects it to the camera (t = 1,
+// light tracing: a shadow ray whose contribution is splatted at the vertex's pixel), and
+// samples the adjoint BSDF (importance transport, shading-normal corrected) to continue.
+// A vertex reached after b bounces is b + 1 edges from the light; connecting it to the camera
+// makes a path of b + 2 edges, so it is connected if b + 2 ≤ max_depth and extended if
+// b + 3 ≤ max_depth.
+// t = 1 (SmallVCM's ConnectToCamera), with d_img the image-plane distance in pixels:
+//   image_to_surface = d_img² / cos³_cam · |cos_surf| / d²   (the camera's pdf_a of the vertex)
+//   contribution = w · β · f · image_to_surface / light_paths
+//   w = 1 / (1 + mis(image_to_surface / light_paths) · (dVCM + dVC · mis(pdf_rev)))
+// Dispatch: indirect, one invocation per entry of queue_cur (counters[COUNT_CUR]).
+// Reads: scene, frame, queue_cur, paths, path_rays, path_hits, path_mis.
+// Writes: paths, path_rays, path_mis, light_vertices, queue_next, shadow_queue, counters.
+#import bpt
+#import lights
+#import bsdf
+#import rng
+#import math
+
+override HAS_TRANSMISSION: bool = true;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let q = grid_index(gid, groups);
+    if q >= atomicLoad(&counters[COUNT_CUR]) {
+        return;
+    }
+    let pi = queue_cur[q];
+    let h = path_hits[pi];
+    if h.prim == NO_HIT {
+        return;
+    }
+    var st = paths[pi];
+    let ray = path_rays[pi];
+    var rng = Rng(st.info.w);
+    let bounce = st.info.y;
+    var beta = st.throughput.xyz;
+    var pm = path_mis[pi];
+    let light_flags = bitcast<u32>(pm.w);
+    var stored = bitcast<u32>(pm.z);
+
+    let sp = surface_point(h);
+    var m = materials[sp.material];
+    if !HAS_TRANSMISSION {
+        m.params.z = 0.0;
+    }
+    let wo = -ray.direction.xyz; // unit: light subpath rays are unit length
+    let ns = select(-sp.ns, sp.ns, dot(sp.ns, sp.ng) >= 0.0);
+    let finite = (light_flags & LIGHT_PATH_FINITE) != 0u;
+    var mq = mis_after_hit(pm.xy, h.t, abs(dot(ns, wo)), bounce > 0u || finite);
+    let edges = bounce + 1u;
+
+    if !bsdf_is_delta(m) {
+        // Store the vertex for connections from camera vertices.
+        if (frame.techniques & TECHNIQUE_CONNECT) != 0u && edges + 2u <= frame.max_depth && stored < frame.max_depth {
+            light_vertices[pi * frame.max_depth + stored] = LightVertex(
+                vec4<f32>(sp.p, bitcast<f32>(sp.material)),
+                vec4<f32>(ns, mq.x),
+                vec4<f32>(sp.ng, mq.y),
+                vec4<f32>(wo, bitcast<f32>(edges)),
+                vec4<f32>(beta, 0.0),
+            );
+            stored += 1u;
+        }
+        // t = 1: connect to the camera.
+        if (frame.techniques & TECHNIQUE_CAMERA) != 0u && edges + 1u <= frame.max_depth {
+            let raster = camera_raster(sp.p);
+            if raster.z > 0.0 {
+                let to_cam = camera_position() - sp.p;
+                let dist2 = dot(to_cam, to_cam);
+                let dist = sqrt(dist2);
+                let wc = to_cam / dist;
+                let cos_cam = dot(camera_forward(), -wc);
+                let same_side_s = dot(ns, wo) * dot(ns, wc) > 0.0;
+                let same_side_g = dot(sp.ng, wo) * dot(sp.ng, wc) > 0.0;
+                if cos_cam > 0.0 && same_side_s == same_side_g {
+                    let f = bsdf_eval(m, ns, wo, wc, BSDF_IMPORTANCE) * shading_correction(wo, wc, ns, sp.ng);
+                    let rev_pdf = bsdf_pdf(m, ns, wc, wo);
+                    let d_img = image_plane_distance() / cos_cam;
+                    let image_to_surface = d_img * d_img / cos_cam * abs(dot(ns, wc)) / dist2;
+                    let n_light = f32(frame.light_paths);
+                    let w = mis_weight(mis(image_to_surface / n_light) * (mq.x + mq.y * mis(rev_pdf)));
+                    let contrib = beta * f * (w * image_to_surface / n_light);
+                    if max3(contrib) > 0.0 {
+                        let ng_out = select(-sp.ng, sp.ng, dot(sp.ng, wc) > 0.0);
+                        let o = offset_ray_origin(sp.p, ng_out);
+                        let pixel = u32(raster.y) * frame.width + u32(raster.x);
+                        let s = atomicAdd(&counters[COUNT_SHADOW], 1u);
+                        shadow_queue[s] = ShadowRay(Ray(vec4<f32>(o, 0.0), vec4<f32>(camera_position() - o, 1.0)), vec4<f32>(contrib, bitcast<f32>(pixel)));
+                    }
+                }
+            }
+        }
+    }
+
+    // Continue by sampling the adjoint BSDF.
+    if edges + 2u <= frame.max_depth {
+        let u = vec3<f32>(rng_next_f32(&rng), rng_next_f32(&rng), rng_next_f32(&rng));
+        let bs = bsdf_sample(m, ns, wo, u, BSDF_IMPORTANCE);
+        let same_side_s = dot(ns, wo) * dot(ns, bs.wi) > 0.0;
+        let same_side_g = dot(sp.ng, wo) * dot(sp.ng, bs.wi) > 0.0;
+        if bs.pdf_w > 0.0 && max3(bs.weight) > 0.0 && same_side_s == same_side_g {
+            beta *= bs.weight * shading_correction(wo, bs.wi, ns, sp.ng);
+            let delta = (bs.flags & BSDF_DELTA) != 0u;
+            var rev_pdf = bs.pdf_w;
+            if !delta {
+                rev_pdf = bsdf_pdf(m, ns, bs.wi, wo);
+            }
+            mq = mis_after_scatter(mq, abs(dot(ns, bs.wi)), bs.pdf_w, rev_pdf, delta);
+            var alive = true;
+            if bounce >= 3u {
+                let survive = min(max3(beta), 0.95);
+                if rng_next_f32(&rng) >= survive {
+                    alive = false;
+                    atomicAdd(&counters[COUNT_RR], 1u);
+                } else {
+                    beta /= survive;
+                }
+            }
+            if alive && max3(beta) > 0.0 {
+                let ng_out = select(-sp.ng, sp.ng, dot(sp.ng, bs.wi) > 0.0);
+                path_rays[pi] = Ray(vec4<f32>(offset_ray_origin(sp.p, ng_out), 0.0), vec4<f32>(bs.wi, F32_MAX));
+                st.throughput = vec4<f32>(beta, 0.0);
+                st.info = vec4<u32>(st.info.x, bounce + 1u, 0u, rng.state);
+                paths[pi] = st;
+                path_mis[pi] = vec4<f32>(mq, bitcast<f32>(stored), pm.w);
+                let n = atomicAdd(&counters[COUNT_NEXT], 1u);
+                queue_next[n] = pi;
+                return;
+            }
+        }
+    }
+    st.info.w = rng.state;
+    paths[pi] = st;
+    path_mis[pi] = vec4<f32>(mq, bitcast<f32>(stored), pm.w);
+}
