@@ -179,7 +179,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "{:>8} {:>12} {:>12} {:>12} {:>12}   (Cornell box 256x256, max depth 10, {spp} spp, median of {runs})",
         "method", "M paths/s", "M rays/s", "ext rays", "shadow rays"
     );
-    for method in [veach::Method::Pt] {
+    for method in [veach::Method::Pt, veach::Method::Lt, veach::Method::Bpt] {
         let cfg = veach::RenderConfig {
             method,
             width: 256,
