@@ -1,0 +1,332 @@
+//! Light tracing and bidirectional path tracing against the path tracer on lavapipe:
+//! per-pixel z-tests on the Cornell box, and the point-light caustic that only the
+//! light-tracing techniques can render.
+
+use glam::Vec3;
+use veach::scene::procedural::{quad, uv_sphere};
+use veach::{Camera, Material, Method, PunctualLight, RenderConfig, Renderer, Scene};
+use veach_tests::gpu;
+
+/// Per-pixel mean and variance of the mean over `batches` independent renders (seeds 1000 +
+/// k, or `first_seed` + k) of `spp` samples each: the splatting estimators have no per-pixel variance of their own.
+fn batched(r: &Renderer, cfg: &RenderConfig, batches: u32) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    batched_from(r, cfg, batches, 1000)
+}
+
+fn batched_from(
+    r: &Renderer,
+    cfg: &RenderConfig,
+    batches: u32,
+    first_seed: u32,
+) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    let n = (cfg.width * cfg.height) as usize;
+    let mut sum = vec![[0.0f64; 3]; n];
+    let mut sq = vec![[0.0f64; 3]; n];
+    for k in 0..batches {
+        let out = r
+            .render(&RenderConfig {
+                seed: first_seed + k,
+                ..cfg.clone()
+            })
+            .unwrap();
+        assert_eq!(out.film.mean.non_finite_pixels(), 0);
+        assert_eq!(out.stats.nan_samples_discarded, 0);
+        for (i, p) in out.film.mean.pixels.iter().enumerate() {
+            for c in 0..3 {
+                let v = f64::from(p[c]);
+                sum[i][c] += v;
+                sq[i][c] += v * v;
+            }
+        }
+    }
+    let b = f64::from(batches);
+    let mean: Vec<[f64; 3]> = sum.iter().map(|s| s.map(|v| v / b)).collect();
+    let var = sq
+        .iter()
+        .zip(&mean)
+        .map(|(q, m)| [0, 1, 2].map(|c| ((q[c] / b - m[c] * m[c]) * b / (b - 1.0)).max(0.0) / b))
+        .collect();
+    (mean, var)
+}
+
+fn cornell() -> Scene {
+    Scene::from_gltf(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../assets/scenes/cornell-box.gltf"
+    ))
+    .unwrap()
+}
+
+/// Per-pixel z-test of luminance (one test per pixel, so a pixel passes or fails once): a pixel
+/// passes at |z| ≤ 3.89 (two-sided α = 1e-4); ≥ 99% must pass and every |z| ≤ 5, and the image
+/// means must agree within 4σ. Under Gaussian errors with batch variances (Student's t with
+/// 31-63 dof) P(|z| > 3.89) ≈ 0.03% and P(|z| > 5) ≈ 5e-6 per pixel; the estimators' heavy
+/// tails (connections and NEE near corners, 1/d²) make the batch variances noisy and put
+/// about 1% of the pixels beyond 3.29σ in practice, hence the stricter per-pixel α.
+fn z_test(
+    name: &str,
+    a: &[[f64; 3]],
+    va: &[[f64; 3]],
+    b: &[[f64; 3]],
+    vb: &[[f64; 3]],
+    skip: &[bool],
+) {
+    let lum = |p: &[f64; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+    let lum_var = |v: &[f64; 3]| {
+        0.2126f64.powi(2) * v[0] + 0.7152f64.powi(2) * v[1] + 0.0722f64.powi(2) * v[2]
+    };
+    let mut compared = 0;
+    let mut failed = 0;
+    let mut worst: f64 = 0.0;
+    let (mut sum_d, mut sum_var) = (0.0, 0.0);
+    for i in 0..a.len() {
+        if skip[i] {
+            continue;
+        }
+        let var = lum_var(&va[i]) + lum_var(&vb[i]);
+        let d = lum(&a[i]) - lum(&b[i]);
+        sum_d += d;
+        sum_var += var;
+        if var <= 0.0 {
+            assert!(
+                d.abs() < 1e-6,
+                "{name}: pixel {i} differs ({d}) with zero variance"
+            );
+            continue;
+        }
+        let z = d / var.sqrt();
+        compared += 1;
+        worst = worst.max(z.abs());
+        if z.abs() > 3.89 {
+            failed += 1;
+        }
+    }
+    // The image mean (pixels independent): a systematic bias too small for single pixels shows
+    // here.
+    let z_mean = sum_d / sum_var.sqrt().max(1e-30);
+    eprintln!(
+        "{name}: {compared} pixels, {failed} beyond 3.89σ, worst |z| {worst:.2}, image-mean z {z_mean:.2}"
+    );
+    assert!(
+        z_mean.abs() <= 4.0,
+        "{name}: the image means differ by {z_mean:.2}σ"
+    );
+    assert!(
+        compared > a.len() / 2,
+        "{name}: only {compared} pixels compared"
+    );
+    assert!(
+        failed * 100 <= compared,
+        "{name}: {failed} of {compared} pixels fail the z-test"
+    );
+    assert!(worst <= 5.0, "{name}: a pixel is {worst:.2}σ off");
+}
+
+/// Pixels that see an emitter directly (path length 1), and their neighbours (which a sliver
+/// of the emitter may cover): light tracing has no technique for them (the pinhole cannot be
+/// hit, and s = 1, t = 1 is not sampled).
+fn direct_light_mask(r: &Renderer, w: u32, h: u32) -> Vec<bool> {
+    let cfg = RenderConfig {
+        width: w,
+        height: h,
+        spp: 512,
+        max_depth: 1,
+        ..Default::default()
+    };
+    let out = r.render(&cfg).unwrap();
+    let lit: Vec<bool> = out
+        .film
+        .mean
+        .pixels
+        .iter()
+        .map(|p| p.iter().any(|&c| c > 0.0))
+        .collect();
+    let (w, h) = (i64::from(w), i64::from(h));
+    (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            (-1..=1).any(|dy| {
+                (-1..=1).any(|dx| {
+                    let (nx, ny) = (x + dx, y + dy);
+                    nx >= 0 && ny >= 0 && nx < w && ny < h && lit[(ny * w + nx) as usize]
+                })
+            })
+        })
+        .collect()
+}
+
+/// The path-traced reference: 32 batches (seeds apart from the other methods') of spp / 32,
+/// with the batch variance, like the methods it is compared with.
+fn pt_reference(
+    r: &Renderer,
+    w: u32,
+    h: u32,
+    max_depth: u32,
+    spp: u32,
+) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    let cfg = RenderConfig {
+        width: w,
+        height: h,
+        spp: spp / 32,
+        max_depth,
+        seed: 0,
+        ..Default::default()
+    };
+    batched_from(r, &cfg, 32, 90_000)
+}
+
+#[test]
+fn light_tracing_converges_to_the_path_tracer_on_the_cornell_box() {
+    let scene = cornell();
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    let (w, h, depth) = (24, 24, 4);
+    let (pm, pv) = pt_reference(&r, w, h, depth, 4096);
+    let cfg = RenderConfig {
+        method: Method::Lt,
+        width: w,
+        height: h,
+        spp: 8,
+        max_depth: depth,
+        ..Default::default()
+    };
+    let (lm, lv) = batched(&r, &cfg, 64);
+    let mask = direct_light_mask(&r, w, h);
+    z_test("lt vs pt", &lm, &lv, &pm, &pv, &mask);
+}
+
+#[test]
+fn bidirectional_converges_to_the_path_tracer_on_the_cornell_box() {
+    let scene = cornell();
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    let (w, h, depth) = (24, 24, 5);
+    let (pm, pv) = pt_reference(&r, w, h, depth, 4096);
+    let no_skip = vec![false; (w * h) as usize];
+    for balance_heuristic in [false, true] {
+        let cfg = RenderConfig {
+            method: Method::Bpt,
+            width: w,
+            height: h,
+            spp: 8,
+            max_depth: depth,
+            balance_heuristic,
+            ..Default::default()
+        };
+        let (bm, bv) = batched(&r, &cfg, 64);
+        z_test(
+            if balance_heuristic {
+                "bpt (balance) vs pt"
+            } else {
+                "bpt (power) vs pt"
+            },
+            &bm,
+            &bv,
+            &pm,
+            &pv,
+            &no_skip,
+        );
+    }
+}
+
+/// A glass sphere under a point light above a diffuse floor: the focused caustic under the
+/// sphere is made of light → specular → specular → diffuse → camera paths, which a path tracer
+/// cannot sample at all (its only chance is next-event estimation, blocked by the glass), but
+/// light tracing and bidirectional path tracing connect the floor vertex to the camera.
+fn caustic_scene() -> Scene {
+    let mut s = Scene::new();
+    let floor = s.add_material(Material::diffuse(Vec3::splat(0.8)));
+    let glass = s.add_material(Material {
+        base_color: Vec3::ONE,
+        metallic: 0.0,
+        roughness: 0.0,
+        transmission: 1.0,
+        ior: 1.5,
+        volume: true,
+        ..Default::default()
+    });
+    let (p, t) = quad(Vec3::ZERO, Vec3::X * 3.0, -Vec3::Z * 3.0);
+    s.add_mesh(&p, &[], &t, floor).unwrap();
+    let (p, n, t) = uv_sphere(Vec3::new(0.0, 1.0, 0.0), 0.5, 32, 64);
+    s.add_mesh(&p, &n, &t, glass).unwrap();
+    s.add_light(PunctualLight::Point {
+        position: Vec3::new(0.0, 3.0, 0.0),
+        intensity: Vec3::splat(10.0),
+    });
+    s.camera = Camera::look_at(
+        Vec3::new(0.0, 3.5, 3.5),
+        Vec3::new(0.0, 0.3, 0.0),
+        Vec3::Y,
+        0.8,
+    );
+    s
+}
+
+#[test]
+fn point_light_caustic_is_rendered_by_lt_and_bpt_but_not_pt() {
+    let scene = caustic_scene();
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    let (w, h) = (48, 48);
+    // The caustic: floor points right under the sphere, where the focused light lands.
+    let cam = scene.camera;
+    let tan = (cam.yfov * 0.5).tan();
+    let to_pixel = |p: Vec3| {
+        let c = cam.world_from_camera.inverse().transform_point3(p);
+        let x = (c.x / (-c.z * tan) + 1.0) * 0.5 * w as f32;
+        let y = (1.0 - c.y / (-c.z * tan)) * 0.5 * h as f32;
+        (x as u32, y as u32)
+    };
+    let mut caustic_pixels: Vec<(u32, u32)> = Vec::new();
+    for dx in [-0.05f32, 0.0, 0.05] {
+        for dz in [-0.05f32, 0.0, 0.05] {
+            caustic_pixels.push(to_pixel(Vec3::new(dx, 0.0, dz)));
+        }
+    }
+    caustic_pixels.sort();
+    caustic_pixels.dedup();
+    let brightness = |m: Method, spp: u32| {
+        let out = r
+            .render(&RenderConfig {
+                method: m,
+                width: w,
+                height: h,
+                spp,
+                max_depth: 6,
+                seed: 5,
+                ..Default::default()
+            })
+            .unwrap();
+        assert_eq!(out.film.mean.non_finite_pixels(), 0, "{m}");
+        let v: f64 = caustic_pixels
+            .iter()
+            .map(|&(x, y)| {
+                out.film
+                    .mean
+                    .get(x, y)
+                    .iter()
+                    .map(|&c| f64::from(c))
+                    .sum::<f64>()
+            })
+            .sum();
+        v / caustic_pixels.len() as f64 / 3.0
+    };
+    // Without the sphere the point light gives the floor under it E = I / h² = 10/9 and
+    // L = ρ/π E ≈ 0.28; the caustic concentrates light well above that.
+    let unfocused = 0.8 / std::f64::consts::PI * 10.0 / 9.0;
+    let pt = brightness(Method::Pt, 64);
+    let lt = brightness(Method::Lt, 64);
+    let bpt = brightness(Method::Bpt, 32);
+    eprintln!(
+        "caustic brightness: pt {pt:.4}, lt {lt:.4}, bpt {bpt:.4} (unfocused floor {unfocused:.3})"
+    );
+    // pt still sees the dim light that reaches those floor points through diffuse bounces
+    // elsewhere (camera → floor → glass → floor → light), not the focused caustic.
+    assert!(
+        pt < 0.05 * lt.min(bpt),
+        "pt cannot sample a point-light caustic, yet found {pt}"
+    );
+    assert!(lt > unfocused, "lt misses the caustic: {lt}");
+    assert!(bpt > unfocused, "bpt misses the caustic: {bpt}");
+    assert!(
+        (lt - bpt).abs() < 0.5 * lt.max(bpt),
+        "lt {lt} and bpt {bpt} disagree on the caustic"
+    );
+}
