@@ -3,9 +3,11 @@
 //! light-tracing techniques can render.
 
 use glam::Vec3;
+use veach::gpu::SceneBuffers;
+use veach::gpu::layout::{GpuFrame, GpuPathState};
 use veach::scene::procedural::{quad, uv_sphere};
 use veach::{Camera, Material, Method, PunctualLight, RenderConfig, Renderer, Scene};
-use veach_tests::gpu;
+use veach_tests::{gpu, run_test_kernel};
 
 /// Per-pixel mean and variance of the mean over `batches` independent renders (seeds 1000 +
 /// k, or `first_seed` + k) of `spp` samples each: the splatting estimators have no per-pixel variance of their own.
@@ -329,4 +331,62 @@ fn point_light_caustic_is_rendered_by_lt_and_bpt_but_not_pt() {
         (lt - bpt).abs() < 0.5 * lt.max(bpt),
         "lt {lt} and bpt {bpt} disagree on the caustic"
     );
+}
+
+/// The MIS weights of all techniques that can sample a path sum to 1 (within 1e-4), through
+/// the real WGSL weight code (`test_mis.wgsl`): 2^18 random paths, over 10^4 of every length 1 … 10, an
+/// area or a point (delta) light, a quarter of the interior vertices perfect mirrors (delta),
+/// for the power and the balance heuristic.
+#[test]
+fn mis_weights_of_all_techniques_of_a_path_sum_to_one() {
+    let mut scene = Scene::new();
+    let m = scene.add_material(Material::diffuse(Vec3::ONE));
+    let (p, t) = quad(Vec3::ZERO, Vec3::X, Vec3::Y);
+    scene.add_mesh(&p, &[], &t, m).unwrap();
+    let buffers = SceneBuffers::new(gpu(), &scene).unwrap();
+    let n = 1u32 << 18;
+    for techniques in [0u32, 32] {
+        let frame = GpuFrame {
+            world_from_camera: glam::Mat4::IDENTITY.to_cols_array_2d(),
+            camera_from_world: glam::Mat4::IDENTITY.to_cols_array_2d(),
+            width: 256,
+            height: 256,
+            pixel_offset: 0,
+            path_count: n,
+            pass_index: 0,
+            seed: 11,
+            max_depth: 10,
+            light_count: 0,
+            tan_half_fov: 0.4,
+            aspect: 1.0,
+            light_paths: 65536,
+            techniques,
+        };
+        let out: Vec<GpuPathState> =
+            run_test_kernel("test_mis", &buffers, &frame, n as usize, (n / 64, 1));
+        let mut by_k = [0usize; 11];
+        let mut with_delta = 0;
+        let mut worst = 0.0f32;
+        for (i, r) in out.iter().enumerate() {
+            let [sum, count, k, deltas] = r.throughput;
+            if count == 0.0 {
+                continue; // a point light seen directly: no technique samples it
+            }
+            assert!(sum.is_finite(), "path {i}: weights sum to {sum}");
+            worst = worst.max((sum - 1.0).abs());
+            assert!(
+                (sum - 1.0).abs() <= 1e-4,
+                "path {i} (k = {k}, {count} techniques, {deltas} delta vertices): weights sum to {sum}"
+            );
+            by_k[k as usize] += 1;
+            with_delta += usize::from(deltas > 0.0);
+        }
+        eprintln!(
+            "techniques {techniques}: paths per length {by_k:?}, {with_delta} with delta vertices, worst |Σw − 1| = {worst:e}"
+        );
+        assert!(
+            by_k[1..].iter().all(|&c| c >= 10_000) && with_delta > 50_000,
+            "{by_k:?}"
+        );
+    }
 }

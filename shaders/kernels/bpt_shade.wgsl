@@ -71,7 +71,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         let li = triangle_lights[h.prim];
         if bounce > 0u && li != NO_LIGHT {
             let pdfs = triangle_emission_pdfs(li, sp.ng, wo);
-            w = mis_weight(mis(pdfs.x) * mq.x + mis(pdfs.y) * mq.y);
+            w = weight_emission(mq, pdfs.x, pdfs.y);
         }
         radiance += beta * m.emission.xyz * w;
     }
@@ -88,9 +88,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             if max3(ep.xyz) > 0.0 && same_side_s == same_side_g {
                 let cos_v = abs(dot(ns, ls.wi));
                 let rev = bsdf_pdf(m, ns, ls.wi, wo);
-                let w_light = select(mis(ep.w / ls.pdf_w), 0.0, ls.is_delta);
-                let w_camera = mis(ls.emission_pdf_w * cos_v / (ls.pdf_w * ls.cos_light)) * (mq.x + mq.y * mis(rev));
-                let w = mis_weight(w_light + w_camera);
+                let w = weight_nee(mq, ep.w, rev, ls.pdf_w, ls.emission_pdf_w, cos_v, ls.cos_light, ls.is_delta);
                 let contrib = beta * ep.xyz * ls.li * (w * cos_v / ls.pdf_w);
                 if max3(contrib) > 0.0 {
                     if ls.dist >= F32_MAX {
@@ -143,9 +141,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             let light_rev = bsdf_pdf(lm, lns, -dir, lwo);
             let cam_to_light_a = cam.w * cos_l / dist2;
             let light_to_cam_a = lf.w * cos_c / dist2;
-            let w_light = mis(cam_to_light_a) * (lv.normal.w + lv.geo_normal.w * mis(light_rev));
-            let w_camera = mis(light_to_cam_a) * (mq.x + mq.y * mis(cam_rev));
-            let w = mis_weight(w_light + w_camera);
+            let w = weight_connect(vec2<f32>(lv.normal.w, lv.geo_normal.w), mq, cam_to_light_a, light_to_cam_a, light_rev, cam_rev);
             let contrib = beta * lv.throughput.xyz * f * (w * g);
             if max3(contrib) > 0.0 {
                 queue_shadow(sp.p, sp.ng, lv.position.xyz, lng, true, contrib, pixel);

@@ -79,9 +79,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                     let rev_pdf = bsdf_pdf(m, ns, wc, wo);
                     let d_img = image_plane_distance() / cos_cam;
                     let image_to_surface = d_img * d_img / cos_cam * abs(dot(ns, wc)) / dist2;
-                    let n_light = f32(frame.light_paths);
-                    let w = mis_weight(mis(image_to_surface / n_light) * (mq.x + mq.y * mis(rev_pdf)));
-                    let contrib = beta * f * (w * image_to_surface / n_light);
+                    let w = weight_camera(mq, image_to_surface, rev_pdf);
+                    let contrib = beta * f * (w * image_to_surface / f32(frame.light_paths));
                     if max3(contrib) > 0.0 {
                         let ng_out = select(-sp.ng, sp.ng, dot(sp.ng, wc) > 0.0);
                         let o = offset_ray_origin(sp.p, ng_out);

@@ -86,3 +86,38 @@ fn mis_after_scatter(q: vec2<f32>, cos_out: f32, pdf_w: f32, rev_pdf_w: f32, del
     let dvc = mis(cos_out / pdf_w) * (q.y * mis(rev_pdf_w) + q.x);
     return vec2<f32>(mis(1.0 / pdf_w), dvc);
 }
+
+// ---- MIS weights of the techniques, one function each (used by the shading kernels and by
+// the test that checks that the weights of all techniques of a path sum to 1) ----
+
+// s = 0: a camera subpath (MIS quantities `cam`, after the hit) finds emission at a light
+// point whose light-sampling pdf is direct_pdf_a (area) and emission pdf emission_pdf_w.
+fn weight_emission(cam: vec2<f32>, direct_pdf_a: f32, emission_pdf_w: f32) -> f32 {
+    return mis_weight(mis(direct_pdf_a) * cam.x + mis(emission_pdf_w) * cam.y);
+}
+
+// s = 1: light sampling from a camera vertex. bsdf_pdf_w / bsdf_rev_pdf_w: the camera vertex's
+// BSDF pdfs towards the light and back; direct_pdf_w: the light sample's solid-angle pdf
+// (pick · d² for point lights); cos_v, cos_l: cosines at the vertex and at the light.
+fn weight_nee(cam: vec2<f32>, bsdf_pdf_w: f32, bsdf_rev_pdf_w: f32, direct_pdf_w: f32, emission_pdf_w: f32, cos_v: f32, cos_l: f32, light_delta: bool) -> f32 {
+    let w_light = select(mis(bsdf_pdf_w / direct_pdf_w), 0.0, light_delta);
+    let w_camera = mis(emission_pdf_w * cos_v / (direct_pdf_w * cos_l)) * (cam.x + cam.y * mis(bsdf_rev_pdf_w));
+    return mis_weight(w_light + w_camera);
+}
+
+// t = 1: a light vertex (MIS quantities `light`) connected to the camera, whose pdf of
+// generating the vertex is camera_pdf_a (area, per pixel); bsdf_rev_pdf_w: the light
+// vertex's BSDF pdf of sampling its incoming direction given the direction to the camera.
+fn weight_camera(light: vec2<f32>, camera_pdf_a: f32, bsdf_rev_pdf_w: f32) -> f32 {
+    return mis_weight(mis(camera_pdf_a / f32(frame.light_paths)) * (light.x + light.y * mis(bsdf_rev_pdf_w)));
+}
+
+// s ≥ 2, t ≥ 2: a light vertex connected to a camera vertex. cam_to_light_a: the camera
+// vertex's BSDF pdf of sampling the light vertex (area); light_to_cam_a the reverse;
+// light_rev / cam_rev: each vertex's pdf of sampling its incoming direction given the
+// connecting one.
+fn weight_connect(light: vec2<f32>, cam: vec2<f32>, cam_to_light_a: f32, light_to_cam_a: f32, light_rev: f32, cam_rev: f32) -> f32 {
+    let w_light = mis(cam_to_light_a) * (light.x + light.y * mis(light_rev));
+    let w_camera = mis(light_to_cam_a) * (cam.x + cam.y * mis(cam_rev));
+    return mis_weight(w_light + w_camera);
+}

@@ -51,7 +51,8 @@ pub const KERNELS: &[(&str, &str)] = embed!(
         "light_generate",
         "light_shade",
         "bpt_shade",
-        "splat_shadow"
+        "splat_shadow",
+        "test_mis"
     ]
 );
 
