@@ -365,3 +365,44 @@ fn spawned_rays_never_self_intersect_at_scales_from_1e_minus_4_to_1e4() {
     }
     assert!(total >= 1_000_000, "{total} spawned rays");
 }
+
+/// Scenes whose BVH is a single leaf (an empty second child slot) and an empty scene trace
+/// correctly and terminate (an empty slot once sent traversal back to the root until the
+/// loop bound stopped it).
+#[test]
+fn single_leaf_and_empty_bvhs_terminate_with_correct_hits() {
+    let ctx = gpu();
+    let caster = RayCaster::new(ctx).unwrap();
+    let mut rng = Pcg::new(8);
+    let (p, t) = quad(Vec3::ZERO, Vec3::X, Vec3::Y);
+    let scene = scene_of(&[(p, t)]);
+    let buffers = SceneBuffers::new(ctx, &scene).unwrap();
+    assert_eq!(buffers.bvh_stats.nodes, 1);
+    let rays: Vec<GpuRay> = (0..50_000)
+        .map(|_| {
+            let o = rng.in_box(Vec3::new(-2.0, -2.0, 0.5), Vec3::new(2.0, 2.0, 2.0));
+            let target = rng.in_box(Vec3::new(-1.5, -1.5, 0.0), Vec3::new(1.5, 1.5, 0.0));
+            GpuRay::new(o, target - o, 0.0, f32::MAX)
+        })
+        .collect();
+    let start = std::time::Instant::now();
+    let hits = caster.closest(&buffers, &rays).unwrap();
+    let any = caster.any(&buffers, &rays).unwrap();
+    for (r, (h, a)) in rays.iter().zip(hits.iter().zip(&any)) {
+        let d = Vec3::from_slice(&r.direction[..3]);
+        let o = Vec3::from_slice(&r.origin[..3]);
+        let q = o + d * (-o.z / d.z);
+        let inside = q.x.abs() < 1.0 && q.y.abs() < 1.0;
+        let edge = (q.x.abs() - 1.0).abs() < 1e-4 || (q.y.abs() - 1.0).abs() < 1e-4;
+        if !edge {
+            assert_eq!(h.prim != NO_HIT, inside, "ray {r:?}");
+            assert_eq!(*a, inside);
+        }
+    }
+    // 10^5 rays against 2 triangles: far under a second even on lavapipe.
+    assert!(start.elapsed().as_secs_f64() < 5.0, "{:?}", start.elapsed());
+    let empty = Scene::new();
+    let buffers = SceneBuffers::new(ctx, &empty).unwrap();
+    let hits = caster.closest(&buffers, &rays[..1000]).unwrap();
+    assert!(hits.iter().all(|h| h.prim == NO_HIT));
+}

@@ -152,8 +152,9 @@ fn trace_closest(ray: Ray) -> Hit {
         let near_count = select(n.refs.z, n.refs.w, swap);
         let far_ref = select(n.refs.y, n.refs.x, swap);
         let far_count = select(n.refs.w, n.refs.z, swap);
-        var go_near = select(ch.hit.x, ch.hit.y, swap);
-        var go_far = select(ch.hit.y, ch.hit.x, swap);
+        // A child slot (index 0, count 0) is empty (the root is nobody's child): never entered.
+        var go_near = select(ch.hit.x, ch.hit.y, swap) && (near_count > 0u || near_ref != 0u);
+        var go_far = select(ch.hit.y, ch.hit.x, swap) && (far_count > 0u || far_ref != 0u);
         if go_near && near_count > 0u {
             intersect_leaf_closest(near_ref, near_count, o, sh, tmin, &best);
             go_near = false;
@@ -195,8 +196,8 @@ fn trace_any(ray: Ray) -> bool {
     loop {
         let n = bvh_nodes[node];
         let ch = intersect_children(n, o, inv_d, tmin, tmax);
-        var go_l = ch.hit.x;
-        var go_r = ch.hit.y;
+        var go_l = ch.hit.x && (n.refs.z > 0u || n.refs.x != 0u);
+        var go_r = ch.hit.y && (n.refs.w > 0u || n.refs.y != 0u);
         if go_l && n.refs.z > 0u {
             if intersect_leaf_any(n.refs.x, n.refs.z, o, sh, tmin, tmax) {
                 return true;

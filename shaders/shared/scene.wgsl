@@ -4,7 +4,8 @@
 
 // Both children's boxes: xs/ys/zs = (left lo, left hi, right lo, right hi) per axis;
 // refs = (left, right, left count, right count); count 0 = interior node index, else a leaf of
-// `count` triangles starting at the index.
+// `count` triangles starting at the index; index 0 with count 0 is an empty slot (the root is
+// nobody's child).
 struct BvhNode {
     xs: vec4<f32>,
     ys: vec4<f32>,

@@ -9,7 +9,8 @@ use glam::Vec3;
 ///
 /// `xs`, `ys` and `zs` hold (left min, left max, right min, right max) of one axis; `refs`
 /// holds (left, right, left count, right count): a count of 0 means the child is the interior
-/// node at that index, otherwise a leaf of `count` triangles starting at that index.
+/// node at that index, otherwise a leaf of `count` triangles starting at that index. Index 0
+/// with count 0 is an empty slot (the root, node 0, is nobody's child); traversal skips it.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
 pub struct GpuBvhNode {
