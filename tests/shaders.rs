@@ -14,6 +14,17 @@ fn every_kernel_assembles_and_validates_with_naga() {
     }
 }
 
+/// The splat kernels also validate in their variant without f32 atomics (compare-exchange).
+#[test]
+fn every_kernel_validates_with_the_compare_exchange_splat_variant() {
+    for (name, _) in KERNELS {
+        let src = veach::shader::kernel_source_with(name, &[("splat", "splat_cas")]).unwrap();
+        if let Err(e) = validate(name, &src) {
+            panic!("{e}");
+        }
+    }
+}
+
 #[test]
 fn unknown_import_is_an_error_naming_the_module() {
     let err = kernel_source("no_such_kernel").unwrap_err();

@@ -15,6 +15,7 @@
 // Reads: scene, lights, frame, queue_cur, paths, path_rays, path_hits, path_mis,
 // light_vertices. Writes: paths, path_rays, path_mis, queue_next, shadow_queue, counters.
 #import bpt
+#import splat
 #import lights
 #import bsdf
 #import rng
@@ -23,7 +24,7 @@
 override HAS_TRANSMISSION: bool = true;
 override HAS_PUNCTUAL: bool = true;
 
-fn queue_shadow(from_p: vec3<f32>, ng: vec3<f32>, to_p: vec3<f32>, to_n: vec3<f32>, end_offset: bool, contrib: vec3<f32>, pixel: u32) {
+fn queue_shadow(from_p: vec3<f32>, ng: vec3<f32>, to_p: vec3<f32>, to_n: vec3<f32>, end_offset: bool, contrib: vec3<f32>, pixel: u32, w: f32, tag: u32) {
     let ng_out = select(-ng, ng, dot(ng, to_p - from_p) > 0.0);
     let o = offset_ray_origin(from_p, ng_out);
     var end = to_p;
@@ -32,6 +33,9 @@ fn queue_shadow(from_p: vec3<f32>, ng: vec3<f32>, to_p: vec3<f32>, to_n: vec3<f3
     }
     let s = atomicAdd(&counters[COUNT_SHADOW], 1u);
     shadow_queue[s] = ShadowRay(Ray(vec4<f32>(o, 0.0), vec4<f32>(end - o, 1.0)), vec4<f32>(contrib, bitcast<f32>(pixel)));
+    if tag != NO_TAG {
+        shadow_extra[s] = vec4<f32>(w, bitcast<f32>(tag), 0.0, 0.0);
+    }
 }
 
 @compute @workgroup_size(64)
@@ -74,6 +78,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             w = weight_emission(mq, pdfs.x, pdfs.y);
         }
         radiance += beta * m.emission.xyz * w;
+        technique_add(technique_tag(0u, edges), pixel, beta * m.emission.xyz * w, w);
     }
 
     let non_delta = !bsdf_is_delta(m);
@@ -95,8 +100,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                         let o = offset_ray_origin(sp.p, select(-sp.ng, sp.ng, dot(sp.ng, ls.wi) > 0.0));
                         let s = atomicAdd(&counters[COUNT_SHADOW], 1u);
                         shadow_queue[s] = ShadowRay(Ray(vec4<f32>(o, 0.0), vec4<f32>(ls.wi, F32_MAX)), vec4<f32>(contrib, bitcast<f32>(pixel)));
+                        let tag = technique_tag(1u, edges + 1u);
+                        if tag != NO_TAG {
+                            shadow_extra[s] = vec4<f32>(w, bitcast<f32>(tag), 0.0, 0.0);
+                        }
                     } else {
-                        queue_shadow(sp.p, sp.ng, ls.point, ls.n, !ls.is_delta, contrib, pixel);
+                        queue_shadow(sp.p, sp.ng, ls.point, ls.n, !ls.is_delta, contrib, pixel, w, technique_tag(1u, edges + 1u));
                     }
                 }
             }
@@ -144,7 +153,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             let w = weight_connect(vec2<f32>(lv.normal.w, lv.geo_normal.w), mq, cam_to_light_a, light_to_cam_a, light_rev, cam_rev);
             let contrib = beta * lv.throughput.xyz * f * (w * g);
             if max3(contrib) > 0.0 {
-                queue_shadow(sp.p, sp.ng, lv.position.xyz, lng, true, contrib, pixel);
+                queue_shadow(sp.p, sp.ng, lv.position.xyz, lng, true, contrib, pixel, w, technique_tag(light_edges + 1u, light_edges + 1u + edges));
             }
         }
     }

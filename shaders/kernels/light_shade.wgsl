@@ -87,6 +87,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                         let pixel = u32(raster.y) * frame.width + u32(raster.x);
                         let s = atomicAdd(&counters[COUNT_SHADOW], 1u);
                         shadow_queue[s] = ShadowRay(Ray(vec4<f32>(o, 0.0), vec4<f32>(camera_position() - o, 1.0)), vec4<f32>(contrib, bitcast<f32>(pixel)));
+                        let tag = technique_tag(edges + 1u, edges + 1u);
+                        if tag != NO_TAG {
+                            shadow_extra[s] = vec4<f32>(w, bitcast<f32>(tag), 0.0, 0.0);
+                        }
                     }
                 }
             }

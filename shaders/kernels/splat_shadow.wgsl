@@ -2,10 +2,12 @@
 // its contribution to the splat film at its pixel (several per path and bounce, and light
 // tracing's anywhere on the image, hence atomics).
 // Dispatch: indirect, one invocation per entry of shadow_queue (counters[COUNT_SHADOW]).
-// Reads: scene, shadow_queue (contribution.w = pixel, u32 bits). Writes: film_splat.
+// Reads: scene, shadow_queue (contribution.w = pixel, u32 bits), shadow_extra.
+// Writes: film_splat, film_techniques (per-technique images, when on).
 #import path
 #import intersect
 #import splat
+#import bpt
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
@@ -15,6 +17,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     let s = shadow_queue[q];
     if !trace_any(s.ray) {
-        splat_add(bitcast<u32>(s.contribution.w), s.contribution.xyz);
+        let pixel = bitcast<u32>(s.contribution.w);
+        splat_add(pixel, s.contribution.xyz);
+        if (frame.techniques >> TECHNIQUE_DEPTH_SHIFT) != 0u {
+            let extra = shadow_extra[q];
+            technique_add(bitcast<u32>(extra.y), pixel, s.contribution.xyz, extra.x);
+        }
     }
 }

@@ -5,6 +5,7 @@
 // pdf_w solid angle, pdf_a area; `rev` is the pdf of sampling in the opposite direction.
 // Mirrors GpuLightVertex in crates/veach/src/gpu/layout.rs.
 #import path
+#import math
 
 // Techniques on (Frame.techniques).
 // s = 0: a camera subpath hits an emitter.
@@ -36,6 +37,22 @@ struct LightVertex {
 @group(1) @binding(11) var<storage, read_write> light_vertices: array<LightVertex>;
 // Per path slot: (dVCM, dVC, stored light vertex count (u32 bits), light flags (u32 bits)).
 @group(1) @binding(12) var<storage, read_write> path_mis: array<vec4<f32>>;
+
+// Per shadow-queue entry, for per-technique images: (MIS weight, technique tag (u32 bits)).
+@group(1) @binding(14) var<storage, read_write> shadow_extra: array<vec4<f32>>;
+
+// Per-technique images: Frame.techniques bits 8-15 hold the largest path length K recorded
+// (0: off). Technique (s, t) of length k = s + t − 1 ≤ K has tag (k − 1)(k + 2)/2 + s.
+const TECHNIQUE_DEPTH_SHIFT: u32 = 8u;
+const NO_TAG: u32 = 0xffffffffu;
+
+fn technique_tag(s: u32, k: u32) -> u32 {
+    let depth = (frame.techniques >> TECHNIQUE_DEPTH_SHIFT) & 0xffu;
+    if k == 0u || k > depth {
+        return NO_TAG;
+    }
+    return (k - 1u) * (k + 2u) / 2u + s;
+}
 
 // Light subpath flags (path_mis.w): the light is finite (not directional).
 const LIGHT_PATH_FINITE: u32 = 1u;

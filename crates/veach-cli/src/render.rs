@@ -42,6 +42,14 @@ pub struct RenderArgs {
     /// Bidirectional MIS with the balance heuristic (default: power heuristic).
     #[arg(long)]
     balance: bool,
+    /// With --method bpt: write one EXR per technique (s, t) of path length ≤
+    /// --technique-depth into this directory, MIS-weighted (they sum to the bpt image) and
+    /// unweighted (the technique alone): s{S}_t{T}_weighted.exr, s{S}_t{T}_unweighted.exr.
+    #[arg(long)]
+    techniques: Option<PathBuf>,
+    /// Largest path length of the per-technique images.
+    #[arg(long, default_value_t = 4)]
+    technique_depth: u32,
     /// Time each GPU stage (timestamp queries) and report it in the stats.
     #[arg(long)]
     profile: bool,
@@ -93,7 +101,18 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         max_paths_in_flight: None,
         profile: args.profile,
         balance_heuristic: args.balance,
+        technique_depth: if args.techniques.is_some() {
+            args.technique_depth
+        } else {
+            0
+        },
     };
+    if let Some(dir) = &args.techniques {
+        if args.method != Method::Bpt {
+            bail!("--techniques needs --method bpt");
+        }
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
     let path = args
         .scene
         .clone()
@@ -154,6 +173,19 @@ fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
         b.finish_and_clear();
     }
     out.film.mean.save(&args.output, args.exposure)?;
+    if let Some(dir) = &args.techniques {
+        for t in &out.film.techniques {
+            t.weighted
+                .save(dir.join(format!("s{}_t{}_weighted.exr", t.s, t.t)), 1.0)?;
+            t.unweighted
+                .save(dir.join(format!("s{}_t{}_unweighted.exr", t.s, t.t)), 1.0)?;
+        }
+        eprintln!(
+            "{}: {} techniques",
+            dir.display(),
+            out.film.techniques.len()
+        );
+    }
     let s = &out.stats;
     let rays = s.extension_rays + s.shadow_rays;
     let nan_pixels = out.film.mean.non_finite_pixels();

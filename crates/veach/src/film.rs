@@ -20,6 +20,30 @@ pub struct Film {
     pub splat: wgpu::Buffer,
     /// Sample passes rendered (the splat sums' divisor).
     pub passes: u32,
+    /// Largest path length with per-technique images (0: none).
+    pub technique_depth: u32,
+    /// Per technique (s, t) of length ≤ `technique_depth` and pixel: weighted rgb, then
+    /// unweighted rgb (f32 bits, atomics).
+    pub techniques: wgpu::Buffer,
+}
+
+/// The number of techniques (s, t) with 1 ≤ k = s + t − 1 ≤ `depth`: k + 1 of each length.
+pub fn technique_count(depth: u32) -> u32 {
+    depth * (depth + 3) / 2
+}
+
+/// One technique's images: (s, t), path length, MIS-weighted and unweighted.
+#[derive(Clone, Debug)]
+pub struct TechniqueImage {
+    /// Light subpath vertices.
+    pub s: u32,
+    /// Camera subpath vertices (the pinhole counts).
+    pub t: u32,
+    /// The MIS-weighted contribution (these sum to the bidirectional image).
+    pub weighted: Image,
+    /// The technique alone: an unbiased estimator of all light of path length s + t − 1 that
+    /// it can sample.
+    pub unweighted: Image,
 }
 
 /// The film read back: the estimate and its per-pixel variance.
@@ -32,13 +56,16 @@ pub struct FilmImage {
     /// bidirectional connections) are not in it: estimate their variance from independent
     /// renders.
     pub variance: Image,
-    /// Samples per pixel (of the first pixel; all pixels receive the same number).
+    /// Samples per pixel (sample passes).
     pub samples: u32,
+    /// Per-technique images (bidirectional path tracing with technique output on).
+    pub techniques: Vec<TechniqueImage>,
 }
 
 impl Film {
-    /// A zeroed film of `width` × `height`.
-    pub fn new(ctx: &GpuContext, width: u32, height: u32) -> Result<Self> {
+    /// A zeroed film of `width` × `height`, with per-technique images of path lengths up to
+    /// `technique_depth` (0: none).
+    pub fn new(ctx: &GpuContext, width: u32, height: u32, technique_depth: u32) -> Result<Self> {
         let bytes = u64::from(width) * u64::from(height) * 16;
         ctx.check_binding("film", bytes)?;
         let make = |label| {
@@ -62,6 +89,18 @@ impl Film {
             });
             (make("film sum"), make("film squares"), splat)
         })?;
+        let tech_bytes = (bytes / 16) * 24 * u64::from(technique_count(technique_depth));
+        ctx.check_binding("per-technique images", tech_bytes)?;
+        let techniques = ctx.scoped(|| {
+            ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("film techniques"),
+                size: tech_bytes.max(256),
+                usage: wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        })?;
         Ok(Film {
             width,
             height,
@@ -69,6 +108,8 @@ impl Film {
             sq,
             splat,
             passes: 0,
+            technique_depth,
+            techniques,
         })
     }
 
@@ -96,10 +137,36 @@ impl Film {
                 }
             }
         }
+        let mut techniques = Vec::new();
+        if self.technique_depth > 0 {
+            let t: Vec<f32> = ctx.read_buffer(&self.techniques)?;
+            let mut tag = 0usize;
+            for k in 1..=self.technique_depth {
+                for s in 0..=k {
+                    let mut weighted = Image::new(self.width, self.height);
+                    let mut unweighted = Image::new(self.width, self.height);
+                    for i in 0..n {
+                        let base = (tag * n + i) * 6;
+                        for c in 0..3 {
+                            weighted.pixels[i][c] = (f64::from(t[base + c]) / passes) as f32;
+                            unweighted.pixels[i][c] = (f64::from(t[base + 3 + c]) / passes) as f32;
+                        }
+                    }
+                    techniques.push(TechniqueImage {
+                        s,
+                        t: k + 1 - s,
+                        weighted,
+                        unweighted,
+                    });
+                    tag += 1;
+                }
+            }
+        }
         Ok(FilmImage {
             mean,
             variance,
             samples: self.passes,
+            techniques,
         })
     }
 }

@@ -71,6 +71,9 @@ pub struct RenderConfig {
     pub max_paths_in_flight: Option<u32>,
     /// Bidirectional MIS with the balance heuristic instead of the power heuristic.
     pub balance_heuristic: bool,
+    /// For [`Method::Bpt`]: also record each technique (s, t) of path length ≤ this, MIS
+    /// weighted and unweighted, into [`FilmImage::techniques`] (0: off; at most 8).
+    pub technique_depth: u32,
     /// Time each GPU stage with timestamp queries (where available) into
     /// [`RenderStats::stage_seconds`].
     pub profile: bool,
@@ -89,6 +92,7 @@ impl Default for RenderConfig {
             max_paths_in_flight: None,
             profile: false,
             balance_heuristic: false,
+            technique_depth: 0,
         }
     }
 }
@@ -109,6 +113,17 @@ impl RenderConfig {
         }
         if self.max_depth == 0 {
             return Err(Error::InvalidConfig("max depth must be at least 1".into()));
+        }
+        if self.technique_depth > 8 {
+            return Err(Error::InvalidConfig(format!(
+                "technique images up to path length {}: at most 8",
+                self.technique_depth
+            )));
+        }
+        if self.technique_depth > 0 && self.method != Method::Bpt {
+            return Err(Error::InvalidConfig(
+                "per-technique images need the bpt method".into(),
+            ));
         }
         if self.spp == 0 && self.time_budget.is_none() {
             return Err(Error::InvalidConfig("spp must be at least 1".into()));
@@ -206,7 +221,12 @@ impl Renderer {
     ) -> Result<RenderOutput> {
         config.validate()?;
         let start = Instant::now();
-        let mut film = Film::new(&self.ctx, config.width, config.height)?;
+        let mut film = Film::new(
+            &self.ctx,
+            config.width,
+            config.height,
+            config.technique_depth,
+        )?;
         let mut stats = self.wavefront.render(
             &self.ctx,
             &self.scene,

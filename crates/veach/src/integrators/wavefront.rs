@@ -45,7 +45,10 @@ pub(crate) mod technique {
 
 /// Bindings of the path-state group (group 1); binding 8 is unused (the dispatch arguments
 /// live in group 2).
-const PATH_BINDINGS: [u32; 13] = [0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13];
+const PATH_BINDINGS: [u32; 15] = [0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15];
+
+/// `Frame.techniques` bits holding the per-technique images' largest path length.
+const TECHNIQUE_DEPTH_SHIFT: u32 = 8;
 
 pub(crate) struct Wavefront {
     layout: wgpu::BindGroupLayout,
@@ -191,6 +194,14 @@ impl Wavefront {
                 },
             ),
             ("path MIS", n * 16),
+            (
+                "shadow extra",
+                if film.technique_depth > 0 {
+                    n * shadows * 16
+                } else {
+                    256
+                },
+            ),
         ];
         for (what, bytes) in sizes {
             ctx.check_binding(what, bytes)?;
@@ -232,6 +243,8 @@ impl Wavefront {
                 &bufs[6],
                 &bufs[7],
                 &film.splat,
+                &bufs[8],
+                &film.techniques,
             ];
             ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("path state"),
@@ -300,6 +313,7 @@ impl Wavefront {
                     } else {
                         0
                     }
+                    | (film.technique_depth << TECHNIQUE_DEPTH_SHIFT)
             }
         };
         let mut stats = RenderStats::default();
