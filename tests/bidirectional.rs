@@ -547,10 +547,12 @@ fn every_unweighted_technique_converges_to_the_path_tracer_per_path_length() {
             .zip(lv)
             .map(|(a, b)| [0, 1, 2].map(|c| a[c] + b[c]))
             .collect();
-        // Image means are asserted; the per-pixel test is reported only: the connection
-        // techniques' heavy tails (1/d² near corners) and a few floor pixels beside the short
-        // block where next-event estimation finds light that BSDF sampling and light tracing
-        // never do (under investigation) put 1-4% of the pixels beyond 3.89σ.
+        // Image means are asserted; the per-pixel test is reported only. A technique alone
+        // is a skewed estimator where it rarely samples the light: on the short block's face
+        // the light-sampled pt value 0.0012 means BSDF sampling hits the light about once in
+        // 500 samples, so a pixel often has no hit at all and a sample variance of 0, and the
+        // connections' 1/d² near corners make heavy tails; 1-4% of the pixels of some
+        // techniques then lie beyond 3.89σ though the images agree in the mean.
         let name = format!("unweighted (s={}, t={}) vs pt length {k}", t.s, t.t);
         z_test_with(&name, &mean, &var, &refm, &refv, &skip, false);
         tested += 1;
