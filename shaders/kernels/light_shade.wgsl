@@ -101,9 +101,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if edges + 2u <= frame.max_depth {
         let u = vec3<f32>(rng_next_f32(&rng), rng_next_f32(&rng), rng_next_f32(&rng));
         let bs = bsdf_sample(m, ns, wo, u, BSDF_IMPORTANCE);
-        let same_side_s = dot(ns, wo) * dot(ns, bs.wi) > 0.0;
-        let same_side_g = dot(sp.ng, wo) * dot(sp.ng, bs.wi) > 0.0;
-        if bs.pdf_w > 0.0 && max3(bs.weight) > 0.0 && same_side_s == same_side_g {
+        if bs.pdf_w > 0.0 && max3(bs.weight) > 0.0 && sides_agree(ns, sp.ng, wo, bs.wi) {
             beta *= bs.weight * shading_correction(wo, bs.wi, ns, sp.ng);
             let delta = (bs.flags & BSDF_DELTA) != 0u;
             var rev_pdf = bs.pdf_w;
@@ -111,19 +109,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 rev_pdf = bsdf_pdf(m, ns, bs.wi, wo);
             }
             mq = mis_after_scatter(mq, abs(dot(ns, bs.wi)), bs.pdf_w, rev_pdf, delta);
-            var alive = true;
-            if bounce >= 3u {
-                let survive = min(max3(beta), 0.95);
-                if rng_next_f32(&rng) >= survive {
-                    alive = false;
-                    atomicAdd(&counters[COUNT_RR], 1u);
-                } else {
-                    beta /= survive;
-                }
-            }
+            let alive = russian_roulette(&beta, &rng, bounce);
             if alive && max3(beta) > 0.0 {
-                let ng_out = select(-sp.ng, sp.ng, dot(sp.ng, bs.wi) > 0.0);
-                path_rays[pi] = Ray(vec4<f32>(offset_ray_origin(sp.p, ng_out), 0.0), vec4<f32>(bs.wi, F32_MAX));
+                path_rays[pi] = spawn_ray(sp.p, sp.ng, bs.wi);
                 st.throughput = vec4<f32>(beta, 0.0);
                 st.info = vec4<u32>(st.info.x, bounce + 1u, 0u, rng.state);
                 paths[pi] = st;

@@ -108,26 +108,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if can_extend {
         let u = vec3<f32>(rng_next_f32(&rng), rng_next_f32(&rng), rng_next_f32(&rng));
         let bs = bsdf_sample(m, ns, wo, u, 0u);
-        let same_side_s = dot(ns, wo) * dot(ns, bs.wi) > 0.0;
-        let same_side_g = dot(sp.ng, wo) * dot(sp.ng, bs.wi) > 0.0;
-        if bs.pdf_w > 0.0 && max3(bs.weight) > 0.0 && same_side_s == same_side_g {
+        if bs.pdf_w > 0.0 && max3(bs.weight) > 0.0 && sides_agree(ns, sp.ng, wo, bs.wi) {
             beta *= bs.weight;
-            var alive = true;
-            // Russian roulette from the fourth bounce on: survive with probability
-            // min(max throughput, 0.95) and divide by it (unbiased).
-            if bounce >= 3u {
-                let survive = min(max3(beta), 0.95);
-                if rng_next_f32(&rng) >= survive {
-                    alive = false;
-                    atomicAdd(&counters[COUNT_RR], 1u);
-                } else {
-                    beta /= survive;
-                }
-            }
+            let alive = russian_roulette(&beta, &rng, bounce);
             if alive {
                 let delta = (bs.flags & BSDF_DELTA) != 0u;
-                let ng_out = select(-sp.ng, sp.ng, dot(sp.ng, bs.wi) > 0.0);
-                path_rays[pi] = Ray(vec4<f32>(offset_ray_origin(sp.p, ng_out), 0.0), vec4<f32>(bs.wi, F32_MAX));
+                path_rays[pi] = spawn_ray(sp.p, sp.ng, bs.wi);
                 st.throughput = vec4<f32>(beta, select(bs.pdf_w, 0.0, delta));
                 st.info = vec4<u32>(st.info.x, bounce + 1u, select(0u, PATH_DELTA_BOUNCE, delta), rng.state);
                 st.radiance = vec4<f32>(radiance, 0.0);

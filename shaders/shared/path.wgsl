@@ -6,6 +6,8 @@
 // Mirrors GpuPathState / GpuShadowRay in crates/veach/src/gpu/layout.rs.
 #import scene
 #import frame
+#import math
+#import rng
 
 struct PathState {
     // rgb = throughput, w = solid-angle pdf of the last BSDF sample (0 after a delta lobe).
@@ -50,4 +52,33 @@ const COUNT_RR: u32 = 6u;
 // The 1D index of an invocation in a 2D indirect grid of 64-wide workgroups.
 fn grid_index(gid: vec3<u32>, groups: vec3<u32>) -> u32 {
     return gid.y * groups.x * 64u + gid.x;
+}
+
+// A ray leaving surface point p (geometric normal ng) in direction w, its origin offset to
+// the side w points to.
+fn spawn_ray(p: vec3<f32>, ng: vec3<f32>, w: vec3<f32>) -> Ray {
+    let n = select(-ng, ng, dot(ng, w) > 0.0);
+    return Ray(vec4<f32>(offset_ray_origin(p, n), 0.0), vec4<f32>(w, F32_MAX));
+}
+
+// Unbiased Russian roulette from the fourth bounce on: the path survives with probability
+// min(max β, 0.95) and β is divided by it. Returns false (and counts it) when the path ends.
+fn russian_roulette(beta: ptr<function, vec3<f32>>, rng: ptr<function, Rng>, bounce: u32) -> bool {
+    if bounce < 3u {
+        return true;
+    }
+    let b = *beta;
+    let survive = min(max(b.x, max(b.y, b.z)), 0.95);
+    if rng_next_f32(rng) >= survive {
+        atomicAdd(&counters[COUNT_RR], 1u);
+        return false;
+    }
+    *beta = b / survive;
+    return true;
+}
+
+// True if the shading and geometric normals agree on whether wo and wi are on the same side
+// (else the sample would leak light through the surface).
+fn sides_agree(ns: vec3<f32>, ng: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>) -> bool {
+    return (dot(ns, wo) * dot(ns, wi) > 0.0) == (dot(ng, wo) * dot(ng, wi) > 0.0);
 }
