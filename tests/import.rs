@@ -708,3 +708,65 @@ fn orthographic_camera_is_skipped_with_a_warning() {
     assert_eq!(s.stats.warnings.len(), 1, "{:?}", s.stats.warnings);
     assert!(s.stats.warnings[0].contains("orthographic"));
 }
+
+// ---- every shipped scene --------------------------------------------------------------------
+
+#[test]
+fn every_shipped_scene_loads_with_emitters_and_a_camera() {
+    let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/scenes"));
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "gltf"))
+        .collect();
+    paths.sort();
+    assert!(paths.len() >= 7, "{paths:?}");
+    // No shipped scene uses anything the importer warns about.
+    let expected_warnings: &[&str] = &[];
+    for path in &paths {
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let s = Scene::from_gltf(path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(!s.triangles.is_empty(), "{name}: no triangles");
+        let emissive = s.emissive_triangles().len();
+        assert!(
+            emissive + s.lights.len() > 0,
+            "{name}: no emissive triangle and no punctual light"
+        );
+        assert!(
+            matches!(s.camera.source, CameraSource::Gltf(_)),
+            "{name}: camera {:?}",
+            s.camera.source
+        );
+        for w in &s.stats.warnings {
+            println!("{name}: warning: {w}");
+        }
+        assert!(
+            s.stats
+                .warnings
+                .iter()
+                .all(|w| expected_warnings.iter().any(|e| w.contains(e))),
+            "{name}: unexpected warnings {:?}",
+            s.stats.warnings
+        );
+        assert_eq!(s.stats.degenerate_triangles, 0, "{name}");
+        println!(
+            "{name}: {} triangles, {} emissive, {} punctual lights, {} materials",
+            s.triangles.len(),
+            emissive,
+            s.lights.len(),
+            s.materials.len()
+        );
+        if name == "caustic-point.gltf" {
+            assert_eq!(s.lights.len(), 1, "{name}: {:?}", s.lights);
+            assert!(
+                matches!(s.lights[0], PunctualLight::Point { .. }),
+                "{name}: {:?}",
+                s.lights[0]
+            );
+            assert!(
+                s.materials.iter().any(|m| m.transmission > 0.0 && m.volume),
+                "{name}: no transmissive material"
+            );
+        }
+    }
+}

@@ -6,6 +6,8 @@
 Outputs (paths relative to the repository root; the output is deterministic):
 
     assets/scenes/cornell-box.gltf   the Cornell box (see assets/scenes/README.md)
+    assets/scenes/cornell-specular.gltf, caustic-point.gltf, indirect-room.gltf,
+        veach-mis.gltf, glossy-corner.gltf, furnace.gltf   (see assets/scenes/README.md)
     tests/data/*.gltf, *.glb, *.bin  small valid files for tests/import.rs
     tests/data/malformed/*           one malformed file per importer error case
 
@@ -244,17 +246,14 @@ def diffuse(name, rgb):
     }
 
 
-def cornell_box():
-    b = Builder()
-    b.doc["extensionsUsed"] = ["KHR_materials_specular", "KHR_materials_emissive_strength"]
+def cornell_room(b, extensions, contents, name, path):
+    """Writes the Cornell box room (walls and ceiling light) to `path`; `contents(b, white)`
+    adds the meshes between the walls and the light and returns their nodes' (name, mesh)."""
+    b.doc["extensionsUsed"] = extensions
     white = b.material(diffuse("white", (0.725, 0.71, 0.68)))
     red = b.material(diffuse("red", (0.63, 0.065, 0.05)))
     green = b.material(diffuse("green", (0.14, 0.45, 0.091)))
-    light = diffuse("light", (0.78, 0.78, 0.78))
-    peak = max(RADIANCE)
-    light["emissiveFactor"] = [c / peak for c in RADIANCE]
-    light["extensions"]["KHR_materials_emissive_strength"] = {"emissiveStrength": peak}
-    light = b.material(light)
+    light = b.material(emitter("light", (0.78, 0.78, 0.78), RADIANCE))
 
     x, y, z = ROOM
     inside = toward(to_gltf(CENTER))
@@ -273,16 +272,7 @@ def cornell_box():
         [b.primitive(q.positions, q.indices, q.normals, m) for m, q in walls.items()],
     )
 
-    def block(name, faces):
-        q = Quads()
-        corners = [to_gltf(c) for face in faces for c in face]
-        centre = [sum(c[i] for c in corners) / len(corners) for i in range(3)]
-        for face in faces:
-            q.add([to_gltf(c) for c in face], away_from(centre))
-        return b.mesh(name, [b.primitive(q.positions, q.indices, q.normals, white)])
-
-    short_mesh = block("short block", SHORT_BLOCK)
-    tall_mesh = block("tall block", TALL_BLOCK)
+    middle = contents(b, white)
 
     lamp = Quads()
     lamp.add([to_gltf(c) for c in LIGHT], lambda n, _: n[1] < 0)  # emits downward
@@ -292,15 +282,299 @@ def cornell_box():
         {"name": "camera", "type": "perspective", "perspective": {"yfov": YFOV, "aspectRatio": 1.0, "znear": 0.01}}
     ]
     camera = b.node({"name": "camera", "camera": 0, "translation": to_gltf((CENTER[0], CENTER[1], CAMERA_Z))})
-    nodes = [
-        camera,
-        b.node({"name": "walls", "mesh": wall_mesh}),
-        b.node({"name": "short block", "mesh": short_mesh}),
-        b.node({"name": "tall block", "mesh": tall_mesh}),
-        b.node({"name": "light", "mesh": light_mesh}),
+    nodes = [camera, b.node({"name": "walls", "mesh": wall_mesh})]
+    nodes += [b.node({"name": n, "mesh": m}) for n, m in middle]
+    nodes.append(b.node({"name": "light", "mesh": light_mesh}))
+    b.scene(nodes, name)
+    write(path, b.gltf())
+
+
+def cornell_box():
+    def blocks(b, white):
+        def block(name, faces):
+            q = Quads()
+            corners = [to_gltf(c) for face in faces for c in face]
+            centre = [sum(c[i] for c in corners) / len(corners) for i in range(3)]
+            for face in faces:
+                q.add([to_gltf(c) for c in face], away_from(centre))
+            return b.mesh(name, [b.primitive(q.positions, q.indices, q.normals, white)])
+
+        return [("short block", block("short block", SHORT_BLOCK)), ("tall block", block("tall block", TALL_BLOCK))]
+
+    extensions = ["KHR_materials_specular", "KHR_materials_emissive_strength"]
+    cornell_room(Builder(), extensions, blocks, "Cornell box", "assets/scenes/cornell-box.gltf")
+
+
+# ---------------------------------------------------------------------------------------------
+# Primitives and materials for the other scenes
+
+GLASS_EXTENSIONS = ["KHR_materials_transmission", "KHR_materials_ior", "KHR_materials_volume"]
+
+
+def emitter(name, albedo, radiance, double_sided=False):
+    """A Lambertian emitter of `radiance` (RGB): emissiveFactor peaks at 1, the strength is the
+    peak."""
+    m = diffuse(name, albedo)
+    peak = max(radiance)
+    m["emissiveFactor"] = [c / peak for c in radiance]
+    m["extensions"]["KHR_materials_emissive_strength"] = {"emissiveStrength": peak}
+    if double_sided:
+        m["doubleSided"] = True
+    return m
+
+
+def mirror(name="mirror", rgb=(0.95, 0.95, 0.95)):
+    return {
+        "name": name,
+        "pbrMetallicRoughness": {"baseColorFactor": list(rgb) + [1.0], "metallicFactor": 1.0, "roughnessFactor": 0.0},
+    }
+
+
+def glass(name, thickness):
+    """Smooth clear glass bounding a solid of index 1.5 (KHR_materials_volume present)."""
+    return {
+        "name": name,
+        "pbrMetallicRoughness": {"baseColorFactor": [1.0, 1.0, 1.0, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.0},
+        "extensions": {
+            "KHR_materials_transmission": {"transmissionFactor": 1.0},
+            "KHR_materials_ior": {"ior": 1.5},
+            "KHR_materials_volume": {"thicknessFactor": thickness},
+        },
+    }
+
+
+def uv_sphere(centre, radius, rings=24, segments=48, inward=False, flat=False):
+    """A UV sphere: positions, normals, indices. Smooth (shared vertices, radial normals) or
+    flat (three unshared vertices per triangle with its face normal). Each triangle is wound
+    counter-clockwise seen from its front: outside, or inside when `inward`."""
+    dirs = [[0.0, 1.0, 0.0]]
+    for i in range(1, rings):
+        theta = math.pi * i / rings
+        for j in range(segments):
+            phi = 2.0 * math.pi * j / segments
+            dirs.append([math.sin(theta) * math.cos(phi), math.cos(theta), math.sin(theta) * math.sin(phi)])
+    dirs.append([0.0, -1.0, 0.0])
+    south = len(dirs) - 1
+
+    def ring(i, j):  # vertex j of ring i (1 <= i < rings)
+        return 1 + (i - 1) * segments + j % segments
+
+    tris = []
+    for j in range(segments):
+        tris.append((0, ring(1, j), ring(1, j + 1)))
+        tris.append((south, ring(rings - 1, j + 1), ring(rings - 1, j)))
+    for i in range(1, rings - 1):
+        for j in range(segments):
+            a, b, c, d = ring(i, j), ring(i, j + 1), ring(i + 1, j + 1), ring(i + 1, j)
+            tris += [(a, d, c), (a, c, b)]
+    pts = [[centre[k] + radius * d[k] for k in range(3)] for d in dirs]
+    sign = -1.0 if inward else 1.0
+    fixed = []
+    for t in tris:
+        p = [pts[v] for v in t]
+        n = cross(sub(p[1], p[0]), sub(p[2], p[0]))
+        mid = [sum(q[k] for q in p) / 3.0 - centre[k] for k in range(3)]
+        fixed.append(t if dot(n, mid) * sign > 0 else (t[0], t[2], t[1]))
+    if not flat:
+        normals = [[sign * c for c in d] for d in dirs]
+        return pts, normals, [v for t in fixed for v in t]
+    positions, normals = [], []
+    for t in fixed:
+        p = [pts[v] for v in t]
+        n = normalize(cross(sub(p[1], p[0]), sub(p[2], p[0])))
+        positions += p
+        normals += [n] * 3
+    return positions, normals, list(range(len(positions)))
+
+
+def look_at(eye, target, up=(0.0, 1.0, 0.0)):
+    """The unit quaternion (x, y, z, w) turning a glTF camera (looking down −Z, +Y up) at `eye`
+    toward `target`."""
+    f = normalize(sub(target, eye))
+    r = normalize(cross(f, list(up)))
+    u = cross(r, f)
+    m = [[r[0], u[0], -f[0]], [r[1], u[1], -f[1]], [r[2], u[2], -f[2]]]  # columns r, u, −f
+    tr = m[0][0] + m[1][1] + m[2][2]
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [(m[2][1] - m[1][2]) / s, (m[0][2] - m[2][0]) / s, (m[1][0] - m[0][1]) / s, s / 4.0]
+    elif m[0][0] > m[1][1] and m[0][0] > m[2][2]:
+        s = 2.0 * math.sqrt(1.0 + m[0][0] - m[1][1] - m[2][2])
+        q = [s / 4.0, (m[0][1] + m[1][0]) / s, (m[0][2] + m[2][0]) / s, (m[2][1] - m[1][2]) / s]
+    elif m[1][1] > m[2][2]:
+        s = 2.0 * math.sqrt(1.0 + m[1][1] - m[0][0] - m[2][2])
+        q = [(m[0][1] + m[1][0]) / s, s / 4.0, (m[1][2] + m[2][1]) / s, (m[0][2] - m[2][0]) / s]
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[2][2] - m[0][0] - m[1][1])
+        q = [(m[0][2] + m[2][0]) / s, (m[1][2] + m[2][1]) / s, s / 4.0, (m[1][0] - m[0][1]) / s]
+    n = math.sqrt(sum(c * c for c in q))
+    return [c / n for c in q]
+
+
+def camera(b, eye, target, yfov, aspect, up=(0.0, 1.0, 0.0)):
+    """Camera 0 and its node at `eye` looking at `target`; returns the node."""
+    b.doc["cameras"] = [
+        {"name": "camera", "type": "perspective", "perspective": {"yfov": yfov, "aspectRatio": aspect, "znear": 0.01}}
     ]
-    b.scene(nodes, "Cornell box")
-    write("assets/scenes/cornell-box.gltf", b.gltf())
+    return b.node({"name": "camera", "camera": 0, "translation": list(eye), "rotation": look_at(eye, target, up)})
+
+
+def mesh_node(b, name, parts):
+    """A node with a mesh of `parts`: (positions, normals, indices, material) tuples."""
+    mesh = b.mesh(name, [b.primitive(p, i, n, m) for p, n, i, m in parts])
+    return b.node({"name": name, "mesh": mesh})
+
+
+def quads_part(quads, material):
+    return (quads.positions, quads.normals, quads.indices, material)
+
+
+def box_room(lo, hi):
+    """The six inward-facing walls of the box [lo, hi]: floor, ceiling, then the four sides."""
+    (x0, y0, z0), (x1, y1, z1) = lo, hi
+    inside = toward([(lo[k] + hi[k]) / 2.0 for k in range(3)])
+    q = Quads()
+    q.add([[x0, y0, z0], [x1, y0, z0], [x1, y0, z1], [x0, y0, z1]], inside)  # floor
+    q.add([[x0, y1, z0], [x1, y1, z0], [x1, y1, z1], [x0, y1, z1]], inside)  # ceiling
+    q.add([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0]], inside)  # z = z0
+    q.add([[x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]], inside)  # z = z1
+    q.add([[x0, y0, z0], [x0, y0, z1], [x0, y1, z1], [x0, y1, z0]], inside)  # x = x0
+    q.add([[x1, y0, z0], [x1, y0, z1], [x1, y1, z1], [x1, y1, z0]], inside)  # x = x1
+    return q
+
+
+# ---------------------------------------------------------------------------------------------
+# The other scenes
+
+SPHERE_RADIUS = 0.33  # the Cornell spheres, in glTF units (92 mm)
+
+
+def cornell_specular():
+    def spheres(b, white):
+        floor = to_gltf((0.0, 0.0, 0.0))[1]
+        chrome = b.material(mirror())
+        clear = b.material(glass("glass", 2.0 * SPHERE_RADIUS))
+        out = []
+        for name, material, (x, z) in (("mirror sphere", chrome, (-0.45, -0.3)), ("glass sphere", clear, (0.45, 0.35))):
+            p, n, i = uv_sphere([x, floor + SPHERE_RADIUS, z], SPHERE_RADIUS)
+            out.append((name, b.mesh(name, [b.primitive(p, i, n, material)])))
+        return out
+
+    extensions = ["KHR_materials_specular", "KHR_materials_emissive_strength"] + GLASS_EXTENSIONS
+    cornell_room(Builder(), extensions, spheres, "Cornell box, specular", "assets/scenes/cornell-specular.gltf")
+
+
+def caustic_point():
+    b = Builder()
+    b.doc["extensionsUsed"] = ["KHR_materials_specular", "KHR_lights_punctual"] + GLASS_EXTENSIONS
+    floor_m = b.material(diffuse("floor", (0.8, 0.8, 0.8)))
+    glass_m = b.material(glass("glass", 1.0))
+    b.doc["extensions"] = {"KHR_lights_punctual": {"lights": [{"name": "point", "type": "point", "color": [1.0, 1.0, 1.0], "intensity": 10.0}]}}
+    floor = Quads()
+    floor.add([[-3.0, 0.0, -3.0], [3.0, 0.0, -3.0], [3.0, 0.0, 3.0], [-3.0, 0.0, 3.0]], lambda n, _: n[1] > 0)
+    p, n, i = uv_sphere([0.0, 1.0, 0.0], 0.5)
+    nodes = [
+        camera(b, [0.0, 2.5, 4.5], [0.0, 0.0, 0.0], 0.7, 1.0),
+        mesh_node(b, "floor", [quads_part(floor, floor_m)]),
+        mesh_node(b, "glass sphere", [(p, n, i, glass_m)]),
+        b.node({"name": "point light", "translation": [0.0, 3.0, 0.0], "extensions": {"KHR_lights_punctual": {"light": 0}}}),
+    ]
+    b.scene(nodes, "caustic from a point light")
+    write("assets/scenes/caustic-point.gltf", b.gltf())
+
+
+def indirect_room():
+    b = Builder()
+    b.doc["extensionsUsed"] = ["KHR_materials_specular", "KHR_materials_emissive_strength"]
+    white = b.material(diffuse("white", (0.8, 0.8, 0.8)))
+    lamp_m = b.material(emitter("light", (0.8, 0.8, 0.8), (50.0, 50.0, 50.0)))
+    room = box_room([-2.0, 0.0, -2.0], [2.0, 2.5, 2.0])
+    lamp = Quads()  # 0.1 in front of the z = −2 wall, facing it
+    h = 0.15
+    lamp.add([[-h, 1.25 - h, -1.9], [h, 1.25 - h, -1.9], [h, 1.25 + h, -1.9], [-h, 1.25 + h, -1.9]], lambda n, _: n[2] < 0)
+    nodes = [
+        camera(b, [0.0, 1.25, -1.0], [0.0, 1.0, 2.0], 1.0, 1.0),
+        mesh_node(b, "room", [quads_part(room, white)]),
+        mesh_node(b, "light", [quads_part(lamp, lamp_m)]),
+    ]
+    b.scene(nodes, "indirectly lit room")
+    write("assets/scenes/indirect-room.gltf", b.gltf())
+
+
+MIS_EYE = [0.0, 2.0, 15.0]
+MIS_TARGET = [0.0, -2.0, 2.5]
+MIS_LIGHTS = [(-3.75, 0.03), (-1.25, 0.1), (1.25, 0.3), (3.75, 0.9)]  # (x, radius) at y = 0, z = 0
+MIS_PLATES = [(0.05, [0.0, -3.3, 6.0]), (0.1, [0.0, -2.8, 4.6]), (0.25, [0.0, -2.2, 3.2]), (0.5, [0.0, -1.5, 1.8])]
+
+
+def veach_mis():
+    b = Builder()
+    b.doc["extensionsUsed"] = ["KHR_materials_specular", "KHR_materials_emissive_strength"]
+    wall_m = b.material(diffuse("back wall", (0.1, 0.1, 0.1)))
+    nodes = [camera(b, MIS_EYE, MIS_TARGET, 0.6, 1.5)]
+    wall = Quads()
+    wall.add([[-10.0, -6.0, -2.0], [10.0, -6.0, -2.0], [10.0, 6.0, -2.0], [-10.0, 6.0, -2.0]], lambda n, _: n[2] > 0)
+    nodes.append(mesh_node(b, "back wall", [quads_part(wall, wall_m)]))
+    for k, (roughness, centre) in enumerate(MIS_PLATES):
+        m = b.material({
+            "name": "plate %d" % (k + 1),
+            "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.8, 1.0], "metallicFactor": 1.0, "roughnessFactor": roughness},
+        })
+        # Tilted so that the mirror direction from the camera hits the middle of the lights.
+        n = normalize([a + c for a, c in zip(normalize(sub(MIS_EYE, centre)), normalize(sub([0.0, 0.0, 0.0], centre)))])
+        along = [1.0, 0.0, 0.0]
+        across = cross(n, along)  # in the plate's plane, perpendicular to x
+        w, d = 4.0, 0.6
+        corners = [[centre[i] + sx * w * along[i] + sz * d * across[i] for i in range(3)] for sx, sz in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+        q = Quads()
+        q.add(corners, lambda nn, _, n=n: dot(nn, n) > 0)
+        nodes.append(mesh_node(b, "plate %d" % (k + 1), [quads_part(q, m)]))
+    for k, (x, r) in enumerate(MIS_LIGHTS):
+        radiance = 100.0 * (0.1 / r) ** 2  # the same power for every sphere: 4 pi^2 r^2 L
+        m = b.material(emitter("light %d" % (k + 1), (0.0, 0.0, 0.0), (radiance,) * 3))
+        p, nn, i = uv_sphere([x, 0.0, 0.0], r)
+        nodes.append(mesh_node(b, "light %d" % (k + 1), [(p, nn, i, m)]))
+    b.scene(nodes, "Veach MIS")
+    write("assets/scenes/veach-mis.gltf", b.gltf())
+
+
+def glossy_corner():
+    b = Builder()
+    b.doc["extensionsUsed"] = ["KHR_materials_specular", "KHR_materials_emissive_strength"]
+    floor_m = b.material({
+        "name": "glossy floor",
+        "pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5, 0.5, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.15},
+        "extensions": {"KHR_materials_specular": {"specularFactor": 1.0}},
+    })
+    wall_m = b.material(diffuse("white", (0.8, 0.8, 0.8)))
+    lamp_m = b.material(emitter("light", (0.8, 0.8, 0.8), (20.0, 20.0, 20.0)))
+    inside = toward([1.5, 1.0, 1.5])
+    floor, walls, lamp = Quads(), Quads(), Quads()
+    floor.add([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [3.0, 0.0, 3.0], [0.0, 0.0, 3.0]], inside)
+    walls.add([[0.0, 0.0, 0.0], [0.0, 0.0, 3.0], [0.0, 2.0, 3.0], [0.0, 2.0, 0.0]], inside)  # x = 0
+    walls.add([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [3.0, 2.0, 0.0], [0.0, 2.0, 0.0]], inside)  # z = 0
+    lamp.add([[0.3, 1.6, 0.3], [0.7, 1.6, 0.3], [0.7, 1.6, 0.7], [0.3, 1.6, 0.7]], lambda n, _: n[1] < 0)
+    nodes = [
+        camera(b, [3.2, 1.3, 3.2], [0.3, 0.4, 0.3], 0.9, 1.0),
+        mesh_node(b, "floor", [quads_part(floor, floor_m)]),
+        mesh_node(b, "walls", [quads_part(walls, wall_m)]),
+        mesh_node(b, "light", [quads_part(lamp, lamp_m)]),
+    ]
+    b.scene(nodes, "glossy corner")
+    write("assets/scenes/glossy-corner.gltf", b.gltf())
+
+
+def furnace():
+    b = Builder()
+    b.doc["extensionsUsed"] = ["KHR_materials_specular", "KHR_materials_emissive_strength"]
+    m = b.material(emitter("furnace", (0.5, 0.5, 0.5), (1.0, 1.0, 1.0)))
+    p, n, i = uv_sphere([0.0, 0.0, 0.0], 1.0, inward=True, flat=True)
+    nodes = [
+        camera(b, [0.0, 0.0, 0.0], [0.0, 0.0, -1.0], 1.0, 1.0),
+        mesh_node(b, "sphere", [(p, n, i, m)]),
+    ]
+    b.scene(nodes, "furnace")
+    write("assets/scenes/furnace.gltf", b.gltf())
 
 
 # ---------------------------------------------------------------------------------------------
@@ -468,4 +742,10 @@ def test_files():
 
 if __name__ == "__main__":
     cornell_box()
+    cornell_specular()
+    caustic_point()
+    indirect_room()
+    veach_mis()
+    glossy_corner()
+    furnace()
     test_files()
