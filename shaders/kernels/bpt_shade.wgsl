@@ -40,8 +40,8 @@ fn queue_shadow(from_p: vec3<f32>, ng: vec3<f32>, to_p: vec3<f32>, to_n: vec3<f3
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let q = grid_index(gid, groups);
-    if q >= atomicLoad(&counters[COUNT_CUR]) {
+    let q = queue_entry(gid, groups, COUNT_CUR);
+    if q == NO_ENTRY {
         return;
     }
     let pi = queue_cur[q];
@@ -87,10 +87,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         let li = pick_light(rng_next_f32(&rng), frame.light_count);
         let ls = sample_light(li, sp.p, rng_next_2d(&rng));
         if ls.valid && (HAS_PUNCTUAL || !ls.is_delta) {
-            let same_side_s = dot(ns, wo) * dot(ns, ls.wi) > 0.0;
-            let same_side_g = dot(sp.ng, wo) * dot(sp.ng, ls.wi) > 0.0;
             let ep = bsdf_eval_pdf(m, ns, wo, ls.wi, BSDF_RADIANCE);
-            if max3(ep.xyz) > 0.0 && same_side_s == same_side_g {
+            if max3(ep.xyz) > 0.0 && sides_agree(ns, sp.ng, wo, ls.wi) {
                 let cos_v = abs(dot(ns, ls.wi));
                 let rev = bsdf_pdf(m, ns, ls.wi, wo);
                 let w = weight_nee(mq, ep.w, rev, ls.pdf_w, ls.emission_pdf_w, cos_v, ls.cos_light, ls.is_delta);
@@ -131,9 +129,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             let lns = lv.normal.xyz;
             let lng = lv.geo_normal.xyz;
             let lwo = lv.wo.xyz;
-            let cam_ok = (dot(ns, wo) * dot(ns, dir) > 0.0) == (dot(sp.ng, wo) * dot(sp.ng, dir) > 0.0);
-            let light_ok = (dot(lns, lwo) * dot(lns, -dir) > 0.0) == (dot(lng, lwo) * dot(lng, -dir) > 0.0);
-            if !cam_ok || !light_ok {
+            if !sides_agree(ns, sp.ng, wo, dir) || !sides_agree(lns, lng, lwo, -dir) {
                 continue;
             }
             let cam = bsdf_eval_pdf(m, ns, wo, dir, BSDF_RADIANCE);
@@ -178,8 +174,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 st.radiance = vec4<f32>(radiance, 0.0);
                 paths[pi] = st;
                 path_mis[pi] = vec4<f32>(mq, pm.z, pm.w);
-                let n = atomicAdd(&counters[COUNT_NEXT], 1u);
-                queue_next[n] = pi;
+                append_next(pi);
                 return;
             }
         }

@@ -6,8 +6,8 @@
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let q = grid_index(gid, groups);
-    if q >= atomicLoad(&counters[COUNT_CUR]) {
+    let q = queue_entry(gid, groups, COUNT_CUR);
+    if q == NO_ENTRY {
         return;
     }
     let p = queue_cur[q];

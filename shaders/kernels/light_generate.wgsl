@@ -40,6 +40,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     path_rays[i] = Ray(vec4<f32>(o, 0.0), vec4<f32>(e.dir, F32_MAX));
     paths[i] = PathState(vec4<f32>(beta, 0.0), vec4<f32>(0.0), vec4<u32>(slot_id, 0u, 0u, rng.state));
     path_mis[i] = vec4<f32>(dvcm, dvc, bitcast<f32>(0u), bitcast<f32>(select(0u, LIGHT_PATH_FINITE, e.is_finite)));
-    let n = atomicAdd(&counters[COUNT_NEXT], 1u);
-    queue_next[n] = i;
+    append_next(i);
 }

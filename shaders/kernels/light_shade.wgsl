@@ -22,8 +22,8 @@ override HAS_TRANSMISSION: bool = true;
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let q = grid_index(gid, groups);
-    if q >= atomicLoad(&counters[COUNT_CUR]) {
+    let q = queue_entry(gid, groups, COUNT_CUR);
+    if q == NO_ENTRY {
         return;
     }
     let pi = queue_cur[q];
@@ -72,9 +72,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 let dist = sqrt(dist2);
                 let wc = to_cam / dist;
                 let cos_cam = dot(camera_forward(), -wc);
-                let same_side_s = dot(ns, wo) * dot(ns, wc) > 0.0;
-                let same_side_g = dot(sp.ng, wo) * dot(sp.ng, wc) > 0.0;
-                if cos_cam > 0.0 && same_side_s == same_side_g {
+                if cos_cam > 0.0 && sides_agree(ns, sp.ng, wo, wc) {
                     let f = bsdf_eval(m, ns, wo, wc, BSDF_IMPORTANCE) * shading_correction(wo, wc, ns, sp.ng);
                     let rev_pdf = bsdf_pdf(m, ns, wc, wo);
                     let d_img = image_plane_distance() / cos_cam;
@@ -116,8 +114,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 st.info = vec4<u32>(st.info.x, bounce + 1u, 0u, rng.state);
                 paths[pi] = st;
                 path_mis[pi] = vec4<f32>(mq, bitcast<f32>(stored), pm.w);
-                let n = atomicAdd(&counters[COUNT_NEXT], 1u);
-                queue_next[n] = pi;
+                append_next(pi);
                 return;
             }
         }

@@ -28,8 +28,8 @@ fn power_heuristic(a: f32, b: f32) -> f32 {
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let q = grid_index(gid, groups);
-    if q >= atomicLoad(&counters[COUNT_CUR]) {
+    let q = queue_entry(gid, groups, COUNT_CUR);
+    if q == NO_ENTRY {
         return;
     }
     let pi = queue_cur[q];
@@ -76,10 +76,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         if ls.valid && punctual_ok {
             let f = bsdf_eval(m, ns, wo, ls.wi, 0u);
             // Reject light leaks: shading and geometric normals must agree on the sides.
-            let same_side_s = dot(ns, wo) * dot(ns, ls.wi) > 0.0;
-            let same_side_g = dot(sp.ng, wo) * dot(sp.ng, ls.wi) > 0.0;
             let cos_i = abs(dot(ns, ls.wi));
-            if max3(f) > 0.0 && same_side_s == same_side_g {
+            if max3(f) > 0.0 && sides_agree(ns, sp.ng, wo, ls.wi) {
                 var w = 1.0;
                 if !ls.is_delta {
                     w = power_heuristic(ls.pdf_w, bsdf_pdf(m, ns, wo, ls.wi));
@@ -118,8 +116,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 st.info = vec4<u32>(st.info.x, bounce + 1u, select(0u, PATH_DELTA_BOUNCE, delta), rng.state);
                 st.radiance = vec4<f32>(radiance, 0.0);
                 paths[pi] = st;
-                let n = atomicAdd(&counters[COUNT_NEXT], 1u);
-                queue_next[n] = pi;
+                append_next(pi);
                 return;
             }
         }

@@ -7,8 +7,8 @@
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let q = grid_index(gid, groups);
-    if q >= atomicLoad(&counters[COUNT_SHADOW]) {
+    let q = queue_entry(gid, groups, COUNT_SHADOW);
+    if q == NO_ENTRY {
         return;
     }
     let s = shadow_queue[q];

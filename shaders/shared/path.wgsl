@@ -54,6 +54,21 @@ fn grid_index(gid: vec3<u32>, groups: vec3<u32>) -> u32 {
     return gid.y * groups.x * 64u + gid.x;
 }
 
+const NO_ENTRY: u32 = 0xffffffffu;
+
+// The queue entry of this invocation in the queue whose length is counters[count], or
+// NO_ENTRY past its end.
+fn queue_entry(gid: vec3<u32>, groups: vec3<u32>, count: u32) -> u32 {
+    let q = grid_index(gid, groups);
+    return select(NO_ENTRY, q, q < atomicLoad(&counters[count]));
+}
+
+// Appends path slot `p` to the next extension queue.
+fn append_next(p: u32) {
+    let n = atomicAdd(&counters[COUNT_NEXT], 1u);
+    queue_next[n] = p;
+}
+
 // A ray leaving surface point p (geometric normal ng) in direction w, its origin offset to
 // the side w points to.
 fn spawn_ray(p: vec3<f32>, ng: vec3<f32>, w: vec3<f32>) -> Ray {

@@ -35,7 +35,6 @@ pub struct RayCaster {
 /// Rays uploaded once, with their output buffer, ready to be cast repeatedly.
 pub struct RayBatch {
     kind: CastKind,
-    count: u32,
     out: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     grid: (u32, u32),
@@ -129,7 +128,6 @@ impl RayCaster {
             });
         Ok(RayBatch {
             kind,
-            count,
             out,
             bind_group,
             grid: (gx, gy),
@@ -161,11 +159,6 @@ impl RayCaster {
         self.ctx.queue.submit([enc.finish()]);
         self.ctx.wait()?;
         Ok(start.elapsed().as_secs_f64())
-    }
-
-    /// Number of rays (or pairs) in a batch.
-    pub fn batch_len(batch: &RayBatch) -> u32 {
-        batch.count
     }
 
     /// Closest hits of `rays`.
