@@ -7,148 +7,9 @@ use veach::gpu::SceneBuffers;
 use veach::gpu::layout::{GpuFrame, GpuPathState};
 use veach::scene::procedural::{quad, uv_sphere};
 use veach::{Camera, Material, Method, PunctualLight, RenderConfig, Renderer, Scene};
-use veach_tests::{gpu, run_test_kernel};
-
-/// Per-pixel mean and variance of the mean over `batches` independent renders (seeds 1000 +
-/// k, or `first_seed` + k) of `spp` samples each: the splatting estimators have no per-pixel variance of their own.
-fn batched(r: &Renderer, cfg: &RenderConfig, batches: u32) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
-    batched_from(r, cfg, batches, 1000)
-}
-
-fn batched_from(
-    r: &Renderer,
-    cfg: &RenderConfig,
-    batches: u32,
-    first_seed: u32,
-) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
-    let n = (cfg.width * cfg.height) as usize;
-    let mut sum = vec![[0.0f64; 3]; n];
-    let mut sq = vec![[0.0f64; 3]; n];
-    for k in 0..batches {
-        let out = r
-            .render(&RenderConfig {
-                seed: first_seed + k,
-                ..cfg.clone()
-            })
-            .unwrap();
-        assert_eq!(out.film.mean.non_finite_pixels(), 0);
-        assert_eq!(out.stats.nan_samples_discarded, 0);
-        for (i, p) in out.film.mean.pixels.iter().enumerate() {
-            for c in 0..3 {
-                let v = f64::from(p[c]);
-                sum[i][c] += v;
-                sq[i][c] += v * v;
-            }
-        }
-    }
-    let b = f64::from(batches);
-    let mean: Vec<[f64; 3]> = sum.iter().map(|s| s.map(|v| v / b)).collect();
-    let var = sq
-        .iter()
-        .zip(&mean)
-        .map(|(q, m)| [0, 1, 2].map(|c| ((q[c] / b - m[c] * m[c]) * b / (b - 1.0)).max(0.0) / b))
-        .collect();
-    (mean, var)
-}
-
-fn cornell() -> Scene {
-    Scene::from_gltf(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../assets/scenes/cornell-box.gltf"
-    ))
-    .unwrap()
-}
-
-/// Per-pixel z-test of luminance (one test per pixel, so a pixel passes or fails once): a pixel
-/// passes at |z| ≤ 3.89 (two-sided α = 1e-4); ≥ 99% must pass and every |z| ≤ 5, and the image
-/// means must agree within 4σ. Under Gaussian errors with batch variances (Student's t with
-/// 31-63 dof) P(|z| > 3.89) ≈ 0.03% and P(|z| > 5) ≈ 5e-6 per pixel; the estimators' heavy
-/// tails (connections and NEE near corners, 1/d²) make the batch variances noisy and put
-/// about 1% of the pixels beyond 3.29σ in practice, hence the stricter per-pixel α.
-fn z_test(
-    name: &str,
-    a: &[[f64; 3]],
-    va: &[[f64; 3]],
-    b: &[[f64; 3]],
-    vb: &[[f64; 3]],
-    skip: &[bool],
-) {
-    z_test_with(name, a, va, b, vb, skip, true)
-}
-
-/// [`z_test`]; with `per_pixel` false only the image means are asserted (the per-pixel
-/// statistics are printed).
-fn z_test_with(
-    name: &str,
-    a: &[[f64; 3]],
-    va: &[[f64; 3]],
-    b: &[[f64; 3]],
-    vb: &[[f64; 3]],
-    skip: &[bool],
-    per_pixel: bool,
-) {
-    let lum = |p: &[f64; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
-    let lum_var = |v: &[f64; 3]| {
-        0.2126f64.powi(2) * v[0] + 0.7152f64.powi(2) * v[1] + 0.0722f64.powi(2) * v[2]
-    };
-    let mut compared = 0;
-    let mut failed = 0;
-    let mut worst: f64 = 0.0;
-    let (mut sum_d, mut sum_var) = (0.0, 0.0);
-    for i in 0..a.len() {
-        if skip[i] {
-            continue;
-        }
-        let var = lum_var(&va[i]) + lum_var(&vb[i]);
-        let d = lum(&a[i]) - lum(&b[i]);
-        sum_d += d;
-        sum_var += var;
-        if var <= 0.0 {
-            assert!(
-                d.abs() < 1e-6,
-                "{name}: pixel {i} differs ({d}) with zero variance"
-            );
-            continue;
-        }
-        let z = d / var.sqrt();
-        compared += 1;
-        worst = worst.max(z.abs());
-        if z.abs() > 3.89 {
-            failed += 1;
-            if std::env::var("VEACH_DEBUG_Z").is_ok() {
-                eprintln!(
-                    "  pixel {i}: z {z:.2}: {:.5} ± {:.5} vs {:.5} ± {:.5}",
-                    lum(&a[i]),
-                    lum_var(&va[i]).sqrt(),
-                    lum(&b[i]),
-                    lum_var(&vb[i]).sqrt()
-                );
-            }
-        }
-    }
-    // The image mean (pixels independent): a systematic bias too small for single pixels shows
-    // here.
-    let z_mean = sum_d / sum_var.sqrt().max(1e-30);
-    eprintln!(
-        "{name}: {compared} pixels, {failed} beyond 3.89σ, worst |z| {worst:.2}, image-mean z {z_mean:.2}"
-    );
-    assert!(
-        z_mean.abs() <= 4.0,
-        "{name}: the image means differ by {z_mean:.2}σ"
-    );
-    if !per_pixel {
-        return;
-    }
-    assert!(
-        compared > a.len() / 2,
-        "{name}: only {compared} pixels compared"
-    );
-    assert!(
-        failed * 100 <= compared,
-        "{name}: {failed} of {compared} pixels fail the z-test"
-    );
-    assert!(worst <= 5.0, "{name}: a pixel is {worst:.2}σ off");
-}
+use veach_tests::{
+    batched, batched_from, cornell, gpu, pt_reference, run_test_kernel, z_test, z_test_with,
+};
 
 /// Pixels that see an emitter directly (path length 1), and their neighbours (which a sliver
 /// of the emitter may cover): light tracing has no technique for them (the pinhole cannot be
@@ -181,26 +42,6 @@ fn direct_light_mask(r: &Renderer, w: u32, h: u32) -> Vec<bool> {
             })
         })
         .collect()
-}
-
-/// The path-traced reference: 32 batches (seeds apart from the other methods') of spp / 32,
-/// with the batch variance, like the methods it is compared with.
-fn pt_reference(
-    r: &Renderer,
-    w: u32,
-    h: u32,
-    max_depth: u32,
-    spp: u32,
-) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
-    let cfg = RenderConfig {
-        width: w,
-        height: h,
-        spp: spp / 32,
-        max_depth,
-        seed: 0,
-        ..Default::default()
-    };
-    batched_from(r, &cfg, 32, 90_000)
 }
 
 #[test]
@@ -387,6 +228,10 @@ fn mis_weights_of_all_techniques_of_a_path_sum_to_one() {
             aspect: 1.0,
             light_paths: 65536,
             techniques,
+            vpl_clamp: f32::MAX,
+            pad0: 0,
+            pad1: 0,
+            pad2: 0,
         };
         let out: Vec<GpuPathState> =
             run_test_kernel("test_mis", &buffers, &frame, n as usize, (n / 64, 1));

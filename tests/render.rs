@@ -405,6 +405,22 @@ fn invalid_configurations_are_typed_errors() {
             spp: 0,
             ..Default::default()
         },
+        RenderConfig {
+            method: veach::Method::Vpl,
+            vpl: veach::VplOptions {
+                count: 0,
+                clamp: None,
+            },
+            ..Default::default()
+        },
+        RenderConfig {
+            method: veach::Method::Vpl,
+            vpl: veach::VplOptions {
+                count: 64,
+                clamp: Some(f32::NAN),
+            },
+            ..Default::default()
+        },
     ] {
         assert!(matches!(
             r.render(&cfg),

@@ -14,7 +14,7 @@
 // Dispatch: indirect, one invocation per entry of queue_cur (counters[COUNT_CUR]).
 // Reads: scene, lights, frame, queue_cur, paths, path_rays, path_hits, path_mis,
 // light_vertices. Writes: paths, path_rays, path_mis, queue_next, shadow_queue, counters.
-#import bpt
+#import connect
 #import splat
 #import lights
 #import bsdf
@@ -82,6 +82,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
 
     let non_delta = !bsdf_is_delta(m);
+    let vpl = (frame.techniques & TECHNIQUE_VPL) != 0u;
+    // Shadow rays add to the pixel's splat (bpt: several per path), or to the path's own
+    // radiance (vpl: at most one per path, traced by the `shadow` stage).
+    let shadow_to = select(pixel, pi, vpl);
     // s = 1: light sampling.
     if (frame.techniques & TECHNIQUE_NEE) != 0u && non_delta && edges + 1u <= frame.max_depth && frame.light_count > 0u {
         let li = pick_light(rng_next_f32(&rng), frame.light_count);
@@ -97,13 +101,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                     if ls.dist >= F32_MAX {
                         let o = offset_ray_origin(sp.p, select(-sp.ng, sp.ng, dot(sp.ng, ls.wi) > 0.0));
                         let s = atomicAdd(&counters[COUNT_SHADOW], 1u);
-                        shadow_queue[s] = ShadowRay(Ray(vec4<f32>(o, 0.0), vec4<f32>(ls.wi, F32_MAX)), vec4<f32>(contrib, bitcast<f32>(pixel)));
+                        shadow_queue[s] = ShadowRay(Ray(vec4<f32>(o, 0.0), vec4<f32>(ls.wi, F32_MAX)), vec4<f32>(contrib, bitcast<f32>(shadow_to)));
                         let tag = technique_tag(1u, edges + 1u);
                         if tag != NO_TAG {
                             shadow_extra[s] = vec4<f32>(w, bitcast<f32>(tag), 0.0, 0.0);
                         }
                     } else {
-                        queue_shadow(sp.p, sp.ng, ls.point, ls.n, !ls.is_delta, contrib, pixel, w, technique_tag(1u, edges + 1u));
+                        queue_shadow(sp.p, sp.ng, ls.point, ls.n, !ls.is_delta, contrib, shadow_to, w, technique_tag(1u, edges + 1u));
                     }
                 }
             }
@@ -119,39 +123,21 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             if light_edges + 1u + edges > frame.max_depth {
                 continue;
             }
-            let d = lv.position.xyz - sp.p;
-            let dist2 = dot(d, d);
-            if dist2 <= 0.0 {
-                continue;
-            }
-            let dist = sqrt(dist2);
-            let dir = d / dist;
-            let lns = lv.normal.xyz;
-            let lng = lv.geo_normal.xyz;
-            let lwo = lv.wo.xyz;
-            if !sides_agree(ns, sp.ng, wo, dir) || !sides_agree(lns, lng, lwo, -dir) {
-                continue;
-            }
-            let cam = bsdf_eval_pdf(m, ns, wo, dir, BSDF_RADIANCE);
-            let lm = materials[bitcast<u32>(lv.position.w)];
-            let lf = bsdf_eval_pdf(lm, lns, lwo, -dir, BSDF_IMPORTANCE);
-            let f = cam.xyz * lf.xyz * shading_correction(lwo, -dir, lns, lng);
-            if max3(f) <= 0.0 {
-                continue;
-            }
-            let cos_c = abs(dot(ns, dir));
-            let cos_l = abs(dot(lns, dir));
-            let g = cos_c * cos_l / dist2;
-            let cam_rev = bsdf_pdf(m, ns, dir, wo);
-            let light_rev = bsdf_pdf(lm, lns, -dir, lwo);
-            let cam_to_light_a = cam.w * cos_l / dist2;
-            let light_to_cam_a = lf.w * cos_c / dist2;
-            let w = weight_connect(vec2<f32>(lv.normal.w, lv.geo_normal.w), mq, cam_to_light_a, light_to_cam_a, light_rev, cam_rev);
-            let contrib = beta * lv.throughput.xyz * f * (w * g);
-            if max3(contrib) > 0.0 {
-                queue_shadow(sp.p, sp.ng, lv.position.xyz, lng, true, contrib, pixel, w, technique_tag(light_edges + 1u, light_edges + 1u + edges));
+            let c = connect_vertices(m, sp.p, ns, sp.ng, wo, mq, lv);
+            let contrib = beta * lv.throughput.xyz * c.term * c.w;
+            if c.valid && max3(contrib) > 0.0 {
+                queue_shadow(sp.p, sp.ng, lv.position.xyz, lv.geo_normal.xyz, true, contrib, pixel, c.w, technique_tag(light_edges + 1u, light_edges + 1u + edges));
             }
         }
+    }
+
+    // Virtual point lights: the first non-delta vertex is connected to every VPL by the
+    // vpl_gather stage (the hit and ray stay in path_hits and path_rays).
+    if vpl && non_delta {
+        st.radiance = vec4<f32>(radiance, 0.0);
+        st.info = vec4<u32>(pixel, bounce, st.info.z | PATH_GATHER, rng.state);
+        paths[pi] = st;
+        return;
     }
 
     // BSDF sampling of the next direction.

@@ -54,13 +54,20 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if !bsdf_is_delta(m) {
         // Store the vertex for connections from camera vertices.
         if (frame.techniques & TECHNIQUE_CONNECT) != 0u && edges + 2u <= frame.max_depth && stored < frame.max_depth {
-            light_vertices[pi * frame.max_depth + stored] = LightVertex(
+            let v = LightVertex(
                 vec4<f32>(sp.p, bitcast<f32>(sp.material)),
                 vec4<f32>(ns, mq.x),
                 vec4<f32>(sp.ng, mq.y),
                 vec4<f32>(wo, bitcast<f32>(edges)),
                 vec4<f32>(beta, 0.0),
             );
+            if (frame.techniques & TECHNIQUE_VPL) != 0u {
+                // One shared set: the buffer holds path_count · max_depth vertices, and a
+                // light subpath stores at most max_depth − 2 of them.
+                light_vertices[atomicAdd(&counters[COUNT_VPLS], 1u)] = v;
+            } else {
+                light_vertices[pi * frame.max_depth + stored] = v;
+            }
             stored += 1u;
         }
         // t = 1: connect to the camera.

@@ -19,6 +19,10 @@ const TECHNIQUE_CONNECT: u32 = 8u;
 // Weights: no MIS (each technique alone), else the balance or power heuristic.
 const TECHNIQUE_NO_MIS: u32 = 16u;
 const TECHNIQUE_BALANCE: u32 = 32u;
+// Virtual point lights: light subpaths store their vertices in one shared, compact set
+// (appended at counters[COUNT_VPLS]) for every camera path; camera subpaths stop at their
+// first non-delta vertex, which the vpl_gather stage connects to every stored vertex.
+const TECHNIQUE_VPL: u32 = 64u;
 
 struct LightVertex {
     // xyz = position, w = material (u32 bits).
@@ -33,7 +37,8 @@ struct LightVertex {
     throughput: vec4<f32>,
 }
 
-// Light vertices of light subpath slot i are at [i * frame.max_depth, i * frame.max_depth + n).
+// Light vertices of light subpath slot i are at [i * frame.max_depth, i * frame.max_depth + n)
+// (bidirectional), or all in [0, counters[COUNT_VPLS]) (virtual point lights).
 @group(1) @binding(11) var<storage, read_write> light_vertices: array<LightVertex>;
 // Per path slot: (dVCM, dVC, stored light vertex count (u32 bits), light flags (u32 bits)).
 @group(1) @binding(12) var<storage, read_write> path_mis: array<vec4<f32>>;

@@ -14,10 +14,17 @@ struct Frame {
     light_count: u32,
     tan_half_fov: f32,
     aspect: f32,
-    // Light subpaths per sample pass over the whole image (= pixels).
+    // Light subpaths per sample pass over the whole image (= pixels; vpl: the VPL set's light
+    // subpaths).
     light_paths: u32,
     // TECHNIQUE_* flags (bpt.wgsl).
     techniques: u32,
+    // Virtual point lights: the largest connection term (max rgb of f · G · f) kept
+    // (F32_MAX: no clamping).
+    vpl_clamp: f32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 }
 
 @group(1) @binding(0) var<uniform> frame: Frame;

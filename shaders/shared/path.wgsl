@@ -26,10 +26,12 @@ struct ShadowRay {
 
 // PathState.info.z flags.
 const PATH_DELTA_BOUNCE: u32 = 1u;
+// The path stopped at a vertex that the vpl_gather stage connects to the virtual point lights.
+const PATH_GATHER: u32 = 2u;
 
 // Counters: [0] = current queue length, [1] = next queue length, [2] = shadow queue length,
 // [3] = extension rays traced (total), [4] = shadow rays traced (total), [5] = NaN/Inf samples
-// discarded, [6] = paths ended by Russian roulette.
+// discarded, [6] = paths ended by Russian roulette, [7] = virtual point lights stored.
 const COUNT_CUR: u32 = 0u;
 const COUNT_NEXT: u32 = 1u;
 const COUNT_SHADOW: u32 = 2u;
@@ -37,6 +39,7 @@ const COUNT_EXT_RAYS: u32 = 3u;
 const COUNT_SHADOW_RAYS: u32 = 4u;
 const COUNT_NAN: u32 = 5u;
 const COUNT_RR: u32 = 6u;
+const COUNT_VPLS: u32 = 7u;
 
 @group(1) @binding(1) var<storage, read_write> paths: array<PathState>;
 @group(1) @binding(2) var<storage, read_write> path_rays: array<Ray>;

@@ -179,13 +179,25 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "{:>8} {:>12} {:>12} {:>12} {:>12}   (Cornell box 256x256, max depth 10, {spp} spp, median of {runs})",
         "method", "M paths/s", "M rays/s", "ext rays", "shadow rays"
     );
-    for method in [veach::Method::Pt, veach::Method::Lt, veach::Method::Bpt] {
+    // vpl: every pixel connects to every VPL, so its cost per pass grows with the VPL count;
+    // it is measured with 128 light subpaths per pass (about 300 VPLs here), 1 pass.
+    let vpl_paths = 128;
+    for method in [
+        veach::Method::Pt,
+        veach::Method::Lt,
+        veach::Method::Bpt,
+        veach::Method::Vpl,
+    ] {
         let cfg = veach::RenderConfig {
             method,
             width: 256,
             height: 256,
-            spp,
+            spp: if method == veach::Method::Vpl { 1 } else { spp },
             max_depth: 10,
+            vpl: veach::VplOptions {
+                count: vpl_paths,
+                clamp: None,
+            },
             ..Default::default()
         };
         renderer.render(&veach::RenderConfig {
@@ -210,7 +222,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         );
         methods.push(json!({
             "method": method.to_string(),
-            "width": 256, "height": 256, "max_depth": 10, "spp": spp,
+            "width": 256, "height": 256, "max_depth": 10, "spp": cfg.spp,
+            "vpl_light_paths": if method == veach::Method::Vpl { json!(vpl_paths) } else { json!(null) },
+            "virtual_point_lights": s.virtual_point_lights,
             "render_s": s.render_s,
             "paths_per_s": paths_s * 1e6,
             "rays_per_s": rays_s * 1e6,

@@ -15,7 +15,8 @@ pub struct RenderArgs {
     /// Output image: .exr (linear f32 RGB) or .png (exposure, sRGB).
     #[arg(short, long, default_value = "render.png")]
     output: PathBuf,
-    /// Rendering method: pt (path tracing), lt (light tracing), bpt (bidirectional).
+    /// Rendering method: pt (path tracing), lt (light tracing), bpt (bidirectional), vpl
+    /// (virtual point lights / instant radiosity).
     #[arg(long, default_value = "pt")]
     method: Method,
     /// Samples per pixel.
@@ -50,6 +51,14 @@ pub struct RenderArgs {
     /// Largest path length of the per-technique images.
     #[arg(long, default_value_t = 4)]
     technique_depth: u32,
+    /// With --method vpl: light subpaths per pass whose vertices become the pass's virtual
+    /// point lights (each pass draws a new set).
+    #[arg(long, default_value_t = 2048)]
+    vpls: u32,
+    /// With --method vpl: clamp the connection term (max rgb of f·G·f) to this value; the
+    /// energy removed is reported in the stats. Default: unclamped (unbiased).
+    #[arg(long)]
+    clamp: Option<f32>,
     /// Time each GPU stage (timestamp queries) and report it in the stats.
     #[arg(long)]
     profile: bool,
@@ -106,7 +115,14 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         } else {
             0
         },
+        vpl: veach::VplOptions {
+            count: args.vpls,
+            clamp: args.clamp,
+        },
     };
+    if args.clamp.is_some() && args.method != Method::Vpl {
+        bail!("--clamp needs --method vpl");
+    }
     if let Some(dir) = &args.techniques {
         if args.method != Method::Bpt {
             bail!("--techniques needs --method bpt");
@@ -222,6 +238,16 @@ fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
             "nan_samples_discarded": s.nan_samples_discarded,
             "russian_roulette_kills": s.russian_roulette_kills,
             "cancelled": s.cancelled,
+            "vpl": if config.method == Method::Vpl {
+                json!({
+                    "light_paths_per_pass": config.vpl.count,
+                    "clamp": config.vpl.clamp,
+                    "virtual_point_lights": s.virtual_point_lights,
+                    "clamped_energy_fraction": s.vpl_clamped_energy,
+                })
+            } else {
+                serde_json::Value::Null
+            },
             "stage_seconds": s.stage_seconds.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
             "adapter": renderer.context().adapter_summary(),
         });

@@ -114,6 +114,28 @@ fn default_scene_renders_to_png_and_exr() {
     assert!(img.mean() > 0.01);
 }
 
+/// `--method vpl` with `--vpls` and `--clamp` renders and reports the clamped-away energy.
+#[test]
+fn vpl_with_clamping_reports_the_energy_removed() {
+    let out = tmp("vpl.exr");
+    let stats = tmp("vpl.json");
+    let (code, text) = veach(&[
+        "render", "-o", &out, "--method", "vpl", "--vpls", "32", "--clamp", "0.05", "--spp", "2",
+        "--width", "16", "--height", "16", "--stats", &stats,
+    ]);
+    assert_eq!(code, 0, "{text}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let vpl = &j["vpl"];
+    assert_eq!(vpl["light_paths_per_pass"], 32, "{j}");
+    assert!(vpl["virtual_point_lights"].as_u64().unwrap() > 32, "{j}");
+    let f = vpl["clamped_energy_fraction"].as_f64().unwrap();
+    assert!(f > 0.0 && f < 1.0, "{j}");
+    let (code, text) = veach(&["render", "-o", &out, "--clamp", "1", "--spp", "1"]);
+    assert_ne!(code, 0);
+    assert!(text.contains("--method vpl"), "{text}");
+}
+
 #[test]
 fn info_prints_adapter_and_scene_counts() {
     let scene = concat!(

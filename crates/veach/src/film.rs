@@ -25,6 +25,8 @@ pub struct Film {
     /// Per technique (s, t) of length ≤ `technique_depth` and pixel: weighted rgb, then
     /// unweighted rgb (f32 bits, atomics).
     pub techniques: wgpu::Buffer,
+    /// Per pixel: rgb sums of the contribution removed by clamping virtual point lights.
+    pub loss: wgpu::Buffer,
 }
 
 /// The number of techniques (s, t) with 1 ≤ k = s + t − 1 ≤ `depth`: k + 1 of each length.
@@ -60,6 +62,9 @@ pub struct FilmImage {
     pub samples: u32,
     /// Per-technique images (bidirectional path tracing with technique output on).
     pub techniques: Vec<TechniqueImage>,
+    /// Per pixel, the mean contribution that clamping virtual point lights removed (zero for
+    /// the other methods): `mean + clamp_loss` is the unclamped estimate.
+    pub clamp_loss: Image,
 }
 
 impl Film {
@@ -78,7 +83,7 @@ impl Film {
                 mapped_at_creation: false,
             })
         };
-        let (sum, sq, splat) = ctx.scoped(|| {
+        let (sum, sq, splat, loss) = ctx.scoped(|| {
             let splat = ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("film splat"),
                 size: (bytes / 16 * 12).max(16),
@@ -87,7 +92,12 @@ impl Film {
                     | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             });
-            (make("film sum"), make("film squares"), splat)
+            (
+                make("film sum"),
+                make("film squares"),
+                splat,
+                make("film clamp loss"),
+            )
         })?;
         let tech_bytes = (bytes / 16) * 24 * u64::from(technique_count(technique_depth));
         ctx.check_binding("per-technique images", tech_bytes)?;
@@ -110,6 +120,7 @@ impl Film {
             passes: 0,
             technique_depth,
             techniques,
+            loss,
         })
     }
 
@@ -118,13 +129,18 @@ impl Film {
         let sum: Vec<[f32; 4]> = ctx.read_buffer(&self.sum)?;
         let sq: Vec<[f32; 4]> = ctx.read_buffer(&self.sq)?;
         let splat: Vec<[f32; 3]> = ctx.read_buffer(&self.splat)?;
+        let loss: Vec<[f32; 4]> = ctx.read_buffer(&self.loss)?;
         let passes = f64::from(self.passes.max(1));
         let n = (self.width * self.height) as usize;
         let mut mean = Image::new(self.width, self.height);
         let mut variance = Image::new(self.width, self.height);
+        let mut clamp_loss = Image::new(self.width, self.height);
         for i in 0..n {
             let count = f64::from(sum[i][3]);
             for c in 0..3 {
+                if count > 0.0 {
+                    clamp_loss.pixels[i][c] = (f64::from(loss[i][c]) / count) as f32;
+                }
                 mean.pixels[i][c] = (f64::from(splat[i][c]) / passes) as f32;
                 if count > 0.0 {
                     let m = f64::from(sum[i][c]) / count;
@@ -167,6 +183,7 @@ impl Film {
             variance,
             samples: self.passes,
             techniques,
+            clamp_loss,
         })
     }
 }

@@ -13,5 +13,7 @@ pub mod shader;
 pub use error::{Error, Result};
 pub use gpu::{ContextOptions, GpuContext};
 pub use image::Image;
-pub use integrators::{Method, Progress, RenderConfig, RenderOutput, RenderStats, Renderer};
+pub use integrators::{
+    Method, Progress, RenderConfig, RenderOutput, RenderStats, Renderer, VplOptions,
+};
 pub use scene::{Camera, Material, PunctualLight, Scene};

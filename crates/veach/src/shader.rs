@@ -27,6 +27,7 @@ pub const MODULES: &[(&str, &str)] = embed!(
         "lights",
         "queue",
         "bpt",
+        "connect",
         "splat_f32",
         "splat_cas"
     ]
@@ -52,7 +53,8 @@ pub const KERNELS: &[(&str, &str)] = embed!(
         "light_shade",
         "bpt_shade",
         "splat_shadow",
-        "test_mis"
+        "test_mis",
+        "vpl_gather"
     ]
 );
 

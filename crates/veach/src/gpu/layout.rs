@@ -242,6 +242,14 @@ pub struct GpuFrame {
     pub light_paths: u32,
     /// Techniques on (bit flags of `TECHNIQUE_*` in `shaders/shared/bpt.wgsl`).
     pub techniques: u32,
+    /// Virtual point lights: the largest connection term kept (`f32::MAX`: no clamping).
+    pub vpl_clamp: f32,
+    /// Padding.
+    pub pad0: u32,
+    /// Padding.
+    pub pad1: u32,
+    /// Padding.
+    pub pad2: u32,
 }
 
 /// A stored light subpath vertex (WGSL `LightVertex` in `shaders/shared/bpt.wgsl`).
@@ -318,5 +326,43 @@ pub fn all_layouts() -> Vec<StructLayout> {
             "Material",
             [base_color, emission, specular, params]
         ),
+        layout!(
+            GpuLight,
+            "Light",
+            [
+                kind, triangle, pick_pdf, area, position, direction, emission
+            ]
+        ),
+        layout!(
+            GpuFrame,
+            "Frame",
+            [
+                world_from_camera,
+                camera_from_world,
+                width,
+                height,
+                pixel_offset,
+                path_count,
+                pass_index,
+                seed,
+                max_depth,
+                light_count,
+                tan_half_fov,
+                aspect,
+                light_paths,
+                techniques,
+                vpl_clamp,
+                pad0,
+                pad1,
+                pad2
+            ]
+        ),
+        layout!(
+            GpuLightVertex,
+            "LightVertex",
+            [position, normal, geo_normal, wo, throughput]
+        ),
+        layout!(GpuPathState, "PathState", [throughput, radiance, info]),
+        layout!(GpuShadowRay, "ShadowRay", [ray, contribution]),
     ]
 }

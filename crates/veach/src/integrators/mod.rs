@@ -6,6 +6,12 @@
 //! - [`Method::Lt`]: light tracing — light subpaths connected to the camera (t = 1), splatted.
 //! - [`Method::Bpt`]: bidirectional path tracing — every (s, t), combined by MIS (power or
 //!   balance heuristic) through the recursive quantities of Georgiev et al. 2012.
+//! - [`Method::Vpl`]: virtual point lights (instant radiosity) — per pass, the vertices of
+//!   [`VplOptions::count`] light subpaths become lights shared by every pixel; each camera
+//!   path's first non-delta vertex connects to all of them (t = 2, no MIS), with direct light
+//!   by light sampling (s = 1) and emission seen directly or through delta bounces (s = 0).
+//!   The connection term can be clamped ([`VplOptions::clamp`]); the energy clamping removes
+//!   is measured ([`RenderStats::vpl_clamped_energy`], [`FilmImage::clamp_loss`]).
 
 mod wavefront;
 
@@ -24,6 +30,8 @@ pub enum Method {
     Lt,
     /// Bidirectional path tracing with MIS over all (s, t).
     Bpt,
+    /// Virtual point lights (instant radiosity), optionally clamped.
+    Vpl,
 }
 
 impl std::str::FromStr for Method {
@@ -33,8 +41,9 @@ impl std::str::FromStr for Method {
             "pt" => Ok(Method::Pt),
             "lt" => Ok(Method::Lt),
             "bpt" => Ok(Method::Bpt),
+            "vpl" => Ok(Method::Vpl),
             other => Err(Error::InvalidConfig(format!(
-                "unknown method {other:?}: the methods are pt, lt, bpt"
+                "unknown method {other:?}: the methods are pt, lt, bpt, vpl"
             ))),
         }
     }
@@ -46,7 +55,29 @@ impl std::fmt::Display for Method {
             Method::Pt => "pt",
             Method::Lt => "lt",
             Method::Bpt => "bpt",
+            Method::Vpl => "vpl",
         })
+    }
+}
+
+/// Options of [`Method::Vpl`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VplOptions {
+    /// Light subpaths traced per pass; all their non-delta vertices become the pass's virtual
+    /// point lights, shared by every pixel. Each pass draws a new set.
+    pub count: u32,
+    /// Clamp the connection term (the largest rgb component of f · G · f) to this value:
+    /// removes the splotches near corners at the price of a bias, which the render measures.
+    /// `None`: unclamped, an unbiased estimator.
+    pub clamp: Option<f32>,
+}
+
+impl Default for VplOptions {
+    fn default() -> Self {
+        VplOptions {
+            count: 2048,
+            clamp: None,
+        }
     }
 }
 
@@ -77,6 +108,8 @@ pub struct RenderConfig {
     /// Time each GPU stage with timestamp queries (where available) into
     /// [`RenderStats::stage_seconds`].
     pub profile: bool,
+    /// Options of [`Method::Vpl`].
+    pub vpl: VplOptions,
 }
 
 impl Default for RenderConfig {
@@ -93,6 +126,7 @@ impl Default for RenderConfig {
             profile: false,
             balance_heuristic: false,
             technique_depth: 0,
+            vpl: VplOptions::default(),
         }
     }
 }
@@ -124,6 +158,18 @@ impl RenderConfig {
             return Err(Error::InvalidConfig(
                 "per-technique images need the bpt method".into(),
             ));
+        }
+        if self.vpl.count == 0 {
+            return Err(Error::InvalidConfig(
+                "virtual point lights: at least 1 light subpath per pass".into(),
+            ));
+        }
+        if let Some(c) = self.vpl.clamp
+            && !(c.is_finite() && c > 0.0)
+        {
+            return Err(Error::InvalidConfig(format!(
+                "virtual point light clamp {c}: must be a positive finite number"
+            )));
         }
         if self.spp == 0 && self.time_budget.is_none() {
             return Err(Error::InvalidConfig("spp must be at least 1".into()));
@@ -160,6 +206,11 @@ pub struct RenderStats {
     pub nan_samples_discarded: u64,
     /// Paths ended by Russian roulette.
     pub russian_roulette_kills: u64,
+    /// Virtual point lights stored, summed over passes ([`Method::Vpl`]).
+    pub virtual_point_lights: u64,
+    /// [`Method::Vpl`] with clamping: the energy clamping removed, as a fraction of the
+    /// unclamped estimate (summed over the image and its rgb channels); 0 otherwise.
+    pub vpl_clamped_energy: f64,
     /// Whether the render was cancelled by the progress callback.
     pub cancelled: bool,
     /// GPU seconds per stage (kernel name), when profiling was asked for and is available.
@@ -237,6 +288,16 @@ impl Renderer {
             progress,
         )?;
         let film = film.read(&self.ctx)?;
+        let (mut kept, mut lost) = (0.0f64, 0.0f64);
+        for (m, l) in film.mean.pixels.iter().zip(&film.clamp_loss.pixels) {
+            for c in 0..3 {
+                kept += f64::from(m[c]);
+                lost += f64::from(l[c]);
+            }
+        }
+        if lost > 0.0 {
+            stats.vpl_clamped_energy = lost / (kept + lost);
+        }
         stats.wall_s = start.elapsed().as_secs_f64();
         Ok(RenderOutput { film, stats })
     }

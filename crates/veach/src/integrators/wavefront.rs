@@ -13,6 +13,12 @@
 //!       camera_generate
 //!       repeat max_depth: queue_setup_extend, extend, bpt_shade, queue_setup_shadow, splat_shadow
 //!       accumulate
+//! vpl:  per pass, the light plan over `vpl.count` light subpaths (storing every non-delta
+//!       vertex in one shared set, no camera connections), then per sub-pass:
+//!       camera_generate
+//!       repeat max_depth: queue_setup_extend, extend, bpt_shade (stopping at the first
+//!                         non-delta vertex), queue_setup_shadow, shadow
+//!       vpl_gather, accumulate
 //! ```
 //!
 //! `extend` is the closest-hit stage, `shadow`/`splat_shadow` the any-hit stage (the first adds
@@ -41,11 +47,30 @@ pub(crate) mod technique {
     pub const CONNECT: u32 = 8;
     pub const NO_MIS: u32 = 16;
     pub const BALANCE: u32 = 32;
+    pub const VPL: u32 = 64;
 }
 
 /// Bindings of the path-state group (group 1); binding 8 is unused (the dispatch arguments
 /// live in group 2).
-const PATH_BINDINGS: [u32; 15] = [0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15];
+const PATH_BINDINGS: [u32; 16] = [0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16];
+
+/// Counter index of the virtual point lights stored (`COUNT_VPLS`, shaders/shared/path.wgsl).
+const COUNT_VPLS: u64 = 7;
+
+/// Virtual point light connections (shadow rays) per submission at most: bounds the time of
+/// one gather dispatch (about 1-2 s on lavapipe, milliseconds on a discrete GPU).
+const VPL_CONNECTIONS_PER_SUBMISSION: u64 = 1 << 22;
+
+/// Which part of a method's plan a submission runs.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    /// The whole plan of pt, lt or bpt for one sub-pass.
+    Full,
+    /// vpl: light subpaths depositing virtual point lights.
+    VplLights,
+    /// vpl: camera subpaths gathering from them.
+    VplCamera,
+}
 
 /// `Frame.techniques` bits holding the per-technique images' largest path length.
 const TECHNIQUE_DEPTH_SHIFT: u32 = 8;
@@ -64,6 +89,7 @@ pub(crate) struct Wavefront {
     shadow: wgpu::ComputePipeline,
     splat_shadow: wgpu::ComputePipeline,
     accumulate: wgpu::ComputePipeline,
+    vpl_gather: wgpu::ComputePipeline,
 }
 
 /// Per-render GPU state: path slots, queues, counters.
@@ -138,6 +164,7 @@ impl Wavefront {
             shadow: k("shadow", &layouts, &[])?,
             splat_shadow: k("splat_shadow", &layouts, &[])?,
             accumulate: k("accumulate", &layouts, &[])?,
+            vpl_gather: k("vpl_gather", &layouts, &constants[..1])?,
             layout,
             args_layout,
         })
@@ -146,8 +173,19 @@ impl Wavefront {
     /// Shadow rays a path may queue per bounce, and light vertices it may store.
     fn per_path(method: Method, max_depth: u32) -> (u64, u64) {
         match method {
-            Method::Pt | Method::Lt => (1, 0),
+            Method::Pt | Method::Lt | Method::Vpl => (1, 0),
             Method::Bpt => (u64::from(max_depth) + 1, u64::from(max_depth)),
+        }
+    }
+
+    /// Bytes of the light vertex buffer: per path slot (bpt), or the shared virtual point
+    /// light set (vpl: at most max_depth vertices per light subpath).
+    fn light_vertex_bytes(config: &RenderConfig, paths: u32) -> u64 {
+        let v = std::mem::size_of::<GpuLightVertex>() as u64 * u64::from(config.max_depth);
+        match config.method {
+            Method::Bpt => v * u64::from(paths),
+            Method::Vpl => v * u64::from(config.vpl.count),
+            Method::Pt | Method::Lt => 256,
         }
     }
 
@@ -169,12 +207,10 @@ impl Wavefront {
         ctx: &GpuContext,
         film: &Film,
         paths: u32,
-        method: Method,
-        max_depth: u32,
+        config: &RenderConfig,
     ) -> Result<PathBuffers> {
         let n = u64::from(paths);
-        let (shadows, vertices) = Self::per_path(method, max_depth);
-        let bpt = vertices > 0;
+        let (shadows, _) = Self::per_path(config.method, config.max_depth);
         let sizes = [
             ("paths", n * std::mem::size_of::<GpuPathState>() as u64),
             ("path rays", n * std::mem::size_of::<GpuRay>() as u64),
@@ -185,14 +221,7 @@ impl Wavefront {
                 "shadow queue",
                 n * shadows * std::mem::size_of::<GpuShadowRay>() as u64,
             ),
-            (
-                "light vertices",
-                if bpt {
-                    n * vertices * std::mem::size_of::<GpuLightVertex>() as u64
-                } else {
-                    256
-                },
-            ),
+            ("light vertices", Self::light_vertex_bytes(config, paths)),
             ("path MIS", n * 16),
             (
                 "shadow extra",
@@ -245,6 +274,7 @@ impl Wavefront {
                 &film.splat,
                 &bufs[8],
                 &film.techniques,
+                &film.loss,
             ];
             ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("path state"),
@@ -297,7 +327,7 @@ impl Wavefront {
             .unwrap_or(limit_paths)
             .clamp(1, limit_paths)
             .min(pixels);
-        let bufs = self.buffers(ctx, film, in_flight, config.method, config.max_depth)?;
+        let bufs = self.buffers(ctx, film, in_flight, config)?;
         ctx.queue.write_buffer(&bufs.counters, 0, &[0u8; 32]);
         let m = camera.world_from_camera;
         let techniques = match config.method {
@@ -315,7 +345,11 @@ impl Wavefront {
                     }
                     | (film.technique_depth << TECHNIQUE_DEPTH_SHIFT)
             }
+            Method::Vpl => {
+                technique::EMISSION | technique::NEE | technique::NO_MIS | technique::VPL
+            }
         };
+        let vpl_clamp = config.vpl.clamp.unwrap_or(f32::MAX);
         let mut stats = RenderStats::default();
         let passes_total = if config.time_budget.is_some() && config.spp == 0 {
             u32::MAX
@@ -327,36 +361,80 @@ impl Wavefront {
         } else {
             None
         };
+        let frame =
+            |offset: u32, count: u32, pass: u32, light_paths: u32, techniques: u32| GpuFrame {
+                world_from_camera: m.to_cols_array_2d(),
+                camera_from_world: m.inverse().to_cols_array_2d(),
+                width: config.width,
+                height: config.height,
+                pixel_offset: offset,
+                path_count: count,
+                pass_index: pass,
+                seed: config.seed,
+                max_depth: config.max_depth,
+                light_count: scene.light_count,
+                tan_half_fov: (camera.yfov * 0.5).tan(),
+                aspect: config.width as f32 / config.height as f32,
+                light_paths,
+                techniques,
+                vpl_clamp,
+                pad0: 0,
+                pad1: 0,
+                pad2: 0,
+            };
+        let mut submit = |f: GpuFrame, phase: Phase, stats: &mut RenderStats| -> Result<()> {
+            ctx.queue
+                .write_buffer(&bufs.frame, 0, bytemuck::bytes_of(&f));
+            let t = Instant::now();
+            let count = f.path_count;
+            self.submit_sub_pass(ctx, scene, &bufs, count, config, phase, profiler.as_mut());
+            ctx.wait()?;
+            if let Some(p) = profiler.as_mut() {
+                p.collect(ctx)?;
+            }
+            stats.render_s += t.elapsed().as_secs_f64();
+            Ok(())
+        };
         let mut pass = 0u32;
         while pass < passes_total {
+            let (mut light_paths, mut camera_batch) = (pixels, in_flight);
+            if config.method == Method::Vpl {
+                // This pass's virtual point lights: vpl.count light subpaths in batches of
+                // the path slots, appending to one shared set.
+                light_paths = config.vpl.count;
+                ctx.queue
+                    .write_buffer(&bufs.counters, COUNT_VPLS * 4, &0u32.to_le_bytes());
+                let mut offset = 0u32;
+                while offset < light_paths {
+                    let count = (light_paths - offset).min(in_flight);
+                    let lights = technique::CONNECT | technique::VPL | technique::NO_MIS;
+                    submit(
+                        frame(offset, count, pass, light_paths, lights),
+                        Phase::VplLights,
+                        &mut stats,
+                    )?;
+                    offset += count;
+                }
+                let c: Vec<u32> = ctx.read_buffer(&bufs.counters)?;
+                let vpls = u64::from(c[COUNT_VPLS as usize]);
+                stats.virtual_point_lights += vpls;
+                // Bound one submission's gather work.
+                camera_batch = (VPL_CONNECTIONS_PER_SUBMISSION / vpls.max(1))
+                    .clamp(64, u64::from(in_flight)) as u32;
+            }
+            let phase = if config.method == Method::Vpl {
+                Phase::VplCamera
+            } else {
+                Phase::Full
+            };
             let mut offset = 0u32;
             while offset < pixels {
-                let count = (pixels - offset).min(in_flight);
-                let frame = GpuFrame {
-                    world_from_camera: m.to_cols_array_2d(),
-                    camera_from_world: m.inverse().to_cols_array_2d(),
-                    width: config.width,
-                    height: config.height,
-                    pixel_offset: offset,
-                    path_count: count,
-                    pass_index: pass,
-                    seed: config.seed,
-                    max_depth: config.max_depth,
-                    light_count: scene.light_count,
-                    tan_half_fov: (camera.yfov * 0.5).tan(),
-                    aspect: config.width as f32 / config.height as f32,
-                    light_paths: pixels,
-                    techniques,
-                };
-                ctx.queue
-                    .write_buffer(&bufs.frame, 0, bytemuck::bytes_of(&frame));
-                let t = Instant::now();
-                self.submit_sub_pass(ctx, scene, &bufs, count, config, profiler.as_mut());
-                ctx.wait()?;
-                if let Some(p) = profiler.as_mut() {
-                    p.collect(ctx)?;
-                }
-                stats.render_s += t.elapsed().as_secs_f64();
+                let count = (pixels - offset).min(camera_batch);
+                submit(
+                    frame(offset, count, pass, light_paths, techniques),
+                    phase,
+                    &mut stats,
+                )?;
                 stats.paths += u64::from(count);
                 offset += count;
             }
@@ -390,6 +468,9 @@ impl Wavefront {
         Ok(stats)
     }
 
+    /// Encodes and submits one sub-pass of `phase` over `count` path slots (the frame's
+    /// `path_count`, just written).
+    #[allow(clippy::too_many_arguments)]
     fn submit_sub_pass(
         &self,
         ctx: &GpuContext,
@@ -397,6 +478,7 @@ impl Wavefront {
         bufs: &PathBuffers,
         count: u32,
         config: &RenderConfig,
+        phase: Phase,
         mut profiler: Option<&mut Profiler>,
     ) {
         let (gx, gy, _) = grid_2d(ctx, count, WORKGROUP);
@@ -457,7 +539,12 @@ impl Wavefront {
         // Generation appends to queue A, bind group 1's "next" queue; the next-queue counter
         // is cleared first (light generation appends with atomics).
         let gen_group = &bufs.bind_groups[1];
-        if config.method != Method::Pt {
+        let lights = match phase {
+            Phase::Full => config.method != Method::Pt,
+            Phase::VplLights => true,
+            Phase::VplCamera => false,
+        };
+        if lights {
             enc.clear_buffer(&bufs.counters, 4, Some(4));
             stage(
                 &mut enc,
@@ -473,7 +560,12 @@ impl Wavefront {
                 ("splat_shadow", &self.splat_shadow),
             );
         }
-        if config.method != Method::Lt {
+        let camera = match phase {
+            Phase::Full => config.method != Method::Lt,
+            Phase::VplLights => false,
+            Phase::VplCamera => true,
+        };
+        if camera {
             stage(
                 &mut enc,
                 "camera_generate",
@@ -481,20 +573,34 @@ impl Wavefront {
                 gen_group,
                 Dispatch::Direct(gx, gy),
             );
-            if config.method == Method::Pt {
-                bounces(
+            match config.method {
+                Method::Pt => bounces(
                     &mut enc,
                     &mut stage,
                     ("pt_shade", &self.pt_shade),
                     ("shadow", &self.shadow),
-                );
-            } else {
-                bounces(
+                ),
+                Method::Vpl => {
+                    bounces(
+                        &mut enc,
+                        &mut stage,
+                        ("bpt_shade", &self.bpt_shade),
+                        ("shadow", &self.shadow),
+                    );
+                    stage(
+                        &mut enc,
+                        "vpl_gather",
+                        &self.vpl_gather,
+                        &bufs.bind_groups[0],
+                        Dispatch::Direct(gx, gy),
+                    );
+                }
+                Method::Bpt | Method::Lt => bounces(
                     &mut enc,
                     &mut stage,
                     ("bpt_shade", &self.bpt_shade),
                     ("splat_shadow", &self.splat_shadow),
-                );
+                ),
             }
             stage(
                 &mut enc,

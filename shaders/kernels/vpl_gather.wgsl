@@ -1,0 +1,73 @@
+// Virtual point light gather (vpl): every camera path stopped at its first non-delta vertex
+// (PATH_GATHER) is connected to every virtual point light of this pass — the stored vertices
+// of frame.light_paths light subpaths, shared by all pixels — by the same connection routine
+// as bidirectional path tracing (technique t = 2, no MIS), with its shadow ray traced here:
+//   L += β_camera · Σ_v β_v · min(1, C / max(term_v)) · term_v / light_paths,
+//   term_v = f_camera · G · f_v (the connection term, clamped to C = frame.vpl_clamp).
+// What clamping removes from unoccluded connections is added to film_loss at the pixel, so
+// the bias is measured: film + loss is the unclamped estimate.
+// Dispatch: one invocation per path slot (frame.path_count), 2D grid of 64-wide workgroups.
+// Reads: scene, frame, paths, path_rays, path_hits, light_vertices, counters[COUNT_VPLS].
+// Writes: paths[].radiance, film_loss, counters[COUNT_SHADOW_RAYS].
+#import connect
+#import intersect
+#import math
+
+override HAS_TRANSMISSION: bool = true;
+
+// Per pixel: rgb sum over passes of the contribution removed by clamping.
+@group(1) @binding(16) var<storage, read_write> film_loss: array<vec4<f32>>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = grid_index(gid, groups);
+    if i >= frame.path_count {
+        return;
+    }
+    var st = paths[i];
+    if (st.info.z & PATH_GATHER) == 0u {
+        return;
+    }
+    let h = path_hits[i];
+    let sp = surface_point(h);
+    var m = materials[sp.material];
+    if !HAS_TRANSMISSION {
+        m.params.z = 0.0;
+    }
+    let wo = -path_rays[i].direction.xyz;
+    let ns = select(-sp.ns, sp.ns, dot(sp.ns, sp.ng) >= 0.0);
+    let beta = st.throughput.xyz * (1.0 / f32(frame.light_paths));
+    let edges = st.info.y + 1u;
+    let count = atomicLoad(&counters[COUNT_VPLS]);
+    var sum = vec3<f32>(0.0);
+    var loss = vec3<f32>(0.0);
+    var traced = 0u;
+    for (var v = 0u; v < count; v++) {
+        let lv = light_vertices[v];
+        if bitcast<u32>(lv.wo.w) + 1u + edges > frame.max_depth {
+            continue;
+        }
+        let c = connect_vertices(m, sp.p, ns, sp.ng, wo, vec2<f32>(0.0), lv);
+        let full = beta * lv.throughput.xyz * c.term;
+        if !c.valid || !(max3(full) > 0.0) {
+            continue;
+        }
+        let peak = max3(c.term);
+        let kept = select(full, full * (frame.vpl_clamp / peak), peak > frame.vpl_clamp);
+        traced += 1u;
+        let o = offset_ray_origin(sp.p, select(-sp.ng, sp.ng, dot(sp.ng, c.dir) > 0.0));
+        let lng = lv.geo_normal.xyz;
+        let end = offset_ray_origin(lv.position.xyz, select(-lng, lng, dot(lng, c.dir) < 0.0));
+        if !trace_any(Ray(vec4<f32>(o, 0.0), vec4<f32>(end - o, 1.0))) {
+            sum += kept;
+            loss += full - kept;
+        }
+    }
+    atomicAdd(&counters[COUNT_SHADOW_RAYS], traced);
+    st.radiance = vec4<f32>(st.radiance.xyz + sum, 0.0);
+    paths[i] = st;
+    if max3(loss) > 0.0 && !is_non_finite(loss.x + loss.y + loss.z) {
+        let pixel = st.info.x;
+        film_loss[pixel] += vec4<f32>(loss, 0.0);
+    }
+}

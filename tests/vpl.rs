@@ -1,0 +1,242 @@
+//! Virtual point lights (instant radiosity) against the path tracer on lavapipe: unclamped VPL
+//! rendering is unbiased, clamping darkens the image by exactly the energy it reports removing,
+//! and on a glossy corner VPLs stay finite and converge as passes grow.
+
+use veach::{Method, RenderConfig, Renderer, Scene, VplOptions};
+use veach_tests::{cornell, gpu, pt_reference, z_test_with};
+
+fn lum(p: &[f32; 3]) -> f64 {
+    0.2126 * f64::from(p[0]) + 0.7152 * f64::from(p[1]) + 0.0722 * f64::from(p[2])
+}
+
+fn image_lum(pixels: &[[f32; 3]]) -> f64 {
+    pixels.iter().map(lum).sum::<f64>() / pixels.len() as f64
+}
+
+fn vpl_config(
+    w: u32,
+    h: u32,
+    depth: u32,
+    passes: u32,
+    count: u32,
+    clamp: Option<f32>,
+) -> RenderConfig {
+    RenderConfig {
+        method: Method::Vpl,
+        width: w,
+        height: h,
+        spp: passes,
+        max_depth: depth,
+        vpl: VplOptions { count, clamp },
+        ..Default::default()
+    }
+}
+
+/// Unclamped VPL rendering of the Cornell box equals the path tracer's image: 16 independent
+/// renders (seeds) of 24 passes × 64 light subpaths at 16×16, max depth 5.
+/// - Image mean: the per-render image means are independent (each pass draws its own VPLs,
+///   but all pixels of a pass share them, so the per-pixel variances do not add up to the
+///   image mean's); their mean must lie within 3 standard errors (over the 16 renders, plus
+///   the reference's) of the path tracer's.
+/// - Per pixel: the z-test of the bidirectional tests (≥ 99% of the pixels within 3.89σ, all
+///   within 5σ), with the per-pixel variances over the 16 renders.
+#[test]
+fn unclamped_vpl_converges_to_the_path_tracer_on_the_cornell_box() {
+    let scene = cornell();
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    let (w, h, depth) = (16, 16, 5);
+    let n = (w * h) as usize;
+    let (pm, pv) = pt_reference(&r, w, h, depth, 4096);
+    let renders = 16u32;
+    let mut sum = vec![[0.0f64; 3]; n];
+    let mut sq = vec![[0.0f64; 3]; n];
+    let mut means = Vec::new();
+    for k in 0..renders {
+        let out = r
+            .render(&RenderConfig {
+                seed: 500 + k,
+                ..vpl_config(w, h, depth, 24, 64, None)
+            })
+            .unwrap();
+        assert_eq!(out.film.mean.non_finite_pixels(), 0);
+        assert_eq!(out.stats.vpl_clamped_energy, 0.0);
+        assert!(out.stats.virtual_point_lights > 24 * 64);
+        means.push(image_lum(&out.film.mean.pixels));
+        for (i, p) in out.film.mean.pixels.iter().enumerate() {
+            for c in 0..3 {
+                let v = f64::from(p[c]);
+                sum[i][c] += v;
+                sq[i][c] += v * v;
+            }
+        }
+    }
+    let b = f64::from(renders);
+    let mean: Vec<[f64; 3]> = sum.iter().map(|s| s.map(|v| v / b)).collect();
+    let var: Vec<[f64; 3]> = sq
+        .iter()
+        .zip(&mean)
+        .map(|(q, m)| [0, 1, 2].map(|c| ((q[c] / b - m[c] * m[c]) * b / (b - 1.0)).max(0.0) / b))
+        .collect();
+    let m = means.iter().sum::<f64>() / b;
+    let se2 = means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (b - 1.0) / b;
+    let lum3 = |p: &[f64; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+    let pt_mean = pm.iter().map(lum3).sum::<f64>() / n as f64;
+    let pt_se2 = pv
+        .iter()
+        .map(|v| 0.2126f64.powi(2) * v[0] + 0.7152f64.powi(2) * v[1] + 0.0722f64.powi(2) * v[2])
+        .sum::<f64>()
+        / (n * n) as f64;
+    let z = (m - pt_mean) / (se2 + pt_se2).sqrt();
+    eprintln!(
+        "vpl image mean {m:.5} ± {:.5}, pt {pt_mean:.5} ± {:.5}: z {z:.2}",
+        se2.sqrt(),
+        pt_se2.sqrt()
+    );
+    assert!(z.abs() <= 3.0, "vpl and pt image means differ by {z:.2}σ");
+    // The per-pixel test; its image-mean check is the (too strict) independent-pixel one, so
+    // only the per-pixel statistics are asserted here, the image mean above.
+    let skip = vec![false; n];
+    z_test_with("vpl vs pt", &mean, &var, &pm, &pv, &skip, false);
+    per_pixel_agreement("vpl vs pt", &mean, &var, &pm, &pv);
+}
+
+/// ≥ 99% of the pixels' luminances within 3.89σ, every one within 5σ.
+fn per_pixel_agreement(
+    name: &str,
+    a: &[[f64; 3]],
+    va: &[[f64; 3]],
+    b: &[[f64; 3]],
+    vb: &[[f64; 3]],
+) {
+    let lum3 = |p: &[f64; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+    let lvar = |v: &[f64; 3]| {
+        0.2126f64.powi(2) * v[0] + 0.7152f64.powi(2) * v[1] + 0.0722f64.powi(2) * v[2]
+    };
+    let mut failed = 0;
+    let mut worst: f64 = 0.0;
+    for i in 0..a.len() {
+        let var = lvar(&va[i]) + lvar(&vb[i]);
+        let z = (lum3(&a[i]) - lum3(&b[i])) / var.sqrt().max(1e-30);
+        worst = worst.max(z.abs());
+        if z.abs() > 3.89 {
+            failed += 1;
+        }
+    }
+    assert!(
+        failed * 100 <= a.len(),
+        "{name}: {failed} of {} pixels beyond 3.89σ",
+        a.len()
+    );
+    assert!(worst <= 5.0, "{name}: a pixel is {worst:.2}σ off");
+}
+
+/// Clamping is measured bias. With the same seed the clamped and unclamped renders draw the
+/// same VPLs and camera paths, so per pixel `clamped + clamp_loss` must equal the unclamped
+/// image (1e-4 relative: f32 sums in another order), and the reported fraction must be the
+/// image's darkening (rgb sums); the darkening grows as the clamp C shrinks (three values).
+/// The unclamped image itself equals the path tracer's (the test above), so the clamped one is
+/// darker than the reference by the reported energy.
+#[test]
+fn clamped_vpl_is_darker_by_the_energy_it_reports_removing() {
+    let scene = cornell();
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    let (w, h, depth) = (16, 16, 5);
+    let cfg = |clamp| RenderConfig {
+        seed: 7,
+        ..vpl_config(w, h, depth, 32, 64, clamp)
+    };
+    let unclamped = r.render(&cfg(None)).unwrap();
+    let rgb_sum = |p: &[[f32; 3]]| -> f64 { p.iter().flatten().map(|&v| f64::from(v)).sum() };
+    let full = rgb_sum(&unclamped.film.mean.pixels);
+    let mut last_fraction = 0.0;
+    for clamp in [0.5, 0.1, 0.02] {
+        let out = r.render(&cfg(Some(clamp))).unwrap();
+        assert_eq!(out.film.mean.non_finite_pixels(), 0);
+        for (i, ((c, l), u)) in out
+            .film
+            .mean
+            .pixels
+            .iter()
+            .zip(&out.film.clamp_loss.pixels)
+            .zip(&unclamped.film.mean.pixels)
+            .enumerate()
+        {
+            for k in 0..3 {
+                let sum = f64::from(c[k]) + f64::from(l[k]);
+                let u = f64::from(u[k]);
+                assert!(
+                    (sum - u).abs() <= 1e-4 * u.abs() + 1e-6,
+                    "clamp {clamp}, pixel {i}: clamped {} + loss {} vs unclamped {u}",
+                    c[k],
+                    l[k]
+                );
+            }
+        }
+        let darkening = 1.0 - rgb_sum(&out.film.mean.pixels) / full;
+        let f = out.stats.vpl_clamped_energy;
+        eprintln!("clamp {clamp}: reported {f:.5}, image darker by {darkening:.5}");
+        assert!(
+            f > last_fraction,
+            "clamp {clamp}: fraction {f} ≤ {last_fraction}"
+        );
+        assert!(
+            (darkening - f).abs() <= 1e-4 * f + 1e-6,
+            "clamp {clamp}: darkening {darkening} vs reported {f}"
+        );
+        last_fraction = f;
+    }
+    assert!(
+        last_fraction > 0.01,
+        "the smallest clamp removes almost nothing"
+    );
+}
+
+/// A glossy floor meeting two walls, with few VPLs (16 light subpaths a pass): no NaN/Inf
+/// pixel, and the relative MSE against a path-traced reference falls as the passes grow:
+/// at 4× the passes it is below 0.5× (expected 0.25×; the ratio of two MSE estimates of a
+/// heavy-tailed estimator, averaged over 5 seeds, is noisy) of the MSE at 1×.
+#[test]
+fn vpl_on_a_glossy_corner_stays_finite_and_converges() {
+    let scene = Scene::from_gltf(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../assets/scenes/glossy-corner.gltf"
+    ))
+    .unwrap();
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    let (w, h, depth) = (16, 16, 4);
+    let reference = r
+        .render(&RenderConfig {
+            method: Method::Bpt,
+            width: w,
+            height: h,
+            spp: 1024,
+            max_depth: depth,
+            seed: 99,
+            ..Default::default()
+        })
+        .unwrap()
+        .film
+        .mean;
+    let (mut short, mut long) = (0.0, 0.0);
+    for seed in 0..5 {
+        let run = |passes| {
+            let out = r
+                .render(&RenderConfig {
+                    seed: 100 + seed,
+                    ..vpl_config(w, h, depth, passes, 16, None)
+                })
+                .unwrap();
+            assert_eq!(out.film.mean.non_finite_pixels(), 0);
+            assert_eq!(out.stats.nan_samples_discarded, 0);
+            out.film.mean.relmse(&reference).unwrap()
+        };
+        let (a, b) = (run(16), run(64));
+        eprintln!("seed {seed}: relMSE 16 passes {a:.4}, 64 passes {b:.4}");
+        short += a;
+        long += b;
+    }
+    eprintln!(
+        "glossy corner vpl relMSE summed over seeds: 16 passes {short:.4}, 64 passes {long:.4}"
+    );
+    assert!(long < 0.5 * short, "relMSE {long} at 4× passes vs {short}");
+}
