@@ -14,6 +14,7 @@ pub use error::{Error, Result};
 pub use gpu::{ContextOptions, GpuContext};
 pub use image::Image;
 pub use integrators::{
-    Method, Progress, RenderConfig, RenderOutput, RenderStats, Renderer, VplOptions,
+    Method, Progress, ProgressiveRender, RenderConfig, RenderOutput, RenderStats, Renderer,
+    VplOptions,
 };
 pub use scene::{Camera, Material, PunctualLight, Scene};

@@ -263,31 +263,110 @@ impl Renderer {
         self.render_with_progress(config, &mut |_| true)
     }
 
-    /// Renders, calling `progress` between submissions; returning `false` from it cancels the
-    /// render, which then returns what it has (with `stats.cancelled` set).
+    /// Renders, calling `progress` after each sample pass; returning `false` from it cancels
+    /// the render, which then returns what it has (with `stats.cancelled` set).
     pub fn render_with_progress(
         &self,
         config: &RenderConfig,
         progress: &mut dyn FnMut(&Progress) -> bool,
     ) -> Result<RenderOutput> {
+        let mut render = self.progressive(config)?;
+        let passes_total = if config.time_budget.is_some() && config.spp == 0 {
+            u32::MAX
+        } else {
+            config.spp
+        };
+        let mut cancelled = false;
+        while render.passes() < passes_total {
+            render.run_pass()?;
+            let p = Progress {
+                passes_done: render.passes(),
+                passes_total,
+                elapsed: render.elapsed(),
+            };
+            if !progress(&p) {
+                cancelled = true;
+                break;
+            }
+            if config.time_budget.is_some_and(|b| render.elapsed() >= b) {
+                break;
+            }
+        }
+        let mut out = render.finish()?;
+        out.stats.cancelled = cancelled;
+        Ok(out)
+    }
+
+    /// Starts a progressive render of `config`: run sample passes one at a time with
+    /// [`ProgressiveRender::run_pass`] and read the image whenever you like (`spp` and
+    /// `time_budget` are not used: the caller decides when to stop).
+    pub fn progressive(&self, config: &RenderConfig) -> Result<ProgressiveRender<'_>> {
         config.validate()?;
         let start = Instant::now();
-        let mut film = Film::new(
+        let film = Film::new(
             &self.ctx,
             config.width,
             config.height,
             config.technique_depth,
         )?;
-        let mut stats = self.wavefront.render(
-            &self.ctx,
-            &self.scene,
-            &self.camera,
-            &mut film,
-            config,
+        let state = self
+            .wavefront
+            .begin(&self.ctx, &film, &self.camera, config)?;
+        Ok(ProgressiveRender {
+            renderer: self,
+            config: config.clone(),
+            film,
+            state,
             start,
-            progress,
-        )?;
-        let film = film.read(&self.ctx)?;
+        })
+    }
+}
+
+/// A render in progress (from [`Renderer::progressive`]): each [`run_pass`](Self::run_pass)
+/// adds one sample per pixel; [`read`](Self::read) returns the image so far.
+pub struct ProgressiveRender<'a> {
+    renderer: &'a Renderer,
+    config: RenderConfig,
+    film: Film,
+    state: wavefront::RenderState,
+    start: Instant,
+}
+
+impl ProgressiveRender<'_> {
+    /// Sample passes rendered so far.
+    pub fn passes(&self) -> u32 {
+        self.film.passes
+    }
+
+    /// Wall-clock time since the render started.
+    pub fn elapsed(&self) -> Duration {
+        self.start.elapsed()
+    }
+
+    /// The configuration being rendered.
+    pub fn config(&self) -> &RenderConfig {
+        &self.config
+    }
+
+    /// Renders one more sample pass over the whole image (split into bounded submissions).
+    pub fn run_pass(&mut self) -> Result<()> {
+        let r = self.renderer;
+        let pass = self.film.passes;
+        r.wavefront.pass(
+            &r.ctx,
+            &r.scene,
+            &mut self.film,
+            &self.config,
+            &mut self.state,
+            pass,
+        )
+    }
+
+    /// The image and statistics so far (reads the film back; rendering can go on after).
+    pub fn read(&self) -> Result<RenderOutput> {
+        let r = self.renderer;
+        let film = self.film.read(&r.ctx)?;
+        let mut stats = r.wavefront.stats(&r.ctx, &self.state)?;
         let (mut kept, mut lost) = (0.0f64, 0.0f64);
         for (m, l) in film.mean.pixels.iter().zip(&film.clamp_loss.pixels) {
             for c in 0..3 {
@@ -298,7 +377,12 @@ impl Renderer {
         if lost > 0.0 {
             stats.vpl_clamped_energy = lost / (kept + lost);
         }
-        stats.wall_s = start.elapsed().as_secs_f64();
+        stats.wall_s = self.start.elapsed().as_secs_f64();
         Ok(RenderOutput { film, stats })
+    }
+
+    /// Ends the render and returns its result.
+    pub fn finish(self) -> Result<RenderOutput> {
+        self.read()
     }
 }

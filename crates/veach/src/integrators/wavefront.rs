@@ -26,7 +26,7 @@
 //! ping-pong between two buffers by alternating two bind groups; light and camera subpaths of
 //! the same slot pair up for bidirectional connections.
 
-use super::{Method, Progress, RenderConfig, RenderStats};
+use super::{Method, RenderConfig, RenderStats};
 use crate::error::Result;
 use crate::film::Film;
 use crate::gpu::layout::{GpuFrame, GpuHit, GpuLightVertex, GpuPathState, GpuRay, GpuShadowRay};
@@ -100,6 +100,17 @@ struct PathBuffers {
     args_group: wgpu::BindGroup,
     /// [0]: current = queue A, next = queue B; [1]: the reverse.
     bind_groups: [wgpu::BindGroup; 2],
+}
+
+/// The state of one render between sample passes.
+pub(crate) struct RenderState {
+    bufs: PathBuffers,
+    in_flight: u32,
+    techniques: u32,
+    world_from_camera: glam::Mat4,
+    tan_half_fov: f32,
+    profiler: Option<Profiler>,
+    stats: RenderStats,
 }
 
 /// How a stage is dispatched.
@@ -309,17 +320,14 @@ impl Wavefront {
         })
     }
 
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn render(
+    /// Prepares a render: allocates the path state for `config` on `film`.
+    pub(crate) fn begin(
         &self,
         ctx: &GpuContext,
-        scene: &SceneBuffers,
+        film: &Film,
         camera: &Camera,
-        film: &mut Film,
         config: &RenderConfig,
-        start: Instant,
-        progress: &mut dyn FnMut(&Progress) -> bool,
-    ) -> Result<RenderStats> {
+    ) -> Result<RenderState> {
         let pixels = config.width * config.height;
         let limit_paths = Self::max_paths(ctx, config.method, config.max_depth);
         let in_flight = config
@@ -329,7 +337,6 @@ impl Wavefront {
             .min(pixels);
         let bufs = self.buffers(ctx, film, in_flight, config)?;
         ctx.queue.write_buffer(&bufs.counters, 0, &[0u8; 32]);
-        let m = camera.world_from_camera;
         let techniques = match config.method {
             Method::Pt => 0,
             Method::Lt => technique::CAMERA | technique::NO_MIS,
@@ -349,45 +356,64 @@ impl Wavefront {
                 technique::EMISSION | technique::NEE | technique::NO_MIS | technique::VPL
             }
         };
-        let vpl_clamp = config.vpl.clamp.unwrap_or(f32::MAX);
-        let mut stats = RenderStats::default();
-        let passes_total = if config.time_budget.is_some() && config.spp == 0 {
-            u32::MAX
-        } else {
-            config.spp
-        };
-        let mut profiler = if config.profile {
+        let profiler = if config.profile {
             Profiler::new(ctx, 4 + 10 * config.max_depth)
         } else {
             None
         };
-        let frame =
-            |offset: u32, count: u32, pass: u32, light_paths: u32, techniques: u32| GpuFrame {
-                world_from_camera: m.to_cols_array_2d(),
-                camera_from_world: m.inverse().to_cols_array_2d(),
-                width: config.width,
-                height: config.height,
-                pixel_offset: offset,
-                path_count: count,
-                pass_index: pass,
-                seed: config.seed,
-                max_depth: config.max_depth,
-                light_count: scene.light_count,
-                tan_half_fov: (camera.yfov * 0.5).tan(),
-                aspect: config.width as f32 / config.height as f32,
-                light_paths,
-                techniques,
-                vpl_clamp,
-                pad0: 0,
-                pad1: 0,
-                pad2: 0,
-            };
+        Ok(RenderState {
+            bufs,
+            in_flight,
+            techniques,
+            world_from_camera: camera.world_from_camera,
+            tan_half_fov: (camera.yfov * 0.5).tan(),
+            profiler,
+            stats: RenderStats::default(),
+        })
+    }
+
+    /// Renders sample pass `pass` (all pixels once) into `film`.
+    pub(crate) fn pass(
+        &self,
+        ctx: &GpuContext,
+        scene: &SceneBuffers,
+        film: &mut Film,
+        config: &RenderConfig,
+        state: &mut RenderState,
+        pass: u32,
+    ) -> Result<()> {
+        let pixels = config.width * config.height;
+        let in_flight = state.in_flight;
+        let m = state.world_from_camera;
+        let frame = |offset: u32, count: u32, light_paths: u32, techniques: u32| GpuFrame {
+            world_from_camera: m.to_cols_array_2d(),
+            camera_from_world: m.inverse().to_cols_array_2d(),
+            width: config.width,
+            height: config.height,
+            pixel_offset: offset,
+            path_count: count,
+            pass_index: pass,
+            seed: config.seed,
+            max_depth: config.max_depth,
+            light_count: scene.light_count,
+            tan_half_fov: state.tan_half_fov,
+            aspect: config.width as f32 / config.height as f32,
+            light_paths,
+            techniques,
+            vpl_clamp: config.vpl.clamp.unwrap_or(f32::MAX),
+            pad0: 0,
+            pad1: 0,
+            pad2: 0,
+        };
+        let bufs = &state.bufs;
+        let profiler = &mut state.profiler;
+        let stats = &mut state.stats;
         let mut submit = |f: GpuFrame, phase: Phase, stats: &mut RenderStats| -> Result<()> {
             ctx.queue
                 .write_buffer(&bufs.frame, 0, bytemuck::bytes_of(&f));
             let t = Instant::now();
             let count = f.path_count;
-            self.submit_sub_pass(ctx, scene, &bufs, count, config, phase, profiler.as_mut());
+            self.submit_sub_pass(ctx, scene, bufs, count, config, phase, profiler.as_mut());
             ctx.wait()?;
             if let Some(p) = profiler.as_mut() {
                 p.collect(ctx)?;
@@ -395,75 +421,61 @@ impl Wavefront {
             stats.render_s += t.elapsed().as_secs_f64();
             Ok(())
         };
-        let mut pass = 0u32;
-        while pass < passes_total {
-            let (mut light_paths, mut camera_batch) = (pixels, in_flight);
-            if config.method == Method::Vpl {
-                // This pass's virtual point lights: vpl.count light subpaths in batches of
-                // the path slots, appending to one shared set.
-                light_paths = config.vpl.count;
-                ctx.queue
-                    .write_buffer(&bufs.counters, COUNT_VPLS * 4, &0u32.to_le_bytes());
-                let mut offset = 0u32;
-                while offset < light_paths {
-                    let count = (light_paths - offset).min(in_flight);
-                    let lights = technique::CONNECT | technique::VPL | technique::NO_MIS;
-                    submit(
-                        frame(offset, count, pass, light_paths, lights),
-                        Phase::VplLights,
-                        &mut stats,
-                    )?;
-                    offset += count;
-                }
-                let c: Vec<u32> = ctx.read_buffer(&bufs.counters)?;
-                let vpls = u64::from(c[COUNT_VPLS as usize]);
-                stats.virtual_point_lights += vpls;
-                // Bound one submission's gather work.
-                camera_batch = (VPL_CONNECTIONS_PER_SUBMISSION / vpls.max(1))
-                    .clamp(64, u64::from(in_flight)) as u32;
-            }
-            let phase = if config.method == Method::Vpl {
-                Phase::VplCamera
-            } else {
-                Phase::Full
-            };
+        let (mut light_paths, mut camera_batch) = (pixels, in_flight);
+        if config.method == Method::Vpl {
+            // This pass's virtual point lights: vpl.count light subpaths in batches of the
+            // path slots, appending to one shared set.
+            light_paths = config.vpl.count;
+            ctx.queue
+                .write_buffer(&bufs.counters, COUNT_VPLS * 4, &0u32.to_le_bytes());
             let mut offset = 0u32;
-            while offset < pixels {
-                let count = (pixels - offset).min(camera_batch);
+            while offset < light_paths {
+                let count = (light_paths - offset).min(in_flight);
+                let lights = technique::CONNECT | technique::VPL | technique::NO_MIS;
                 submit(
-                    frame(offset, count, pass, light_paths, techniques),
-                    phase,
-                    &mut stats,
+                    frame(offset, count, light_paths, lights),
+                    Phase::VplLights,
+                    stats,
                 )?;
-                stats.paths += u64::from(count);
                 offset += count;
             }
-            pass += 1;
-            film.passes = pass;
-            let p = Progress {
-                passes_done: pass,
-                passes_total,
-                elapsed: start.elapsed(),
-            };
-            if !progress(&p) {
-                stats.cancelled = true;
-                break;
-            }
-            if config.time_budget.is_some_and(|b| start.elapsed() >= b) {
-                break;
-            }
+            let c: Vec<u32> = ctx.read_buffer(&bufs.counters)?;
+            let vpls = u64::from(c[COUNT_VPLS as usize]);
+            stats.virtual_point_lights += vpls;
+            // Bound one submission's gather work.
+            camera_batch = (VPL_CONNECTIONS_PER_SUBMISSION / vpls.max(1))
+                .clamp(64, u64::from(in_flight)) as u32;
         }
-        let c: Vec<u32> = ctx.read_buffer(&bufs.counters)?;
+        let phase = if config.method == Method::Vpl {
+            Phase::VplCamera
+        } else {
+            Phase::Full
+        };
+        let mut offset = 0u32;
+        while offset < pixels {
+            let count = (pixels - offset).min(camera_batch);
+            submit(
+                frame(offset, count, light_paths, state.techniques),
+                phase,
+                stats,
+            )?;
+            stats.paths += u64::from(count);
+            offset += count;
+        }
+        film.passes = pass + 1;
+        Ok(())
+    }
+
+    /// The render's counts and timings so far (reads the GPU counters).
+    pub(crate) fn stats(&self, ctx: &GpuContext, state: &RenderState) -> Result<RenderStats> {
+        let mut stats = state.stats.clone();
+        let c: Vec<u32> = ctx.read_buffer(&state.bufs.counters)?;
         stats.extension_rays = u64::from(c[3]);
         stats.shadow_rays = u64::from(c[4]);
         stats.nan_samples_discarded = u64::from(c[5]);
         stats.russian_roulette_kills = u64::from(c[6]);
-        if let Some(p) = profiler {
-            stats.stage_seconds = p
-                .totals
-                .into_iter()
-                .map(|(s, t)| (s.to_string(), t))
-                .collect();
+        if let Some(p) = &state.profiler {
+            stats.stage_seconds = p.totals.iter().map(|(s, t)| (s.to_string(), *t)).collect();
         }
         Ok(stats)
     }
