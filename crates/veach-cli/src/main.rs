@@ -1,9 +1,11 @@
 //! `veach`: render glTF scenes with path tracing and its bidirectional relatives on the GPU.
 //!
-//! Subcommands: `render`, `info` (adapter, limits, scene and BVH statistics) and `bench` (BVH
-//! build and ray throughput).
+//! Subcommands: `render`, `converge` (error against time of each method at equal time),
+//! `info` (adapter, limits, scene and BVH statistics) and `bench` (BVH build, ray and path
+//! throughput).
 
 mod bench;
+mod converge;
 mod info;
 mod render;
 
@@ -37,6 +39,9 @@ enum Command {
     },
     /// Render a scene to an image.
     Render(render::RenderArgs),
+    /// Render each method for the same time budget, recording its error against a reference:
+    /// CSV, log-log chart, images and an equal-time side-by-side picture.
+    Converge(converge::ConvergeArgs),
     /// Measure BVH build time and ray throughput on procedural scenes.
     Bench(bench::BenchArgs),
 }
@@ -48,6 +53,7 @@ fn main() {
         Command::Info { scene } => info::run(scene.as_deref()),
         Command::Bench(args) => bench::run(&args),
         Command::Render(args) => render::run(&args),
+        Command::Converge(args) => converge::run(&args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -142,10 +142,10 @@ impl Image {
         })
     }
 
-    /// Saves as 8-bit sRGB PNG after multiplying by `exposure`.
-    pub fn save_png(&self, path: &Path, exposure: f32) -> Result<()> {
-        let bytes: Vec<u8> = self
-            .pixels
+    /// 8-bit sRGB bytes (rgb, row-major) after multiplying by `exposure` and clamping to
+    /// [0, 1]; NaN/Inf pixels become black.
+    pub fn to_srgb8(&self, exposure: f32) -> Vec<u8> {
+        self.pixels
             .iter()
             .flat_map(|p| {
                 p.map(|c| {
@@ -153,7 +153,12 @@ impl Image {
                     (srgb_encode(v.clamp(0.0, 1.0)) * 255.0 + 0.5) as u8
                 })
             })
-            .collect();
+            .collect()
+    }
+
+    /// Saves as 8-bit sRGB PNG after multiplying by `exposure`.
+    pub fn save_png(&self, path: &Path, exposure: f32) -> Result<()> {
+        let bytes = self.to_srgb8(exposure);
         image::save_buffer(
             path,
             &bytes,
