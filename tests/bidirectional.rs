@@ -11,39 +11,6 @@ use veach_tests::{
     batched, batched_from, cornell, gpu, pt_reference, run_test_kernel, z_test, z_test_with,
 };
 
-/// Pixels that see an emitter directly (path length 1), and their neighbours (which a sliver
-/// of the emitter may cover): light tracing has no technique for them (the pinhole cannot be
-/// hit, and s = 1, t = 1 is not sampled).
-fn direct_light_mask(r: &Renderer, w: u32, h: u32) -> Vec<bool> {
-    let cfg = RenderConfig {
-        width: w,
-        height: h,
-        spp: 512,
-        max_depth: 1,
-        ..Default::default()
-    };
-    let out = r.render(&cfg).unwrap();
-    let lit: Vec<bool> = out
-        .film
-        .mean
-        .pixels
-        .iter()
-        .map(|p| p.iter().any(|&c| c > 0.0))
-        .collect();
-    let (w, h) = (i64::from(w), i64::from(h));
-    (0..w * h)
-        .map(|i| {
-            let (x, y) = (i % w, i / w);
-            (-1..=1).any(|dy| {
-                (-1..=1).any(|dx| {
-                    let (nx, ny) = (x + dx, y + dy);
-                    nx >= 0 && ny >= 0 && nx < w && ny < h && lit[(ny * w + nx) as usize]
-                })
-            })
-        })
-        .collect()
-}
-
 #[test]
 fn light_tracing_converges_to_the_path_tracer_on_the_cornell_box() {
     let scene = cornell();
@@ -59,8 +26,10 @@ fn light_tracing_converges_to_the_path_tracer_on_the_cornell_box() {
         ..Default::default()
     };
     let (lm, lv) = batched(&r, &cfg, 64);
-    let mask = direct_light_mask(&r, w, h);
-    z_test("lt vs pt", &lm, &lv, &pm, &pv, &mask);
+    // The light itself is seen through s = 1, t = 1 (its sampled points connected to the
+    // camera), so every pixel is compared.
+    let no_skip = vec![false; (w * h) as usize];
+    z_test("lt vs pt", &lm, &lv, &pm, &pv, &no_skip);
 }
 
 #[test]

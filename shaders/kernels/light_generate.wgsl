@@ -3,9 +3,15 @@
 // initialises throughput and the MIS quantities (SmallVCM's GenerateLightSample):
 //   throughput = Le |cos| / pdf_emit,  dVCM = mis(pdf_direct_a / pdf_emit),
 //   dVC = mis(|cos| / pdf_emit) (0 for delta lights).
+// With TECHNIQUE_LIGHT_CAMERA (light tracing), an area light's point y0 is also connected to
+// the camera (s = 1, t = 1), its shadow ray traced here and the result splatted:
+//   contribution = Le(y0 → camera) · image_to_surface / (pdf_a(y0) · light_paths).
 // Dispatch: one invocation per path slot (frame.path_count), 2D grid of 64-wide workgroups.
-// Reads: frame, lights. Writes: paths, path_rays, path_mis, queue_next, counters[COUNT_NEXT].
+// Reads: frame, lights, scene. Writes: paths, path_rays, path_mis, queue_next,
+// counters[COUNT_NEXT], film_splat.
 #import bpt
+#import splat
+#import intersect
 #import lights
 #import rng
 #import math
@@ -30,6 +36,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         paths[i].info.w = rng.state;
         return;
     }
+    if (frame.techniques & TECHNIQUE_LIGHT_CAMERA) != 0u && !e.is_delta {
+        connect_light_to_camera(li, e);
+    }
     let beta = e.le * (e.cos_light / e.emission_pdf_w);
     let dvcm = mis(e.direct_pdf_a / e.emission_pdf_w);
     let dvc = select(mis(e.cos_light / e.emission_pdf_w), 0.0, e.is_delta);
@@ -41,4 +50,28 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     paths[i] = PathState(vec4<f32>(beta, 0.0), vec4<f32>(0.0), vec4<u32>(slot_id, 0u, 0u, rng.state));
     path_mis[i] = vec4<f32>(dvcm, dvc, bitcast<f32>(0u), bitcast<f32>(select(0u, LIGHT_PATH_FINITE, e.is_finite)));
     append_next(i);
+}
+
+// s = 1, t = 1 for an area light's sampled point.
+fn connect_light_to_camera(li: u32, e: EmissionSample) {
+    let raster = camera_raster(e.origin);
+    if raster.z <= 0.0 {
+        return;
+    }
+    let to_cam = camera_position() - e.origin;
+    let dist2 = dot(to_cam, to_cam);
+    let wc = to_cam * inverseSqrt(dist2);
+    let cos_cam = dot(camera_forward(), -wc);
+    let le = triangle_emission(lights[li], e.n, wc);
+    if cos_cam <= 0.0 || max(le.x, max(le.y, le.z)) <= 0.0 {
+        return;
+    }
+    let d_img = image_plane_distance() / cos_cam;
+    let image_to_surface = d_img * d_img / cos_cam * abs(dot(e.n, wc)) / dist2;
+    let contrib = le * (image_to_surface / (e.direct_pdf_a * f32(frame.light_paths)));
+    let o = offset_ray_origin(e.origin, select(-e.n, e.n, dot(e.n, wc) > 0.0));
+    atomicAdd(&counters[COUNT_SHADOW_RAYS], 1u);
+    if !trace_any(Ray(vec4<f32>(o, 0.0), vec4<f32>(camera_position() - o, 1.0))) && !is_non_finite(contrib.x + contrib.y + contrib.z) {
+        splat_add(u32(raster.y) * frame.width + u32(raster.x), contrib);
+    }
 }

@@ -23,6 +23,9 @@ const TECHNIQUE_BALANCE: u32 = 32u;
 // (appended at counters[COUNT_VPLS]) for every camera path; camera subpaths stop at their
 // first non-delta vertex, which the vpl_gather stage connects to every stored vertex.
 const TECHNIQUE_VPL: u32 = 64u;
+// s = 1, t = 1: a point on an area light connected to the camera (light tracing's view of the
+// emitters; bpt has s = 0 for that path length instead).
+const TECHNIQUE_LIGHT_CAMERA: u32 = 128u;
 
 struct LightVertex {
     // xyz = position, w = material (u32 bits).

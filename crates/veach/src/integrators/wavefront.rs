@@ -48,6 +48,7 @@ pub(crate) mod technique {
     pub const NO_MIS: u32 = 16;
     pub const BALANCE: u32 = 32;
     pub const VPL: u32 = 64;
+    pub const LIGHT_CAMERA: u32 = 128;
 }
 
 /// Bindings of the path-state group (group 1); binding 8 is unused (the dispatch arguments
@@ -339,7 +340,7 @@ impl Wavefront {
         ctx.queue.write_buffer(&bufs.counters, 0, &[0u8; 32]);
         let techniques = match config.method {
             Method::Pt => 0,
-            Method::Lt => technique::CAMERA | technique::NO_MIS,
+            Method::Lt => technique::CAMERA | technique::LIGHT_CAMERA | technique::NO_MIS,
             Method::Bpt => {
                 technique::EMISSION
                     | technique::NEE
