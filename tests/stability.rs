@@ -1,0 +1,229 @@
+//! The stability suite: every method on every scene of `assets/scenes/`, at 16×16 and max
+//! depth 6 on lavapipe (about 4 minutes).
+//!
+//! - No NaN or Inf pixel, ever; NaN/Inf samples screened in the shaders stay below 1e-4 of
+//!   the samples.
+//! - Unbiased methods converge: the relative MSE (`Image::relmse`, the chart's metric) against
+//!   the scene's reference (pt at 4096 spp, or bpt at 1024 where pt misses light) at 4× the
+//!   samples is below 0.35× the one at 1×, averaged over 8 seeds. Expected: 0.25 plus the
+//!   reference's own error (≤ 1/32 of the 1× renders'); 0.35 leaves room for the noise of the
+//!   error estimates themselves. The 1× sample count is 8 spp, more where rare huge samples
+//!   dominate at 8 spp (see `base_spp`).
+//! - Where a method provably cannot render part of a scene, the failure is asserted, so that a
+//!   change in behaviour is noticed: at 4× the samples, averaged over the seeds, at least 3
+//!   pixels brighter than 0.05 in the reference stay below half of it:
+//!   - `pt` on caustic-point: the caustic under the glass sphere is lit by a point light
+//!     through specular surfaces (L S S D E); light sampling is blocked by the glass and BSDF
+//!     sampling cannot hit a point.
+//!   - `lt` on cornell-specular and caustic-point: the mirror and glass spheres seen by the
+//!     camera (… S E) — a light vertex on a specular surface cannot be connected to the
+//!     pinhole.
+//!   - `vpl` on caustic-point: the caustic seen directly (L S S D E) — the camera path stops
+//!     at its first diffuse vertex, where neither light sampling (blocked by the glass) nor a
+//!     VPL (which needs a diffuse vertex before the specular chain) reaches. (It misses the
+//!     area light's caustic on cornell-specular for the same reason, but that one is below the
+//!     noise at this size.)
+//! - Where a method is unbiased but its error is dominated by rare, huge samples at the
+//!   suite's budget, that is asserted too (the error does not fall at the 1/n rate: ratio
+//!   ≥ 0.35): `vpl` on indirect-room and veach-mis (connections to VPLs close to the shading
+//!   point and on glossy plates: the 1/d² and glossy-lobe singularities of the unsampled
+//!   connecting edge, DESIGN.md §1), `lt` on veach-mis (the small lights' reflections in the
+//!   glossy plates, which light tracing reaches only by chance).
+//! - Intended bias is measured: clamped `vpl` (clamp 0.1) is darker than unclamped `vpl` with
+//!   the same seed by exactly the energy it reports (1e-4 relative), on every scene.
+
+use veach::{Image, Method, RenderConfig, Renderer, Scene, VplOptions};
+use veach_tests::gpu;
+
+const SCENES: [&str; 7] = [
+    "cornell-box",
+    "cornell-specular",
+    "caustic-point",
+    "indirect-room",
+    "veach-mis",
+    "glossy-corner",
+    "furnace",
+];
+
+const METHODS: [Method; 4] = [Method::Pt, Method::Lt, Method::Bpt, Method::Vpl];
+
+/// (method, scene) pairs that cannot render part of the scene (see the module docs).
+const MISSES_LIGHT: [(Method, &str); 4] = [
+    (Method::Pt, "caustic-point"),
+    (Method::Lt, "cornell-specular"),
+    (Method::Lt, "caustic-point"),
+    (Method::Vpl, "caustic-point"),
+];
+
+/// (method, scene) pairs whose error is dominated by rare, huge samples at this budget, so
+/// that it does not fall at the 1/n rate (see the module docs).
+const HEAVY_TAILED: [(Method, &str); 3] = [
+    (Method::Vpl, "indirect-room"),
+    (Method::Vpl, "veach-mis"),
+    (Method::Lt, "veach-mis"),
+];
+
+/// The reference of each scene: the method that renders all of it best, and its spp.
+fn reference_of(scene: &str) -> (Method, u32) {
+    match scene {
+        "caustic-point" | "indirect-room" | "cornell-specular" => (Method::Bpt, 1024),
+        _ => (Method::Pt, 4096),
+    }
+}
+
+/// Samples per pixel of the 1× renders: more where rare, huge samples dominate the error at
+/// 8 spp — the path tracer on indirect-room (camera → wall → the light's lit patch), and on
+/// veach-mis the small, very bright lights (a 16×16 pixel that a light covers by 1% sees it
+/// in one sample of a hundred, 10⁴ times brighter than the pixel's mean).
+fn base_spp(method: Method, scene: &str) -> u32 {
+    match (method, scene) {
+        (Method::Pt, "indirect-room") | (Method::Pt, "veach-mis") => 64,
+        (Method::Bpt, "veach-mis") => 32,
+        _ => 8,
+    }
+}
+
+const SIZE: u32 = 16;
+const SEEDS: u32 = 8;
+const DEPTH: u32 = 6;
+
+fn config(method: Method, spp: u32, seed: u32) -> RenderConfig {
+    RenderConfig {
+        method,
+        width: SIZE,
+        height: SIZE,
+        spp,
+        max_depth: DEPTH,
+        seed,
+        vpl: VplOptions {
+            count: 32,
+            clamp: None,
+        },
+        ..Default::default()
+    }
+}
+
+fn checked(r: &Renderer, cfg: &RenderConfig, what: &str) -> veach::RenderOutput {
+    let out = r.render(cfg).unwrap();
+    assert_eq!(
+        out.film.mean.non_finite_pixels(),
+        0,
+        "{what}: NaN/Inf pixels"
+    );
+    let samples = u64::from(cfg.spp) * u64::from(SIZE * SIZE);
+    assert!(
+        out.stats.nan_samples_discarded * 10_000 <= samples,
+        "{what}: {} NaN/Inf samples discarded of {samples}",
+        out.stats.nan_samples_discarded
+    );
+    out
+}
+
+fn load(name: &str) -> Scene {
+    Scene::from_gltf(format!(
+        "{}/../assets/scenes/{name}.gltf",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap()
+}
+
+/// Pixels (luminance) where `img` is below half of a reference brighter than 0.05: where a
+/// method misses light that the reference has.
+fn dark_pixels(img: &[[f64; 3]], reference: &Image) -> usize {
+    let lum = |p: [f64; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+    img.iter()
+        .zip(&reference.pixels)
+        .filter(|(a, b)| {
+            let r = lum(b.map(f64::from));
+            r > 0.05 && lum(**a) < 0.5 * r
+        })
+        .count()
+}
+
+#[test]
+fn every_method_on_every_scene_is_finite_converges_or_fails_as_documented() {
+    let mut report = Vec::new();
+    let mut problems = Vec::new();
+    for name in SCENES {
+        let scene = load(name);
+        let r = Renderer::new(gpu(), &scene).unwrap();
+        let (ref_method, ref_spp) = reference_of(name);
+        let reference: Image = checked(&r, &config(ref_method, ref_spp, 77_777), name)
+            .film
+            .mean;
+        for method in METHODS {
+            let what = format!("{method} on {name}");
+            let spp = base_spp(method, name);
+            let (mut one, mut four) = (0.0, 0.0);
+            let mut mean = vec![[0.0f64; 3]; (SIZE * SIZE) as usize];
+            for seed in 0..SEEDS {
+                one += checked(&r, &config(method, spp, seed), &what)
+                    .film
+                    .mean
+                    .relmse(&reference)
+                    .unwrap();
+                let long = checked(&r, &config(method, 4 * spp, 100 + seed), &what)
+                    .film
+                    .mean;
+                four += long.relmse(&reference).unwrap();
+                for (m, p) in mean.iter_mut().zip(&long.pixels) {
+                    for c in 0..3 {
+                        m[c] += f64::from(p[c]) / f64::from(SEEDS);
+                    }
+                }
+            }
+            let ratio = four / one.max(1e-30);
+            let dark = dark_pixels(&mean, &reference);
+            let misses = MISSES_LIGHT.contains(&(method, name));
+            let heavy = HEAVY_TAILED.contains(&(method, name));
+            report.push(format!(
+                "{what:<28} relMSE {spp} spp {:.3e}, {} spp {:.3e}, ratio {ratio:.3}, dark pixels {dark}{}",
+                one / f64::from(SEEDS),
+                4 * spp,
+                four / f64::from(SEEDS),
+                if misses {
+                    " (documented: misses light)"
+                } else if heavy {
+                    " (documented: heavy-tailed)"
+                } else {
+                    ""
+                }
+            ));
+            if misses && dark < 3 {
+                problems.push(format!(
+                    "{what}: documented to miss light, but only {dark} pixels are dark"
+                ));
+            }
+            if heavy && ratio < 0.35 {
+                problems.push(format!(
+                    "{what}: documented as heavy-tailed, but its error fell at the 1/n rate (ratio {ratio:.3})"
+                ));
+            }
+            if !misses && !heavy && ratio >= 0.35 {
+                problems.push(format!(
+                    "{what}: the relMSE at 4x the samples is {ratio:.3}x the relMSE at 1x"
+                ));
+            }
+        }
+        // Clamped VPL: the reported energy is the darkening.
+        let unclamped = checked(&r, &config(Method::Vpl, 8, 5), name);
+        let mut cfg = config(Method::Vpl, 8, 5);
+        cfg.vpl.clamp = Some(0.1);
+        let clamped = checked(&r, &cfg, name);
+        let sum = |i: &Image| -> f64 { i.pixels.iter().flatten().map(|&v| f64::from(v)).sum() };
+        let darkening = 1.0 - sum(&clamped.film.mean) / sum(&unclamped.film.mean).max(1e-30);
+        let f = clamped.stats.vpl_clamped_energy;
+        report.push(format!(
+            "clamped vpl on {name:<17} reports {f:.4} removed, darker by {darkening:.4}"
+        ));
+        if (darkening - f).abs() > 1e-4 * f + 1e-6 {
+            problems.push(format!(
+                "clamped vpl on {name}: reports {f}, darker by {darkening}"
+            ));
+        }
+    }
+    for line in &report {
+        eprintln!("{line}");
+    }
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
