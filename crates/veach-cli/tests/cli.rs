@@ -136,6 +136,102 @@ fn vpl_with_clamping_reports_the_energy_removed() {
     assert!(text.contains("--method vpl"), "{text}");
 }
 
+/// `veach converge` writes the CSV, the chart, each method's EXR, the equal-time picture and
+/// the summary; rendering its own reference when none is given, and checking a given one's
+/// size.
+#[test]
+fn converge_writes_csv_chart_images_and_summary() {
+    let dir = tmp("converge");
+    let _ = std::fs::remove_dir_all(&dir);
+    let (code, text) = veach(&[
+        "converge",
+        "--methods",
+        "pt,bpt,vpl",
+        "--budget",
+        "0.4",
+        "--width",
+        "16",
+        "--height",
+        "16",
+        "--max-depth",
+        "4",
+        "--vpls",
+        "16",
+        "--reference-multiple",
+        "2",
+        "--out",
+        &dir,
+    ]);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains("no --reference: rendering one with bpt"),
+        "{text}"
+    );
+    for f in [
+        "convergence.csv",
+        "convergence.png",
+        "equal-time.png",
+        "summary.json",
+        "reference.exr",
+        "pt.exr",
+        "bpt.exr",
+        "vpl.exr",
+    ] {
+        let p = std::path::Path::new(&dir).join(f);
+        assert!(
+            std::fs::metadata(&p).map(|m| m.len() > 0).unwrap_or(false),
+            "{} missing",
+            p.display()
+        );
+    }
+    let csv = std::fs::read_to_string(format!("{dir}/convergence.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("scene,method,seconds,spp,rmse,relmse,clamped_energy")
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    for m in ["pt", "bpt", "vpl"] {
+        let r: Vec<_> = rows.iter().filter(|r| r[1] == m).collect();
+        assert!(r.len() >= 2, "{m}: {} rows", r.len());
+        let secs: Vec<f64> = r.iter().map(|r| r[2].parse().unwrap()).collect();
+        assert!(
+            secs.windows(2).all(|w| w[0] < w[1]),
+            "{m}: times not increasing"
+        );
+        assert!(r.iter().all(|r| r[5].parse::<f64>().unwrap().is_finite()));
+        assert_eq!(r[0][6].is_empty(), m != "vpl");
+    }
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(format!("{dir}/summary.json")).unwrap())
+            .unwrap();
+    assert!(j["final"]["bpt"]["relmse"].as_f64().unwrap() > 0.0, "{j}");
+    let chart = veach_png_size(&format!("{dir}/convergence.png"));
+    assert_eq!(chart, (960, 640));
+    // A given reference of another size is rejected before rendering.
+    let (code, text) = veach(&[
+        "converge",
+        "--reference",
+        &format!("{dir}/reference.exr"),
+        "--width",
+        "8",
+        "--budget",
+        "0.1",
+        "--out",
+        &dir,
+    ]);
+    assert_ne!(code, 0);
+    assert!(text.contains("must match"), "{text}");
+}
+
+/// Width and height of a PNG, from its IHDR chunk.
+fn veach_png_size(path: &str) -> (u32, u32) {
+    let b = std::fs::read(path).unwrap();
+    assert_eq!(&b[1..4], b"PNG");
+    let be = |i: usize| u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+    (be(16), be(20))
+}
+
 #[test]
 fn info_prints_adapter_and_scene_counts() {
     let scene = concat!(
