@@ -172,7 +172,8 @@ fn point_light_caustic_is_rendered_by_lt_and_bpt_but_not_pt() {
 /// The MIS weights of all techniques that can sample a path sum to 1 (within 1e-4), through
 /// the real WGSL weight code (`test_mis.wgsl`): 2^18 random paths, over 10^4 of every length 1 … 10, an
 /// area or a point (delta) light, a quarter of the interior vertices perfect mirrors (delta),
-/// for the power and the balance heuristic.
+/// for the power and the balance heuristic, with every technique on (bpt) and with only the
+/// camera-side ones (pt: the weights are computed from the set that is on).
 #[test]
 fn mis_weights_of_all_techniques_of_a_path_sum_to_one() {
     let mut scene = Scene::new();
@@ -181,7 +182,8 @@ fn mis_weights_of_all_techniques_of_a_path_sum_to_one() {
     scene.add_mesh(&p, &[], &t, m).unwrap();
     let buffers = SceneBuffers::new(gpu(), &scene).unwrap();
     let n = 1u32 << 18;
-    for techniques in [0u32, 32] {
+    // bpt (all techniques) and pt (s = 0 and s = 1 only), power and balance heuristic.
+    for techniques in [15u32, 15 | 32, 3, 3 | 32] {
         let frame = GpuFrame {
             world_from_camera: glam::Mat4::IDENTITY.to_cols_array_2d(),
             camera_from_world: glam::Mat4::IDENTITY.to_cols_array_2d(),

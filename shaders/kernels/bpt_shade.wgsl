@@ -1,4 +1,5 @@
-// Camera subpath shading stage of bidirectional path tracing: at each hit of a camera
+// Camera subpath shading stage of every method with camera subpaths (pt, bpt, vpl — each a set
+// of techniques in Frame.techniques): at each hit of a camera
 // subpath, the MIS quantities are updated and every enabled technique that ends here is
 // evaluated, then the BSDF is sampled to continue. With t = bounce + 2 camera vertices here
 // (the pinhole counts) and path length k = s + t − 1 edges:
@@ -23,6 +24,9 @@
 
 override HAS_TRANSMISSION: bool = true;
 override HAS_PUNCTUAL: bool = true;
+// False in the pipeline for path tracing and virtual point lights, which never connect to
+// stored light vertices here: the connection loop is compiled out.
+override CONNECTIONS: bool = true;
 
 fn queue_shadow(from_p: vec3<f32>, ng: vec3<f32>, to_p: vec3<f32>, to_n: vec3<f32>, end_offset: bool, contrib: vec3<f32>, pixel: u32, w: f32, tag: u32) {
     let ng_out = select(-ng, ng, dot(ng, to_p - from_p) > 0.0);
@@ -83,9 +87,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
 
     let non_delta = !bsdf_is_delta(m);
     let vpl = (frame.techniques & TECHNIQUE_VPL) != 0u;
-    // Shadow rays add to the pixel's splat (bpt: several per path), or to the path's own
-    // radiance (vpl: at most one per path, traced by the `shadow` stage).
-    let shadow_to = select(pixel, pi, vpl);
+    // Shadow rays add to the pixel's splat (bpt: several per path), or, with only the
+    // camera-side techniques on (pt, vpl: at most one per path and bounce), to the path's own
+    // radiance through the `shadow` stage.
+    let shadow_to = select(pixel, pi, camera_side_only());
     // s = 1: light sampling.
     if (frame.techniques & TECHNIQUE_NEE) != 0u && non_delta && edges + 1u <= frame.max_depth && frame.light_count > 0u {
         let li = pick_light(rng_next_f32(&rng), frame.light_count);
@@ -115,7 +120,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
 
     // s ≥ 2: connections to the stored vertices of this slot's light subpath.
-    if (frame.techniques & TECHNIQUE_CONNECT) != 0u && non_delta {
+    if CONNECTIONS && (frame.techniques & TECHNIQUE_CONNECT) != 0u && non_delta {
         let count = bitcast<u32>(pm.z);
         for (var k = 0u; k < count; k++) {
             let lv = light_vertices[pi * frame.max_depth + k];

@@ -1,7 +1,7 @@
 // Starts camera subpaths: one primary ray per pixel of this sub-pass (pinhole, box filter,
 // uniform jitter in the pixel) and appends every path to the extension queue.
 // Dispatch: one invocation per path slot (frame.path_count), 2D grid of 64-wide workgroups.
-// For the bidirectional methods it also starts the MIS quantities (SmallVCM's
+// It also starts the MIS quantities (SmallVCM's
 // GenerateCameraSample): dVCM = mis(light_paths / pdf_camera_w), pdf_camera_w = d_img² / cos³,
 // dVC = 0, keeping the slot's stored light vertex count.
 // Reads: frame. Writes: paths, path_rays, path_mis, queue_next, counters[COUNT_NEXT].
@@ -27,10 +27,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     path_rays[i] = Ray(vec4<f32>(camera_position(), 0.0), vec4<f32>(dir, F32_MAX));
     paths[i] = PathState(vec4<f32>(1.0, 1.0, 1.0, 0.0), vec4<f32>(0.0), vec4<u32>(pixel, 0u, 0u, rng.state));
     queue_next[i] = i;
-    if frame.techniques != 0u {
-        let cos_cam = dot(dir, camera_forward());
-        let d_img = image_plane_distance() / cos_cam;
-        let pdf_camera_w = d_img * d_img / cos_cam;
-        path_mis[i] = vec4<f32>(mis(f32(frame.light_paths) / pdf_camera_w), 0.0, path_mis[i].z, 0.0);
-    }
+    let cos_cam = dot(dir, camera_forward());
+    let d_img = image_plane_distance() / cos_cam;
+    let pdf_camera_w = d_img * d_img / cos_cam;
+    path_mis[i] = vec4<f32>(mis(f32(frame.light_paths) / pdf_camera_w), 0.0, path_mis[i].z, 0.0);
 }

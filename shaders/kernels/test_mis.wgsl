@@ -154,7 +154,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         // 2 ≤ s ≤ k − 1: light vertex s − 1 connected to camera vertex s.
         for (var s = 2u; s < k; s++) {
             let a = s - 1u;
-            if delta[a] || delta[s] {
+            if delta[a] || delta[s] || (frame.techniques & TECHNIQUE_CONNECT) == 0u {
                 continue;
             }
             let m = lambert(0.7);
@@ -171,7 +171,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         // s = k (t = 1): light vertex k − 1 connected to the camera.
         let a = k - 1u;
-        if !delta[a] {
+        if !delta[a] && (frame.techniques & TECHNIQUE_CAMERA) != 0u {
             let m = lambert(0.7);
             let wc = dir(p[a], p[k]);
             let d2 = dot(p[k] - p[a], p[k] - p[a]);

@@ -73,6 +73,13 @@ fn mis(x: f32) -> f32 {
     return x * x;
 }
 
+// Only the camera-side techniques (s = 0, s = 1) are on: path tracing. Their weights then
+// drop the terms of the light-side techniques (the weight of a technique is computed from the
+// set that is on).
+fn camera_side_only() -> bool {
+    return (frame.techniques & (TECHNIQUE_CAMERA | TECHNIQUE_CONNECT)) == 0u;
+}
+
 // Weight 1 / (1 + Σ others) with the no-MIS switch: a technique alone has weight 1.
 fn mis_weight(others: f32) -> f32 {
     if (frame.techniques & TECHNIQUE_NO_MIS) != 0u {
@@ -118,6 +125,11 @@ fn mis_after_scatter(q: vec2<f32>, cos_out: f32, pdf_w: f32, rev_pdf_w: f32, del
 // s = 0: a camera subpath (MIS quantities `cam`, after the hit) finds emission at a light
 // point whose light-sampling pdf is direct_pdf_a (area) and emission pdf emission_pdf_w.
 fn weight_emission(cam: vec2<f32>, direct_pdf_a: f32, emission_pdf_w: f32) -> f32 {
+    if camera_side_only() {
+        // Path tracing: the only other technique is light sampling, whose pdf ratio to this
+        // one is mis(direct_pdf_a) · dVCM.
+        return mis_weight(mis(direct_pdf_a) * cam.x);
+    }
     return mis_weight(mis(direct_pdf_a) * cam.x + mis(emission_pdf_w) * cam.y);
 }
 
@@ -126,6 +138,9 @@ fn weight_emission(cam: vec2<f32>, direct_pdf_a: f32, emission_pdf_w: f32) -> f3
 // (pick · d² for point lights); cos_v, cos_l: cosines at the vertex and at the light.
 fn weight_nee(cam: vec2<f32>, bsdf_pdf_w: f32, bsdf_rev_pdf_w: f32, direct_pdf_w: f32, emission_pdf_w: f32, cos_v: f32, cos_l: f32, light_delta: bool) -> f32 {
     let w_light = select(mis(bsdf_pdf_w / direct_pdf_w), 0.0, light_delta);
+    if camera_side_only() {
+        return mis_weight(w_light);
+    }
     let w_camera = mis(emission_pdf_w * cos_v / (direct_pdf_w * cos_l)) * (cam.x + cam.y * mis(bsdf_rev_pdf_w));
     return mis_weight(w_light + w_camera);
 }

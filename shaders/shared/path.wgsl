@@ -25,7 +25,6 @@ struct ShadowRay {
 }
 
 // PathState.info.z flags.
-const PATH_DELTA_BOUNCE: u32 = 1u;
 // The path stopped at a vertex that the vpl_gather stage connects to the virtual point lights.
 const PATH_GATHER: u32 = 2u;
 

@@ -22,8 +22,8 @@ pub struct ConvergeArgs {
     /// Methods to compare, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "pt,lt,bpt,vpl")]
     methods: Vec<Method>,
-    /// Wall-clock rendering seconds per method (the time axis counts rendering only, not the
-    /// read-backs that measure the error).
+    /// Wall-clock rendering seconds per method (the time axis counts rendering only, after an
+    /// untimed warm-up pass, not the read-backs that measure the error).
     #[arg(long, default_value_t = 10.0)]
     budget: f64,
     /// Output directory: convergence.csv, convergence.png, <method>.exr, equal-time.png,
@@ -45,7 +45,8 @@ pub struct ConvergeArgs {
     /// vpl: light subpaths per pass (every pixel connects to all their vertices).
     #[arg(long, default_value_t = 256)]
     vpls: u32,
-    /// vpl: clamp of the connection term (default: unclamped).
+    /// vpl: also run vpl with its connection term clamped to this value, as `vpl-clamped`
+    /// (vpl itself stays unclamped), with the energy clamping removed in the CSV.
     #[arg(long)]
     clamp: Option<f32>,
     /// The rendered reference's time, as a multiple of --budget.
@@ -72,6 +73,8 @@ struct Point {
 /// A method's run: its error curve and final image.
 struct Run {
     method: Method,
+    /// The method's name in the outputs: `vpl-clamped` for the clamped VPL run.
+    name: String,
     points: Vec<Point>,
     image: Image,
 }
@@ -79,12 +82,13 @@ struct Run {
 const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
 /// Line colours of the methods (colour-blind safe: Okabe–Ito).
-fn colour(m: Method) -> RGBColor {
-    match m {
+fn colour(r: &Run) -> RGBColor {
+    match r.method {
         Method::Pt => RGBColor(0, 114, 178),
         Method::Lt => RGBColor(230, 159, 0),
         Method::Bpt => RGBColor(0, 158, 115),
-        Method::Vpl => RGBColor(204, 121, 167),
+        Method::Vpl if r.name == "vpl" => RGBColor(204, 121, 167),
+        Method::Vpl => RGBColor(213, 94, 0),
     }
 }
 
@@ -154,7 +158,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
         seed: args.seed,
         vpl: veach::VplOptions {
             count: args.vpls,
-            clamp: args.clamp,
+            clamp: None,
         },
         ..Default::default()
     };
@@ -185,12 +189,22 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
             )
         }
     };
+    let mut plan: Vec<(Method, Option<f32>)> = methods.iter().map(|&m| (m, None)).collect();
+    if let Some(c) = args.clamp {
+        if !methods.contains(&Method::Vpl) {
+            bail!("--clamp needs vpl in --methods");
+        }
+        plan.push((Method::Vpl, Some(c)));
+    }
     let mut runs = Vec::new();
-    for &method in &methods {
-        let run = converge_method(&renderer, &base, method, args.budget, &reference)?;
+    for (method, clamp) in plan {
+        let mut cfg = base.clone();
+        cfg.vpl.clamp = clamp;
+        let run = converge_method(&renderer, &cfg, method, args.budget, &reference)?;
+        let name = &run.name;
         let last = run.points.last().unwrap();
         eprintln!(
-            "{method:>4}: {:.2} s, {} spp, rmse {:.5}, relMSE {:.5}{}",
+            "{name:>11}: {:.2} s, {} spp, rmse {:.5}, relMSE {:.5}{}",
             last.seconds,
             last.spp,
             last.rmse,
@@ -204,8 +218,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
                 String::new()
             }
         );
-        run.image
-            .save(args.out.join(format!("{method}.exr")), 1.0)?;
+        run.image.save(args.out.join(format!("{name}.exr")), 1.0)?;
         runs.push(run);
     }
     write_csv(&args.out.join("convergence.csv"), &scene_name, &runs)?;
@@ -236,16 +249,19 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
     )?;
     if let Some(t) = summary["time_to_relmse"]["target"].as_f64() {
         eprintln!("time to reach relMSE {t:.5}:");
-        for m in &methods {
-            let v = &summary["time_to_relmse"]["seconds"][m.to_string()];
+        for r in &runs {
+            let v = &summary["time_to_relmse"]["seconds"][&r.name];
             if let Some(s) = v.as_f64() {
-                eprintln!("  {m:>4}: {s:.3} s");
+                eprintln!("  {:>11}: {s:.3} s", r.name);
             }
         }
     }
-    for m in &methods {
-        if let Some(s) = summary["slopes"][m.to_string()].as_f64() {
-            eprintln!("  {m:>4}: log-log slope of relMSE against time {s:.3}");
+    for r in &runs {
+        if let Some(s) = summary["slopes"][&r.name].as_f64() {
+            eprintln!(
+                "  {:>11}: log-log slope of relMSE against time {s:.3}",
+                r.name
+            );
         }
     }
     eprintln!(
@@ -276,10 +292,14 @@ fn converge_method(
     budget: f64,
     reference: &Image,
 ) -> Result<Run> {
-    let mut render = renderer.progressive(&RenderConfig {
+    let cfg = RenderConfig {
         method,
         ..base.clone()
-    })?;
+    };
+    // A warm-up pass, not timed: drivers compile pipelines at their first dispatch (lavapipe
+    // takes about half a second), which would shift every point of the time axis.
+    renderer.progressive(&cfg)?.run_pass()?;
+    let mut render = renderer.progressive(&cfg)?;
     let mut seconds = 0.0;
     let mut next_measure = 0.0;
     let mut points = Vec::new();
@@ -301,6 +321,11 @@ fn converge_method(
             if done {
                 return Ok(Run {
                     method,
+                    name: if method == Method::Vpl && base.vpl.clamp.is_some() {
+                        "vpl-clamped".into()
+                    } else {
+                        method.to_string()
+                    },
                     points,
                     image: out.film.mean,
                 });
@@ -324,7 +349,7 @@ fn write_csv(path: &Path, scene: &str, runs: &[Run]) -> Result<()> {
             writeln!(
                 f,
                 "{scene},{},{:.6},{},{:.6e},{:.6e},{clamped}",
-                r.method, p.seconds, p.spp, p.rmse, p.relmse
+                r.name, p.seconds, p.spp, p.rmse, p.relmse
             )?;
         }
     }
@@ -381,10 +406,10 @@ fn summary(scene: &str, adapter: &str, args: &ConvergeArgs, runs: &[Run]) -> ser
     let mut finals_j = serde_json::Map::new();
     for r in runs {
         let last = r.points.last().unwrap();
-        slopes.insert(r.method.to_string(), json!(slope(&r.points)));
-        times.insert(r.method.to_string(), json!(time_to(&r.points, target)));
+        slopes.insert(r.name.clone(), json!(slope(&r.points)));
+        times.insert(r.name.clone(), json!(time_to(&r.points, target)));
         finals_j.insert(
-            r.method.to_string(),
+            r.name.clone(),
             json!({
                 "seconds": last.seconds, "spp": last.spp, "rmse": last.rmse,
                 "relmse": last.relmse, "clamped_energy": last.clamped,
@@ -439,7 +464,7 @@ fn chart(path: &Path, title: &str, adapter: &str, runs: &[Run]) -> Result<()> {
             .label_style(("sans-serif", 15))
             .draw()?;
         for r in runs {
-            let col = colour(r.method);
+            let col = colour(r);
             let pts: Vec<(f64, f64)> = r
                 .points
                 .iter()
@@ -447,7 +472,7 @@ fn chart(path: &Path, title: &str, adapter: &str, runs: &[Run]) -> Result<()> {
                 .map(|p| (p.seconds, p.relmse))
                 .collect();
             c.draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))?
-                .label(r.method.to_string())
+                .label(r.name.clone())
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 24, y)], col.stroke_width(3))
                 });
@@ -540,7 +565,7 @@ fn side_by_side(
         if r.method == Method::Vpl && p.clamped > 0.0 {
             detail += &format!(", -{:.1}% clamped", 100.0 * p.clamped);
         }
-        (&r.image, r.method.to_string(), detail)
+        (&r.image, r.name.clone(), detail)
     }))
     .collect();
     let cols = panels.len() as u32;

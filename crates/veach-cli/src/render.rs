@@ -40,7 +40,7 @@ pub struct RenderArgs {
     /// Exposure multiplier for PNG output.
     #[arg(long, default_value_t = 1.0)]
     exposure: f32,
-    /// Bidirectional MIS with the balance heuristic (default: power heuristic).
+    /// MIS with the balance heuristic for pt and bpt (default: power heuristic).
     #[arg(long)]
     balance: bool,
     /// With --method bpt: write one EXR per technique (s, t) of path length ≤

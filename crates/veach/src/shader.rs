@@ -44,7 +44,6 @@ pub const KERNELS: &[(&str, &str)] = embed!(
         "camera_generate",
         "queue_setup_extend",
         "extend",
-        "pt_shade",
         "queue_setup_shadow",
         "shadow",
         "accumulate",

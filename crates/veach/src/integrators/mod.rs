@@ -100,7 +100,7 @@ pub struct RenderConfig {
     pub seed: u32,
     /// Paths in flight per submission; `None` picks it from the adapter's limits (at most 2^20).
     pub max_paths_in_flight: Option<u32>,
-    /// Bidirectional MIS with the balance heuristic instead of the power heuristic.
+    /// MIS with the balance heuristic instead of the power heuristic (pt and bpt).
     pub balance_heuristic: bool,
     /// For [`Method::Bpt`]: also record each technique (s, t) of path length ≤ this, MIS
     /// weighted and unweighted, into [`FilmImage::techniques`] (0: off; at most 8).

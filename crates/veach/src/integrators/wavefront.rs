@@ -5,7 +5,9 @@
 //!
 //! ```text
 //! pt:   camera_generate
-//!       repeat max_depth: queue_setup_extend, extend, pt_shade, queue_setup_shadow, shadow
+//!       repeat max_depth: queue_setup_extend, extend, camera_shade (bpt_shade without
+//!                         connections; s = 0 and s = 1),
+//!                         queue_setup_shadow, shadow
 //!       accumulate
 //! lt:   light_generate
 //!       repeat max_depth: queue_setup_extend, extend, light_shade, queue_setup_shadow, splat_shadow
@@ -16,7 +18,7 @@
 //! vpl:  per pass, the light plan over `vpl.count` light subpaths (storing every non-delta
 //!       vertex in one shared set, no camera connections), then per sub-pass:
 //!       camera_generate
-//!       repeat max_depth: queue_setup_extend, extend, bpt_shade (stopping at the first
+//!       repeat max_depth: queue_setup_extend, extend, camera_shade (stopping at the first
 //!                         non-delta vertex), queue_setup_shadow, shadow
 //!       vpl_gather, accumulate
 //! ```
@@ -83,9 +85,10 @@ pub(crate) struct Wavefront {
     light_generate: wgpu::ComputePipeline,
     setup_extend: wgpu::ComputePipeline,
     extend: wgpu::ComputePipeline,
-    pt_shade: wgpu::ComputePipeline,
     light_shade: wgpu::ComputePipeline,
     bpt_shade: wgpu::ComputePipeline,
+    /// `bpt_shade` without the connections to stored light vertices (pt, vpl).
+    camera_shade: wgpu::ComputePipeline,
     setup_shadow: wgpu::ComputePipeline,
     shadow: wgpu::ComputePipeline,
     splat_shadow: wgpu::ComputePipeline,
@@ -169,9 +172,13 @@ impl Wavefront {
             light_generate: k("light_generate", &layouts, &[])?,
             setup_extend: k("queue_setup_extend", &setup_layouts, &[])?,
             extend: k("extend", &layouts, &[])?,
-            pt_shade: k("pt_shade", &layouts, &constants)?,
             light_shade: k("light_shade", &layouts, &constants[..1])?,
             bpt_shade: k("bpt_shade", &layouts, &constants)?,
+            camera_shade: k(
+                "bpt_shade",
+                &layouts,
+                &[constants[0], constants[1], ("CONNECTIONS", 0.0)],
+            )?,
             setup_shadow: k("queue_setup_shadow", &setup_layouts, &[])?,
             shadow: k("shadow", &layouts, &[])?,
             splat_shadow: k("splat_shadow", &layouts, &[])?,
@@ -339,7 +346,15 @@ impl Wavefront {
         let bufs = self.buffers(ctx, film, in_flight, config)?;
         ctx.queue.write_buffer(&bufs.counters, 0, &[0u8; 32]);
         let techniques = match config.method {
-            Method::Pt => 0,
+            Method::Pt => {
+                technique::EMISSION
+                    | technique::NEE
+                    | if config.balance_heuristic {
+                        technique::BALANCE
+                    } else {
+                        0
+                    }
+            }
             Method::Lt => technique::CAMERA | technique::LIGHT_CAMERA | technique::NO_MIS,
             Method::Bpt => {
                 technique::EMISSION
@@ -590,14 +605,14 @@ impl Wavefront {
                 Method::Pt => bounces(
                     &mut enc,
                     &mut stage,
-                    ("pt_shade", &self.pt_shade),
+                    ("camera_shade", &self.camera_shade),
                     ("shadow", &self.shadow),
                 ),
                 Method::Vpl => {
                     bounces(
                         &mut enc,
                         &mut stage,
-                        ("bpt_shade", &self.bpt_shade),
+                        ("camera_shade", &self.camera_shade),
                         ("shadow", &self.shadow),
                     );
                     stage(
