@@ -375,3 +375,52 @@ fn every_unweighted_technique_converges_to_the_path_tracer_per_path_length() {
     }
     assert_eq!(tested, 12);
 }
+
+/// On a room lit only indirectly (the light faces a wall), bidirectional path tracing beats
+/// path tracing at equal cost. Cost is counted in rays traced (extension + shadow), the
+/// machine-independent part of time: pt gets at least as many rays as bpt's 8 spp. The
+/// relative MSE against a bpt reference of 1024 spp (16×16, max depth 6), averaged over 4
+/// seeds, must be lower for bpt.
+#[test]
+fn bidirectional_beats_path_tracing_at_equal_cost_on_an_indirectly_lit_room() {
+    let scene = Scene::from_gltf(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../assets/scenes/indirect-room.gltf"
+    ))
+    .unwrap();
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    let cfg = |method, spp, seed| RenderConfig {
+        method,
+        width: 16,
+        height: 16,
+        spp,
+        max_depth: 6,
+        seed,
+        ..Default::default()
+    };
+    let reference = r.render(&cfg(Method::Bpt, 1024, 4242)).unwrap().film.mean;
+    let rays = |o: &veach::RenderOutput| o.stats.extension_rays + o.stats.shadow_rays;
+    let (mut bpt_err, mut pt_err) = (0.0, 0.0);
+    let (mut bpt_rays, mut pt_rays) = (0, 0);
+    for seed in 0..4 {
+        let b = r.render(&cfg(Method::Bpt, 8, seed)).unwrap();
+        let probe = r.render(&cfg(Method::Pt, 8, 1000 + seed)).unwrap();
+        let spp = (8 * rays(&b)).div_ceil(rays(&probe).max(1)) as u32;
+        let p = r.render(&cfg(Method::Pt, spp.max(8), 2000 + seed)).unwrap();
+        bpt_err += b.film.mean.relmse(&reference).unwrap();
+        pt_err += p.film.mean.relmse(&reference).unwrap();
+        bpt_rays += rays(&b);
+        pt_rays += rays(&p);
+    }
+    eprintln!(
+        "indirect-room at equal rays (bpt {bpt_rays}, pt {pt_rays}): relMSE bpt {:.4}, pt {:.4}, pt/bpt {:.1}",
+        bpt_err / 4.0,
+        pt_err / 4.0,
+        pt_err / bpt_err
+    );
+    assert!(pt_rays >= bpt_rays);
+    assert!(
+        bpt_err < pt_err,
+        "bpt relMSE {bpt_err} not below pt {pt_err} at equal cost"
+    );
+}

@@ -463,3 +463,110 @@ fn a_time_budget_stops_the_render() {
     assert!(out.stats.wall_s < 5.0, "{}", out.stats.wall_s);
     let _ = Pcg::new(0);
 }
+
+/// The image can be written into the caller's buffer and texture on the GPU: both equal the
+/// CPU read-back of the same film (1e-6 relative: the same f32 arithmetic), for a path traced
+/// film and a light-traced (splatted) one; wrong formats, sizes and usages are typed errors.
+#[test]
+fn resolve_into_a_caller_buffer_and_texture_equals_the_read_back() {
+    let scene = Scene::from_gltf(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../assets/scenes/cornell-box.gltf"
+    ))
+    .unwrap();
+    let ctx = gpu();
+    let r = Renderer::new(ctx, &scene).unwrap();
+    let (w, h) = (32u32, 20u32);
+    let close = |a: f32, b: f32| (a - b).abs() <= 1e-6 * b.abs().max(1e-3);
+    for method in [veach::Method::Pt, veach::Method::Lt] {
+        let mut p = r
+            .progressive(&RenderConfig {
+                method,
+                width: w,
+                height: h,
+                ..Default::default()
+            })
+            .unwrap();
+        p.run_pass().unwrap();
+        p.run_pass().unwrap();
+        let cpu = p.read().unwrap().film.mean;
+        let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: None,
+            size: u64::from(w * h) * 16,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        p.resolve_to_buffer(&buffer).unwrap();
+        let gpu_pixels: Vec<[f32; 4]> = ctx.read_buffer(&buffer).unwrap();
+        let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: None,
+            size: wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba32Float,
+            usage: wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        p.resolve_to_texture(&texture).unwrap();
+        let copy = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: None,
+            size: u64::from(w * h) * 16,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        enc.copy_texture_to_buffer(
+            texture.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &copy,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(w * 16),
+                    rows_per_image: Some(h),
+                },
+            },
+            texture.size(),
+        );
+        ctx.queue.submit([enc.finish()]);
+        let tex_pixels: Vec<[f32; 4]> = ctx.read_buffer(&copy).unwrap();
+        assert!(cpu.mean() > 0.01);
+        for i in 0..(w * h) as usize {
+            for c in 0..3 {
+                let want = cpu.pixels[i][c];
+                assert!(close(gpu_pixels[i][c], want), "{method} buffer pixel {i}");
+                assert!(close(tex_pixels[i][c], want), "{method} texture pixel {i}");
+            }
+            assert_eq!(gpu_pixels[i][3], 1.0);
+        }
+        // Typed errors for what cannot work.
+        let small = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: None,
+            size: 64,
+            usage: wgpu::BufferUsages::STORAGE,
+            mapped_at_creation: false,
+        });
+        assert!(matches!(
+            p.resolve_to_buffer(&small),
+            Err(veach::Error::InvalidConfig(_))
+        ));
+        let rgba8 = ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: None,
+            size: texture.size(),
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba8Unorm,
+            usage: wgpu::TextureUsages::STORAGE_BINDING,
+            view_formats: &[],
+        });
+        assert!(matches!(
+            p.resolve_to_texture(&rgba8),
+            Err(veach::Error::InvalidConfig(_))
+        ));
+    }
+}

@@ -416,7 +416,18 @@ fn summary(scene: &str, adapter: &str, args: &ConvergeArgs, runs: &[Run]) -> ser
             }),
         );
     }
+    // The time each method needs to reach the path tracer's final error: how much faster it
+    // is than pt at pt's quality.
+    let mut vs_pt = serde_json::Map::new();
+    if let Some(pt) = runs.iter().find(|r| r.name == "pt") {
+        let e = pt.points.last().unwrap().relmse;
+        for r in runs {
+            vs_pt.insert(r.name.clone(), json!(time_to(&r.points, e)));
+        }
+        vs_pt.insert("target".into(), json!(e));
+    }
     json!({
+        "time_to_pt_final_relmse": vs_pt,
         "scene": scene,
         "adapter": adapter,
         "budget_s": args.budget,

@@ -1,7 +1,7 @@
 //! The film: per-pixel sums, sums of squares and sample counts on the GPU, read back as the
 //! mean image and the variance of each pixel's mean.
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
 use crate::image::Image;
 
@@ -185,5 +185,222 @@ impl Film {
             techniques,
             clamp_loss,
         })
+    }
+}
+
+/// Writes a film's mean image into a caller's `wgpu::Buffer` or `wgpu::Texture` on the GPU
+/// (`shaders/kernels/resolve_*.wgsl`), for display without a CPU round trip.
+pub(crate) struct Resolver {
+    buffer_layout: wgpu::BindGroupLayout,
+    buffer_pipeline: wgpu::ComputePipeline,
+    /// (format, layout, pipeline) per supported storage-texture format.
+    textures: Vec<(
+        wgpu::TextureFormat,
+        wgpu::BindGroupLayout,
+        wgpu::ComputePipeline,
+    )>,
+}
+
+/// `ResolveParams` of shaders/shared/resolve.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct ResolveParams {
+    width: u32,
+    height: u32,
+    passes: u32,
+    pad: u32,
+}
+
+impl Resolver {
+    pub(crate) fn new(ctx: &GpuContext) -> Result<Self> {
+        use crate::gpu::{kernel_pipeline_from, storage_entry, uniform_entry};
+        let layout = |out: wgpu::BindGroupLayoutEntry| {
+            ctx.device
+                .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                    label: Some("resolve"),
+                    entries: &[
+                        uniform_entry(0),
+                        storage_entry(1, true),
+                        storage_entry(2, true),
+                        out,
+                    ],
+                })
+        };
+        let buffer_layout = layout(storage_entry(3, false));
+        let buffer_pipeline =
+            kernel_pipeline_from(ctx, "resolve_buffer", &[&buffer_layout], &[], &[])?;
+        let mut textures = Vec::new();
+        for (format, kernel) in [
+            (
+                wgpu::TextureFormat::Rgba32Float,
+                "resolve_texture_rgba32float",
+            ),
+            (
+                wgpu::TextureFormat::Rgba16Float,
+                "resolve_texture_rgba16float",
+            ),
+        ] {
+            let l = layout(wgpu::BindGroupLayoutEntry {
+                binding: 3,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::StorageTexture {
+                    access: wgpu::StorageTextureAccess::WriteOnly,
+                    format,
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                },
+                count: None,
+            });
+            let p = kernel_pipeline_from(ctx, kernel, &[&l], &[], &[])?;
+            textures.push((format, l, p));
+        }
+        Ok(Resolver {
+            buffer_layout,
+            buffer_pipeline,
+            textures,
+        })
+    }
+
+    fn run(
+        &self,
+        ctx: &GpuContext,
+        film: &Film,
+        layout: &wgpu::BindGroupLayout,
+        pipeline: &wgpu::ComputePipeline,
+        out: wgpu::BindingResource<'_>,
+    ) -> Result<()> {
+        let params = ResolveParams {
+            width: film.width,
+            height: film.height,
+            passes: film.passes,
+            pad: 0,
+        };
+        ctx.scoped(|| {
+            let buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("resolve params"),
+                size: std::mem::size_of::<ResolveParams>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            ctx.queue.write_buffer(&buf, 0, bytemuck::bytes_of(&params));
+            let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("resolve"),
+                layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: buf.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: film.sum.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: film.splat.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: out,
+                    },
+                ],
+            });
+            let mut enc = ctx.device.create_command_encoder(&Default::default());
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("resolve"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(pipeline);
+                pass.set_bind_group(0, &group, &[]);
+                pass.dispatch_workgroups(film.width.div_ceil(8), film.height.div_ceil(8), 1);
+            }
+            ctx.queue.submit([enc.finish()]);
+        })
+    }
+
+    /// Writes `film`'s mean image into `out`: `width × height` vec4<f32> (rgb, a = 1),
+    /// row-major from the top-left. `out` needs `STORAGE` usage and at least that size.
+    pub(crate) fn to_buffer(
+        &self,
+        ctx: &GpuContext,
+        film: &Film,
+        out: &wgpu::Buffer,
+    ) -> Result<()> {
+        let need = u64::from(film.width) * u64::from(film.height) * 16;
+        if !out.usage().contains(wgpu::BufferUsages::STORAGE) {
+            return Err(Error::InvalidConfig(
+                "the output buffer needs wgpu::BufferUsages::STORAGE".into(),
+            ));
+        }
+        if out.size() < need {
+            return Err(Error::InvalidConfig(format!(
+                "the output buffer holds {} bytes; a {}x{} image needs {need} (16 per pixel)",
+                out.size(),
+                film.width,
+                film.height
+            )));
+        }
+        self.run(
+            ctx,
+            film,
+            &self.buffer_layout,
+            &self.buffer_pipeline,
+            out.as_entire_binding(),
+        )
+    }
+
+    /// Writes `film`'s mean image into `texture` (2D, the image's size, `Rgba32Float` or
+    /// `Rgba16Float`, `STORAGE_BINDING` usage; mip level 0, layer 0).
+    pub(crate) fn to_texture(
+        &self,
+        ctx: &GpuContext,
+        film: &Film,
+        texture: &wgpu::Texture,
+    ) -> Result<()> {
+        let (_, layout, pipeline) = self
+            .textures
+            .iter()
+            .find(|(f, _, _)| *f == texture.format())
+            .ok_or_else(|| {
+                Error::InvalidConfig(format!(
+                    "output texture format {:?}: use Rgba32Float or Rgba16Float",
+                    texture.format()
+                ))
+            })?;
+        if !texture
+            .usage()
+            .contains(wgpu::TextureUsages::STORAGE_BINDING)
+        {
+            return Err(Error::InvalidConfig(
+                "the output texture needs wgpu::TextureUsages::STORAGE_BINDING".into(),
+            ));
+        }
+        if texture.dimension() != wgpu::TextureDimension::D2
+            || (texture.width(), texture.height()) != (film.width, film.height)
+        {
+            return Err(Error::InvalidConfig(format!(
+                "the output texture is {}x{} ({:?}); the image is a 2D {}x{}",
+                texture.width(),
+                texture.height(),
+                texture.dimension(),
+                film.width,
+                film.height
+            )));
+        }
+        let view = texture.create_view(&wgpu::TextureViewDescriptor {
+            base_mip_level: 0,
+            mip_level_count: Some(1),
+            base_array_layer: 0,
+            array_layer_count: Some(1),
+            dimension: Some(wgpu::TextureViewDimension::D2),
+            ..Default::default()
+        });
+        self.run(
+            ctx,
+            film,
+            layout,
+            pipeline,
+            wgpu::BindingResource::TextureView(&view),
+        )
     }
 }

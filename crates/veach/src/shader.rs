@@ -28,6 +28,7 @@ pub const MODULES: &[(&str, &str)] = embed!(
         "queue",
         "bpt",
         "connect",
+        "resolve",
         "splat_f32",
         "splat_cas"
     ]
@@ -53,7 +54,10 @@ pub const KERNELS: &[(&str, &str)] = embed!(
         "bpt_shade",
         "splat_shadow",
         "test_mis",
-        "vpl_gather"
+        "vpl_gather",
+        "resolve_buffer",
+        "resolve_texture_rgba32float",
+        "resolve_texture_rgba16float"
     ]
 );
 

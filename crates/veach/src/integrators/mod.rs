@@ -16,7 +16,7 @@
 mod wavefront;
 
 use crate::error::{Error, Result};
-use crate::film::{Film, FilmImage};
+use crate::film::{Film, FilmImage, Resolver};
 use crate::gpu::{GpuContext, SceneBuffers};
 use crate::scene::{Camera, Scene};
 use std::time::{Duration, Instant};
@@ -232,6 +232,7 @@ pub struct Renderer {
     scene: SceneBuffers,
     camera: Camera,
     wavefront: wavefront::Wavefront,
+    resolver: Resolver,
 }
 
 impl Renderer {
@@ -240,11 +241,13 @@ impl Renderer {
     pub fn new(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
         let buffers = SceneBuffers::new(ctx, scene)?;
         let wavefront = wavefront::Wavefront::new(ctx, &buffers)?;
+        let resolver = Resolver::new(ctx)?;
         Ok(Renderer {
             ctx: ctx.clone(),
             scene: buffers,
             camera: scene.camera,
             wavefront,
+            resolver,
         })
     }
 
@@ -379,6 +382,24 @@ impl ProgressiveRender<'_> {
         }
         stats.wall_s = self.start.elapsed().as_secs_f64();
         Ok(RenderOutput { film, stats })
+    }
+
+    /// Writes the image so far into `buffer` on the GPU, without a CPU round trip: `width ×
+    /// height` `vec4<f32>` (linear rgb, a = 1), row-major from the top-left. The buffer needs
+    /// `wgpu::BufferUsages::STORAGE` and 16 bytes per pixel; it must belong to this renderer's
+    /// device (see [`GpuContext::from_device`](crate::GpuContext::from_device)). The work is
+    /// submitted, not waited for: later submissions on the queue see the result.
+    pub fn resolve_to_buffer(&self, buffer: &wgpu::Buffer) -> Result<()> {
+        let r = self.renderer;
+        r.resolver.to_buffer(&r.ctx, &self.film, buffer)
+    }
+
+    /// Writes the image so far (linear rgb, a = 1) into a 2D `Rgba32Float` or `Rgba16Float`
+    /// texture of the image's size with `wgpu::TextureUsages::STORAGE_BINDING`, on the GPU,
+    /// for display. Submitted, not waited for.
+    pub fn resolve_to_texture(&self, texture: &wgpu::Texture) -> Result<()> {
+        let r = self.renderer;
+        r.resolver.to_texture(&r.ctx, &self.film, texture)
     }
 
     /// Ends the render and returns its result.

@@ -1,0 +1,16 @@
+// Writes the film's mean image into a caller's storage buffer: one vec4<f32> (rgb, a = 1) per
+// pixel, row-major from the top-left.
+// Dispatch: one invocation per pixel, workgroups of 8×8 over width × height.
+// Reads: resolve params, film sums, film splats. Writes: resolve_out.
+#import resolve
+
+@group(0) @binding(3) var<storage, read_write> resolve_out: array<vec4<f32>>;
+
+@compute @workgroup_size(8, 8)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if gid.x >= params.width || gid.y >= params.height {
+        return;
+    }
+    let i = gid.y * params.width + gid.x;
+    resolve_out[i] = vec4<f32>(resolved(i), 1.0);
+}

@@ -1,0 +1,15 @@
+// Writes the film's mean image into a caller's rgba32float storage texture (rgb, a = 1).
+// Dispatch: one invocation per pixel, workgroups of 8×8 over width × height.
+// Reads: resolve params, film sums, film splats. Writes: resolve_texture.
+#import resolve
+
+@group(0) @binding(3) var resolve_texture: texture_storage_2d<rgba32float, write>;
+
+@compute @workgroup_size(8, 8)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if gid.x >= params.width || gid.y >= params.height {
+        return;
+    }
+    let i = gid.y * params.width + gid.x;
+    textureStore(resolve_texture, vec2<u32>(gid.xy), vec4<f32>(resolved(i), 1.0));
+}

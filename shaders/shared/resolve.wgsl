@@ -1,0 +1,26 @@
+// Film resolve (its own bind group 0): the mean image — per-pixel sums over their sample
+// count plus the splats over the passes, as Film::read computes it on the CPU — for output
+// into a caller's buffer or texture without a CPU round trip.
+
+struct ResolveParams {
+    width: u32,
+    height: u32,
+    passes: u32,
+    pad: u32,
+}
+
+@group(0) @binding(0) var<uniform> params: ResolveParams;
+// Per pixel: rgb sums, w = sample count.
+@group(0) @binding(1) var<storage, read> resolve_sum: array<vec4<f32>>;
+// Per pixel: rgb splat sums (three f32 per pixel).
+@group(0) @binding(2) var<storage, read> resolve_splat: array<f32>;
+
+// The mean of pixel i (rgb).
+fn resolved(i: u32) -> vec3<f32> {
+    let s = resolve_sum[i];
+    var v = vec3<f32>(resolve_splat[3u * i], resolve_splat[3u * i + 1u], resolve_splat[3u * i + 2u]) / f32(max(params.passes, 1u));
+    if s.w > 0.0 {
+        v += s.xyz / s.w;
+    }
+    return v;
+}
