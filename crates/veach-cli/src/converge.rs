@@ -26,7 +26,7 @@ pub struct ConvergeArgs {
     /// untimed warm-up pass, not the read-backs that measure the error).
     #[arg(long, default_value_t = 10.0)]
     budget: f64,
-    /// Output directory: convergence.csv, convergence.png, <method>.exr, equal-time.png,
+    /// Output directory: convergence.csv, convergence.png, `<method>.exr`, equal-time.png,
     /// summary.json (and reference.exr when it is rendered here).
     #[arg(long, default_value = "converge")]
     out: PathBuf,

@@ -84,7 +84,7 @@ pub struct BvhStats {
     /// Depth of the deepest leaf (the root is depth 0).
     pub depth: usize,
     /// SAH cost relative to the root's surface area, with a triangle test costing 1 and a node
-    /// visit [`TRAVERSAL_COST`].
+    /// visit `TRAVERSAL_COST`.
     pub sah_cost: f32,
     /// Wall-clock build time in seconds (including flattening).
     pub build_seconds: f64,
