@@ -19,6 +19,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         v = vec3<f32>(0.0);
     }
     let pixel = st.info.x;
+    // A finite sample that would overflow the pixel's sums is discarded the same way.
+    let sum = film_sum[pixel].xyz + v;
+    let sq = film_sq[pixel].xyz + v * v;
+    if is_non_finite(sum.x + sum.y + sum.z) || is_non_finite(sq.x + sq.y + sq.z) {
+        atomicAdd(&counters[COUNT_NAN], 1u);
+        v = vec3<f32>(0.0);
+    }
     film_sum[pixel] += vec4<f32>(v, 1.0);
     film_sq[pixel] += vec4<f32>(v * v, 0.0);
 }

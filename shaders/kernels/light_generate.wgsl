@@ -71,7 +71,11 @@ fn connect_light_to_camera(li: u32, e: EmissionSample) {
     let contrib = le * (image_to_surface / (e.direct_pdf_a * f32(frame.light_paths)));
     let o = offset_ray_origin(e.origin, select(-e.n, e.n, dot(e.n, wc) > 0.0));
     atomicAdd(&counters[COUNT_SHADOW_RAYS], 1u);
-    if !trace_any(Ray(vec4<f32>(o, 0.0), vec4<f32>(camera_position() - o, 1.0))) && !is_non_finite(contrib.x + contrib.y + contrib.z) {
+    if is_non_finite(contrib.x) || is_non_finite(contrib.y) || is_non_finite(contrib.z) {
+        atomicAdd(&counters[COUNT_NAN], 1u);
+        return;
+    }
+    if !trace_any(Ray(vec4<f32>(o, 0.0), vec4<f32>(camera_position() - o, 1.0))) {
         splat_add(u32(raster.y) * frame.width + u32(raster.x), contrib);
     }
 }

@@ -2,12 +2,14 @@
 // its contribution to the splat film at its pixel (several per path and bounce, and light
 // tracing's anywhere on the image, hence atomics).
 // Dispatch: indirect, one invocation per entry of shadow_queue (counters[COUNT_SHADOW]).
+// Contributions with a NaN/Inf component are discarded (counted in counters[COUNT_NAN]).
 // Reads: scene, shadow_queue (contribution.w = pixel, u32 bits), shadow_extra.
-// Writes: film_splat, film_techniques (per-technique images, when on).
+// Writes: film_splat, film_techniques (per-technique images, when on), counters[COUNT_NAN].
 #import path
 #import intersect
 #import splat
 #import bpt
+#import math
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
@@ -16,6 +18,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         return;
     }
     let s = shadow_queue[q];
+    let c = s.contribution.xyz;
+    if is_non_finite(c.x) || is_non_finite(c.y) || is_non_finite(c.z) {
+        // Screened by bit pattern and counted; never splatted.
+        atomicAdd(&counters[COUNT_NAN], 1u);
+        return;
+    }
     if !trace_any(s.ray) {
         let pixel = bitcast<u32>(s.contribution.w);
         splat_add(pixel, s.contribution.xyz);

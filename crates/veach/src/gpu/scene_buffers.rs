@@ -52,6 +52,7 @@ impl SceneBuffers {
 
     /// Builds the BVH of `scene` and uploads everything.
     pub fn new(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
+        validate_shading_inputs(scene)?;
         let bvh = Bvh::build(&scene.positions, &scene.triangles);
         log::info!(
             "BVH: {} triangles, {} nodes, depth {}, SAH cost {:.1}, built in {:.3} s",
@@ -280,4 +281,87 @@ impl LightTable {
             total_power: total,
         }
     }
+}
+
+/// Materials and punctual lights (a scene built in code is not checked by the importer): every
+/// number finite, colours and emission non-negative, so that no NaN starts on the GPU.
+fn validate_shading_inputs(scene: &Scene) -> Result<()> {
+    use crate::error::Error;
+    use crate::scene::PunctualLight;
+    let finite3 = |v: glam::Vec3| v.is_finite();
+    for (i, m) in scene.materials.iter().enumerate() {
+        let what = || {
+            format!(
+                "material {i}{}",
+                m.name
+                    .as_ref()
+                    .map(|n| format!(" {n:?}"))
+                    .unwrap_or_default()
+            )
+        };
+        let scalars = [
+            m.metallic,
+            m.roughness,
+            m.emissive_strength,
+            m.ior,
+            m.specular_factor,
+            m.transmission,
+        ];
+        if !scalars.iter().all(|x| x.is_finite())
+            || !finite3(m.base_color)
+            || !finite3(m.emissive_factor)
+            || !finite3(m.specular_color)
+        {
+            return Err(Error::invalid(what(), "a parameter is NaN or infinite"));
+        }
+        if m.base_color.min_element() < 0.0
+            || m.emission().min_element() < 0.0
+            || m.specular_color.min_element() < 0.0
+            || !m.emission().is_finite()
+        {
+            return Err(Error::invalid(
+                what(),
+                "colours and emitted radiance must be finite and non-negative",
+            ));
+        }
+    }
+    for (i, l) in scene.lights.iter().enumerate() {
+        let ok = match *l {
+            PunctualLight::Point {
+                position,
+                intensity,
+            } => finite3(position) && finite3(intensity) && intensity.min_element() >= 0.0,
+            PunctualLight::Spot {
+                position,
+                direction,
+                intensity,
+                inner_cone,
+                outer_cone,
+            } => {
+                finite3(position)
+                    && finite3(direction)
+                    && direction.length_squared() > 0.0
+                    && finite3(intensity)
+                    && intensity.min_element() >= 0.0
+                    && inner_cone.is_finite()
+                    && outer_cone.is_finite()
+            }
+            PunctualLight::Directional {
+                direction,
+                irradiance,
+            } => {
+                finite3(direction)
+                    && direction.length_squared() > 0.0
+                    && finite3(irradiance)
+                    && irradiance.min_element() >= 0.0
+            }
+        };
+        if !ok {
+            return Err(Error::invalid(
+                format!("punctual light {i}"),
+                "position, direction and intensity must be finite (intensity non-negative, direction non-zero)",
+            ));
+        }
+    }
+    Ok(())
 }

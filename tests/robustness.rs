@@ -1,0 +1,285 @@
+//! Robustness on lavapipe: GPU limits respected with typed errors, device loss returned as an
+//! error with the renderer rebuildable afterwards, cancellation from another thread, and a
+//! scene built to provoke NaN/Inf that never reaches the film.
+
+use glam::Vec3;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+use veach::scene::procedural::{quad, sphere_field, uv_sphere};
+use veach::{
+    Camera, Error, GpuContext, Material, Method, PunctualLight, RenderConfig, Renderer, Scene,
+};
+use veach_tests::gpu;
+
+fn lit_sphere_field(triangles: usize) -> Scene {
+    let mut scene = Scene::new();
+    let m = scene.add_material(Material::diffuse(Vec3::splat(0.5)));
+    let (p, t) = sphere_field(triangles);
+    scene.add_mesh(&p, &[], &t, m).unwrap();
+    scene.add_light(PunctualLight::Point {
+        position: Vec3::new(0.0, 5.0, 5.0),
+        intensity: Vec3::splat(10.0),
+    });
+    scene
+}
+
+/// A scene whose triangle buffer exceeds the storage-binding limit fails up front with an
+/// error naming the limit and both sizes; so does a film too large for it. (The adapter's
+/// limit is lowered to 1 MiB in a copy of the context, so a 30k-triangle scene exceeds it
+/// without allocating hundreds of MiB in CI.)
+#[test]
+fn buffers_beyond_the_binding_limit_fail_up_front_naming_the_limit() {
+    let mut ctx = gpu().clone();
+    ctx.limits.max_storage_buffer_binding_size = 1 << 20;
+    let scene = lit_sphere_field(30_000);
+    match Renderer::new(&ctx, &scene) {
+        Err(e @ Error::LimitExceeded { .. }) => {
+            let msg = e.to_string();
+            assert!(msg.contains("max_storage_buffer_binding_size"), "{msg}");
+            assert!(msg.contains("1048576"), "{msg}");
+        }
+        Err(e) => panic!("expected LimitExceeded, got {e}"),
+        Ok(_) => panic!("a 1.4 MB triangle buffer passed a 1 MiB binding limit"),
+    }
+    // A scene that fits, and an image whose film does not.
+    let small = lit_sphere_field(2_000);
+    let r = Renderer::new(&ctx, &small).unwrap();
+    let err = r
+        .render(&RenderConfig {
+            width: 512,
+            height: 512,
+            spp: 1,
+            ..Default::default()
+        })
+        .err()
+        .expect("a 4 MiB film passed a 1 MiB binding limit");
+    assert!(matches!(err, Error::LimitExceeded { .. }), "{err}");
+    // Paths in flight are bounded by the limit too: a fitting image renders in several
+    // submissions.
+    let out = r
+        .render(&RenderConfig {
+            width: 200,
+            height: 200,
+            spp: 1,
+            method: Method::Bpt,
+            ..Default::default()
+        })
+        .unwrap();
+    assert_eq!(out.film.mean.non_finite_pixels(), 0);
+    assert!(out.film.mean.mean() > 0.0);
+}
+
+/// Device loss (`Device::destroy`) comes back from the render call as a `veach::Error`, not a
+/// panic, and a new context and renderer work afterwards.
+#[test]
+fn device_loss_is_an_error_and_the_renderer_can_be_rebuilt() {
+    let scene = lit_sphere_field(2_000);
+    let cfg = RenderConfig {
+        width: 32,
+        height: 32,
+        spp: 2,
+        ..Default::default()
+    };
+    let ctx = GpuContext::new().unwrap();
+    let r = Renderer::new(&ctx, &scene).unwrap();
+    r.render(&cfg).unwrap();
+    ctx.device.destroy();
+    let err = r
+        .render(&cfg)
+        .err()
+        .expect("rendering on a destroyed device");
+    assert!(
+        matches!(err, Error::DeviceLost(_) | Error::Gpu(_)),
+        "device loss gave {err:?}"
+    );
+    drop(r);
+    let ctx = GpuContext::new().unwrap();
+    let r = Renderer::new(&ctx, &scene).unwrap();
+    assert!(r.render(&cfg).unwrap().film.mean.mean() > 0.0);
+}
+
+/// A render can be cancelled from another thread: the progress callback sees the flag between
+/// passes and the render returns promptly with what it has.
+#[test]
+fn a_render_is_cancelled_from_another_thread() {
+    let scene = lit_sphere_field(2_000);
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let setter = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(300));
+            stop.store(true, Ordering::Relaxed);
+        })
+    };
+    let start = Instant::now();
+    let out = r
+        .render_with_progress(
+            &RenderConfig {
+                width: 64,
+                height: 64,
+                spp: 1_000_000,
+                ..Default::default()
+            },
+            &mut |_| !stop.load(Ordering::Relaxed),
+        )
+        .unwrap();
+    setter.join().unwrap();
+    let took = start.elapsed();
+    assert!(out.stats.cancelled);
+    assert!(out.film.samples >= 1 && out.film.samples < 1_000_000);
+    assert!(out.film.mean.mean() > 0.0);
+    // One pass of 64×64 takes milliseconds; "promptly" leaves a wide margin for CI.
+    assert!(took < Duration::from_secs(20), "cancelling took {took:?}");
+}
+
+/// A scene built to provoke NaN and Inf: a zero-roughness (delta) metal and a zero-roughness
+/// glass seen at grazing angles, shading normals opposite to the geometric ones and of zero
+/// length, a needle triangle, a light touching the floor (d → 0 connections) and a point light
+/// on a surface. No method lets a NaN/Inf reach the film; screened samples are counted.
+#[test]
+fn a_scene_built_to_provoke_nan_never_puts_one_on_the_film() {
+    let mut scene = Scene::new();
+    let floor = scene.add_material(Material::diffuse(Vec3::splat(0.6)));
+    let mirror = scene.add_material(Material {
+        metallic: 1.0,
+        roughness: 0.0,
+        ..Default::default()
+    });
+    let glass = scene.add_material(Material {
+        metallic: 0.0,
+        roughness: 0.0,
+        transmission: 1.0,
+        volume: true,
+        ..Default::default()
+    });
+    let glossy = scene.add_material(Material {
+        metallic: 0.0,
+        roughness: 0.02,
+        specular_factor: 1.0,
+        ..Material::diffuse(Vec3::splat(0.3))
+    });
+    let lamp = scene.add_material(Material::emissive(Vec3::ZERO, Vec3::splat(50.0)));
+    let (p, t) = quad(Vec3::ZERO, Vec3::X * 4.0, -Vec3::Z * 4.0);
+    // Shading normals pointing into the floor.
+    scene.add_mesh(&p, &[-Vec3::Y; 4], &t, floor).unwrap();
+    let (p, t) = quad(Vec3::new(0.0, 0.001, -1.0), Vec3::X, -Vec3::Z * 0.5);
+    // Zero-length shading normals on a glossy plate just above the floor.
+    scene.add_mesh(&p, &[Vec3::ZERO; 4], &t, glossy).unwrap();
+    let (p, n, t) = uv_sphere(Vec3::new(-1.0, 0.5, 0.0), 0.5, 12, 24);
+    scene.add_mesh(&p, &n, &t, mirror).unwrap();
+    let (p, n, t) = uv_sphere(Vec3::new(1.0, 0.5, 0.0), 0.5, 12, 24);
+    scene.add_mesh(&p, &n, &t, glass).unwrap();
+    // A needle triangle.
+    scene
+        .add_mesh(
+            &[
+                Vec3::new(0.0, 0.2, 1.0),
+                Vec3::new(2.0, 0.2, 1.0),
+                Vec3::new(2.0, 0.2 + 1e-6, 1.0),
+            ],
+            &[],
+            &[[0, 1, 2]],
+            glossy,
+        )
+        .unwrap();
+    // An area light standing on the floor, and a point light on the floor.
+    let (p, t) = quad(Vec3::new(0.0, 0.3, -2.0), Vec3::X * 0.5, Vec3::Y * 0.3);
+    scene.add_mesh(&p, &[], &t, lamp).unwrap();
+    scene.add_light(PunctualLight::Point {
+        position: Vec3::new(0.5, 0.0, 0.5),
+        intensity: Vec3::splat(5.0),
+    });
+    // The camera looks along the floor at a grazing angle.
+    scene.camera = Camera::look_at(
+        Vec3::new(0.0, 0.05, 3.5),
+        Vec3::new(0.0, 0.3, 0.0),
+        Vec3::Y,
+        0.9,
+    );
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    for method in [Method::Pt, Method::Lt, Method::Bpt, Method::Vpl] {
+        let out = r
+            .render(&RenderConfig {
+                method,
+                width: 32,
+                height: 32,
+                spp: 16,
+                max_depth: 8,
+                vpl: veach::VplOptions {
+                    count: 64,
+                    clamp: None,
+                },
+                ..Default::default()
+            })
+            .unwrap();
+        eprintln!(
+            "{method}: {} NaN/Inf samples screened, image mean {:.4}",
+            out.stats.nan_samples_discarded,
+            out.film.mean.mean()
+        );
+        assert_eq!(out.film.mean.non_finite_pixels(), 0, "{method}");
+        assert_eq!(out.film.variance.non_finite_pixels(), 0, "{method}");
+        assert!(out.film.mean.mean() > 0.0, "{method}");
+    }
+}
+
+/// Finite inputs can still overflow f32 on the GPU: a very bright lamp seen in a near-mirror
+/// makes some contributions infinite. They are screened (counted in `nan_samples_discarded`) for the
+/// path-radiance film (pt, vpl) and for splats (lt, bpt) alike, and the film stays finite. A
+/// NaN or negative material is rejected up front.
+#[test]
+fn overflowing_contributions_are_screened_and_counted_and_nan_materials_rejected() {
+    let mut scene = Scene::new();
+    // A near-mirror metal floor: its GGX lobe peaks at D = 1 / (π α²) ≈ 3e7, so light sampling
+    // of a lamp of radiance 1e34 near the mirror direction gives f · Le ≈ 3e41: Inf in f32.
+    let floor = scene.add_material(Material {
+        metallic: 1.0,
+        roughness: 0.01,
+        ..Default::default()
+    });
+    let lamp = scene.add_material(Material::emissive(Vec3::ZERO, Vec3::splat(1e34)));
+    let (p, t) = quad(Vec3::ZERO, Vec3::X * 2.0, -Vec3::Z * 2.0);
+    scene.add_mesh(&p, &[], &t, floor).unwrap();
+    let (p, t) = quad(Vec3::new(0.0, 1.0, 0.0), Vec3::X * 0.3, Vec3::Z * 0.3);
+    scene.add_mesh(&p, &[], &t, lamp).unwrap();
+    scene.camera = Camera::look_at(Vec3::new(0.0, 1.5, 3.0), Vec3::ZERO, Vec3::Y, 0.8);
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    for method in [Method::Pt, Method::Lt, Method::Bpt, Method::Vpl] {
+        let out = r
+            .render(&RenderConfig {
+                method,
+                width: 16,
+                height: 16,
+                spp: 4,
+                max_depth: 4,
+                vpl: veach::VplOptions {
+                    count: 16,
+                    clamp: None,
+                },
+                ..Default::default()
+            })
+            .unwrap();
+        eprintln!("{method}: {} screened", out.stats.nan_samples_discarded);
+        assert_eq!(out.film.mean.non_finite_pixels(), 0, "{method}");
+        // Light sampling overflows at the mirror direction (pt, vpl: the path's radiance;
+        // bpt: splats); light tracing's connections to the camera rarely land on the lobe's
+        // peak, so it is only required to stay finite.
+        if method != Method::Lt {
+            assert!(
+                out.stats.nan_samples_discarded > 0,
+                "{method}: nothing screened"
+            );
+        }
+    }
+    let mut bad = Scene::new();
+    let m = bad.add_material(Material::diffuse(Vec3::new(f32::NAN, 0.5, 0.5)));
+    let (p, t) = quad(Vec3::ZERO, Vec3::X, Vec3::Z);
+    bad.add_mesh(&p, &[], &t, m).unwrap();
+    match Renderer::new(gpu(), &bad) {
+        Err(e @ Error::InvalidScene { .. }) => assert!(e.to_string().contains("material 0"), "{e}"),
+        Err(e) => panic!("expected InvalidScene, got {e}"),
+        Ok(_) => panic!("a NaN material was accepted"),
+    }
+}
