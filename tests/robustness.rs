@@ -52,8 +52,7 @@ fn buffers_beyond_the_binding_limit_fail_up_front_naming_the_limit() {
             spp: 1,
             ..Default::default()
         })
-        .err()
-        .expect("a 4 MiB film passed a 1 MiB binding limit");
+        .expect_err("a 4 MiB film passed a 1 MiB binding limit");
     assert!(matches!(err, Error::LimitExceeded { .. }), "{err}");
     // Paths in flight are bounded by the limit too: a fitting image renders in several
     // submissions.
