@@ -84,10 +84,7 @@ fn device_loss_is_an_error_and_the_renderer_can_be_rebuilt() {
     let r = Renderer::new(&ctx, &scene).unwrap();
     r.render(&cfg).unwrap();
     ctx.device.destroy();
-    let err = r
-        .render(&cfg)
-        .err()
-        .expect("rendering on a destroyed device");
+    let err = r.render(&cfg).expect_err("rendering on a destroyed device");
     assert!(
         matches!(err, Error::DeviceLost(_) | Error::Gpu(_)),
         "device loss gave {err:?}"
