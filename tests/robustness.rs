@@ -24,23 +24,42 @@ fn lit_sphere_field(triangles: usize) -> Scene {
     scene
 }
 
-/// A scene whose triangle buffer exceeds the storage-binding limit fails up front with an
-/// error naming the limit and both sizes; so does a film too large for it. (The adapter's
-/// limit is lowered to 1 MiB in a copy of the context, so a 30k-triangle scene exceeds it
-/// without allocating hundreds of MiB in CI.)
+/// Scenes beyond one storage binding: triangles that exceed `max_storage_buffer_binding_size`
+/// are split across two bindings and render exactly as with one; beyond what two bindings
+/// hold, the scene fails up front with an error naming the limit and both sizes; so does a
+/// film too large for it. (The adapter's limit is lowered to 1 MiB in a copy of the context,
+/// so generated scenes of 30k and 60k triangles exceed it without allocating hundreds of MiB
+/// in CI.)
 #[test]
-fn buffers_beyond_the_binding_limit_fail_up_front_naming_the_limit() {
+fn buffers_beyond_the_binding_limit_split_or_fail_up_front_naming_the_limit() {
     let mut ctx = gpu().clone();
     ctx.limits.max_storage_buffer_binding_size = 1 << 20;
+    // 30k triangles: 1.4 MB of leaf triangles, split into two bindings.
     let scene = lit_sphere_field(30_000);
-    match Renderer::new(&ctx, &scene) {
+    let cfg = RenderConfig {
+        width: 48,
+        height: 48,
+        spp: 2,
+        method: Method::Bpt,
+        ..Default::default()
+    };
+    let split = Renderer::new(&ctx, &scene).unwrap();
+    assert!(split.scene_buffers().triangles_hi.size() > 256);
+    let one = Renderer::new(gpu(), &scene).unwrap();
+    assert!(one.scene_buffers().triangles_hi.size() <= 256);
+    let a = split.render(&cfg).unwrap().film.mean;
+    let b = one.render(&cfg).unwrap().film.mean;
+    assert!(a.mean() > 0.0);
+    assert_eq!(a.pixels, b.pixels, "the split scene renders differently");
+    // 60k triangles: 2.9 MB, more than two 1 MiB bindings.
+    match Renderer::new(&ctx, &lit_sphere_field(60_000)) {
         Err(e @ Error::LimitExceeded { .. }) => {
             let msg = e.to_string();
             assert!(msg.contains("max_storage_buffer_binding_size"), "{msg}");
             assert!(msg.contains("1048576"), "{msg}");
         }
         Err(e) => panic!("expected LimitExceeded, got {e}"),
-        Ok(_) => panic!("a 1.4 MB triangle buffer passed a 1 MiB binding limit"),
+        Ok(_) => panic!("2.9 MB of triangles passed two 1 MiB bindings"),
     }
     // A scene that fits, and an image whose film does not.
     let small = lit_sphere_field(2_000);

@@ -114,7 +114,7 @@ fn safe_inverse(d: vec3<f32>) -> vec3<f32> {
 // Intersects the `count` triangles of a leaf starting at `first`, keeping the closest in `best`.
 fn intersect_leaf_closest(first: u32, count: u32, o: vec3<f32>, sh: RayShear, tmin: f32, best: ptr<function, Hit>) {
     for (var i = first; i < first + count; i++) {
-        let tri = bvh_triangles[i];
+        let tri = bvh_triangle(i);
         let r = intersect_triangle(tri, o, sh, tmin, (*best).t);
         if r.w > 0.0 {
             *best = Hit(r.x, bitcast<u32>(tri.v0.w), r.y, r.z);
@@ -124,7 +124,7 @@ fn intersect_leaf_closest(first: u32, count: u32, o: vec3<f32>, sh: RayShear, tm
 
 fn intersect_leaf_any(first: u32, count: u32, o: vec3<f32>, sh: RayShear, tmin: f32, tmax: f32) -> bool {
     for (var i = first; i < first + count; i++) {
-        if intersect_triangle(bvh_triangles[i], o, sh, tmin, tmax).w > 0.0 {
+        if intersect_triangle(bvh_triangle(i), o, sh, tmin, tmax).w > 0.0 {
             return true;
         }
     }

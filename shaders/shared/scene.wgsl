@@ -38,6 +38,26 @@ const NO_HIT: u32 = 0xffffffffu;
 
 @group(0) @binding(0) var<storage, read> bvh_nodes: array<BvhNode>;
 @group(0) @binding(1) var<storage, read> bvh_triangles: array<Triangle>;
+// Triangles past the first binding when the scene's triangles exceed one storage binding
+// (max_storage_buffer_binding_size): the first binding then holds exactly
+// arrayLength(&bvh_triangles) of them, and triangle i ≥ that is bvh_triangles_hi[i − it].
+@group(0) @binding(9) var<storage, read> bvh_triangles_hi: array<Triangle>;
+
+// True (a pipeline constant set from the scene) when the triangles span both bindings; false
+// compiles the second binding's branch out of the traversal loops.
+override SPLIT_TRIANGLES: bool = false;
+
+// Triangle i in BVH leaf order, from whichever binding holds it.
+fn bvh_triangle(i: u32) -> Triangle {
+    if !SPLIT_TRIANGLES {
+        return bvh_triangles[i];
+    }
+    let n = arrayLength(&bvh_triangles);
+    if i < n {
+        return bvh_triangles[i];
+    }
+    return bvh_triangles_hi[i - n];
+}
 // Original-order geometry for shading: per triangle (i0, i1, i2, material), per vertex
 // position (w unused) and shading normal (w unused).
 @group(0) @binding(2) var<storage, read> scene_indices: array<vec4<u32>>;

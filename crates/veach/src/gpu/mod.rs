@@ -72,16 +72,8 @@ pub(crate) fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
 }
 
 /// Builds the compute pipeline of kernel `name` (entry point `main`) with explicit bind group
-/// layouts, validating the assembled WGSL with naga first.
-pub(crate) fn kernel_pipeline(
-    ctx: &GpuContext,
-    name: &str,
-    layouts: &[&wgpu::BindGroupLayout],
-) -> Result<wgpu::ComputePipeline> {
-    kernel_pipeline_with(ctx, name, layouts, &[])
-}
-
-/// [`kernel_pipeline`] with values for the kernel's pipeline-overridable constants.
+/// layouts and values for its pipeline-overridable constants, validating the assembled WGSL
+/// with naga first.
 pub(crate) fn kernel_pipeline_with(
     ctx: &GpuContext,
     name: &str,

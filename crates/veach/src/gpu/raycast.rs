@@ -3,7 +3,7 @@
 
 use super::layout::{GpuCastParams, GpuHit, GpuRay};
 use super::{
-    GpuContext, SceneBuffers, grid_2d, kernel_pipeline, storage_buffer, storage_entry,
+    GpuContext, SceneBuffers, grid_2d, kernel_pipeline_with, storage_buffer, storage_entry,
     uniform_entry,
 };
 use crate::error::{Error, Result};
@@ -27,9 +27,8 @@ pub enum CastKind {
 pub struct RayCaster {
     ctx: GpuContext,
     layout: wgpu::BindGroupLayout,
-    closest: wgpu::ComputePipeline,
-    any: wgpu::ComputePipeline,
-    spawn: wgpu::ComputePipeline,
+    /// (closest, any, spawn) for scenes whose triangles fit one binding, then for split ones.
+    pipelines: [[wgpu::ComputePipeline; 3]; 2],
 }
 
 /// Rays uploaded once, with their output buffer, ready to be cast repeatedly.
@@ -55,10 +54,16 @@ impl RayCaster {
                 ],
             });
         let layouts = [&scene_layout, &layout];
+        let make = |split: f64| -> Result<[wgpu::ComputePipeline; 3]> {
+            let c = [("SPLIT_TRIANGLES", split)];
+            Ok([
+                kernel_pipeline_with(ctx, "cast_closest", &layouts, &c)?,
+                kernel_pipeline_with(ctx, "cast_any", &layouts, &c)?,
+                kernel_pipeline_with(ctx, "test_spawn", &layouts, &c)?,
+            ])
+        };
         Ok(RayCaster {
-            closest: kernel_pipeline(ctx, "cast_closest", &layouts)?,
-            any: kernel_pipeline(ctx, "cast_any", &layouts)?,
-            spawn: kernel_pipeline(ctx, "test_spawn", &layouts)?,
+            pipelines: [make(0.0)?, make(1.0)?],
             layout,
             ctx: ctx.clone(),
         })
@@ -138,9 +143,9 @@ impl RayCaster {
     /// submission in seconds.
     pub fn run(&self, scene: &SceneBuffers, batch: &RayBatch, repeats: u32) -> Result<f64> {
         let pipeline = match batch.kind {
-            CastKind::Closest => &self.closest,
-            CastKind::Any => &self.any,
-            CastKind::Spawn => &self.spawn,
+            CastKind::Closest => &self.pipelines[usize::from(scene.triangles_split)][0],
+            CastKind::Any => &self.pipelines[usize::from(scene.triangles_split)][1],
+            CastKind::Spawn => &self.pipelines[usize::from(scene.triangles_split)][2],
         };
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         {

@@ -8,14 +8,20 @@ use crate::scene::PunctualLight;
 use crate::scene::Scene;
 
 /// GPU buffers of a scene's geometry and BVH, and the bind group (group 0) over them:
-/// binding 0 BVH nodes, 1 leaf-ordered triangles, 2 per-triangle (i0, i1, i2, material),
+/// binding 0 BVH nodes, 1 leaf-ordered triangles (9: those past the first binding), 2
+/// per-triangle (i0, i1, i2, material),
 /// 3 vertex positions, 4 vertex normals, 5 materials, 6 lights, 7 the lights' pick CDF,
 /// 8 per-triangle light index.
 pub struct SceneBuffers {
     /// BVH nodes.
     pub nodes: wgpu::Buffer,
-    /// Leaf-ordered triangles.
+    /// Leaf-ordered triangles (the first binding's share).
     pub triangles: wgpu::Buffer,
+    /// Leaf-ordered triangles past the first binding (a dummy when they fit in one).
+    pub triangles_hi: wgpu::Buffer,
+    /// Whether the triangles span both bindings (the `SPLIT_TRIANGLES` pipeline constant of
+    /// every kernel that traces rays in this scene).
+    pub triangles_split: bool,
     /// Per-triangle indices and material.
     pub indices: wgpu::Buffer,
     /// Vertex positions (vec4).
@@ -46,7 +52,7 @@ impl SceneBuffers {
         ctx.device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("scene"),
-                entries: &(0..9).map(|b| storage_entry(b, true)).collect::<Vec<_>>(),
+                entries: &(0..10).map(|b| storage_entry(b, true)).collect::<Vec<_>>(),
             })
     }
 
@@ -80,7 +86,26 @@ impl SceneBuffers {
             .collect();
         let normals: Vec<[f32; 4]> = scene.normals.iter().map(|n| [n.x, n.y, n.z, 0.0]).collect();
         let nodes = storage_buffer(ctx, "BVH nodes", &bvh.nodes)?;
-        let triangles = storage_buffer(ctx, "BVH triangles", &bvh.triangles)?;
+        // Triangles beyond one storage binding go on in a second one (binding 9); the first
+        // then holds a multiple of 16 triangles (768 bytes), so that it has no padding and
+        // its arrayLength is the split point (shaders/shared/scene.wgsl).
+        let tri_size = std::mem::size_of::<crate::gpu::layout::GpuTriangle>() as u64;
+        let per_binding = (ctx.limits.max_storage_buffer_binding_size / (16 * tri_size)) * 16;
+        let split = if (bvh.triangles.len() as u64) <= per_binding {
+            bvh.triangles.len()
+        } else {
+            per_binding as usize
+        };
+        let (lo, hi) = bvh.triangles.split_at(split);
+        if !hi.is_empty() {
+            log::info!(
+                "BVH triangles: {} in the first binding, {} in the second",
+                lo.len(),
+                hi.len()
+            );
+        }
+        let triangles = storage_buffer(ctx, "BVH triangles", lo)?;
+        let triangles_hi = storage_buffer(ctx, "BVH triangles past the first binding", hi)?;
         let indices_buf = storage_buffer(ctx, "triangle indices", &indices)?;
         let positions_buf = storage_buffer(ctx, "vertex positions", &positions)?;
         let normals_buf = storage_buffer(ctx, "vertex normals", &normals)?;
@@ -101,6 +126,7 @@ impl SceneBuffers {
             &lights,
             &light_cdf,
             &triangle_lights,
+            &triangles_hi,
         ];
         let bytes = all.iter().map(|b| b.size()).sum();
         let layout = Self::bind_group_layout(ctx);
@@ -121,6 +147,8 @@ impl SceneBuffers {
         Ok(SceneBuffers {
             nodes,
             triangles,
+            triangles_hi,
+            triangles_split: split < bvh.triangles.len(),
             indices: indices_buf,
             positions: positions_buf,
             normals: normals_buf,

@@ -164,8 +164,14 @@ impl Wavefront {
         };
         log::info!("splat film: {splat}");
         let aliases = [("splat", splat)];
+        let split = (
+            "SPLIT_TRIANGLES",
+            if scene.triangles_split { 1.0 } else { 0.0 },
+        );
         let k = |name: &str, layouts: &[&wgpu::BindGroupLayout], constants: &[(&str, f64)]| {
-            kernel_pipeline_from(ctx, name, layouts, constants, &aliases)
+            let mut all = constants.to_vec();
+            all.push(split);
+            kernel_pipeline_from(ctx, name, layouts, &all, &aliases)
         };
         Ok(Wavefront {
             camera_generate: k("camera_generate", &layouts, &[])?,
