@@ -324,6 +324,16 @@ pub fn run_test_kernel<P: bytemuck::Pod, T: bytemuck::Pod>(
 
 // ---- Statistical comparison of renders ----
 
+/// Rec. 709 luminance of an rgb value.
+pub fn luminance(p: &[f64; 3]) -> f64 {
+    0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]
+}
+
+/// The variance of [`luminance`] of independent channels with variances `v`.
+pub fn luminance_variance(v: &[f64; 3]) -> f64 {
+    0.2126f64.powi(2) * v[0] + 0.7152f64.powi(2) * v[1] + 0.0722f64.powi(2) * v[2]
+}
+
 /// Per-pixel mean and variance of the mean over `batches` independent renders (seeds 1000 +
 /// k) of `cfg.spp` samples each: the splatting estimators have no per-pixel variance of their
 /// own.
@@ -405,10 +415,8 @@ pub fn z_test_with(
     skip: &[bool],
     per_pixel: bool,
 ) {
-    let lum = |p: &[f64; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
-    let lum_var = |v: &[f64; 3]| {
-        0.2126f64.powi(2) * v[0] + 0.7152f64.powi(2) * v[1] + 0.0722f64.powi(2) * v[2]
-    };
+    let lum = luminance;
+    let lum_var = luminance_variance;
     let mut compared = 0;
     let mut failed = 0;
     let mut worst: f64 = 0.0;

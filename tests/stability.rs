@@ -33,7 +33,7 @@
 //!   the same seed by exactly the energy it reports (1e-4 relative), on every scene.
 
 use veach::{Image, Method, RenderConfig, Renderer, Scene, VplOptions};
-use veach_tests::gpu;
+use veach_tests::{gpu, luminance};
 
 const SCENES: [&str; 7] = [
     "cornell-box",
@@ -130,12 +130,11 @@ fn load(name: &str) -> Scene {
 /// Pixels (luminance) where `img` is below half of a reference brighter than 0.05: where a
 /// method misses light that the reference has.
 fn dark_pixels(img: &[[f64; 3]], reference: &Image) -> usize {
-    let lum = |p: [f64; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
     img.iter()
         .zip(&reference.pixels)
         .filter(|(a, b)| {
-            let r = lum(b.map(f64::from));
-            r > 0.05 && lum(**a) < 0.5 * r
+            let r = luminance(&b.map(f64::from));
+            r > 0.05 && luminance(a) < 0.5 * r
         })
         .count()
 }

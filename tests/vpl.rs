@@ -3,10 +3,10 @@
 //! and on a glossy corner VPLs stay finite and converge as passes grow.
 
 use veach::{Method, RenderConfig, Renderer, Scene, VplOptions};
-use veach_tests::{cornell, gpu, pt_reference, z_test_with};
+use veach_tests::{cornell, gpu, luminance, luminance_variance, pt_reference, z_test_with};
 
 fn lum(p: &[f32; 3]) -> f64 {
-    0.2126 * f64::from(p[0]) + 0.7152 * f64::from(p[1]) + 0.0722 * f64::from(p[2])
+    luminance(&p.map(f64::from))
 }
 
 fn image_lum(pixels: &[[f32; 3]]) -> f64 {
@@ -79,13 +79,8 @@ fn unclamped_vpl_converges_to_the_path_tracer_on_the_cornell_box() {
         .collect();
     let m = means.iter().sum::<f64>() / b;
     let se2 = means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (b - 1.0) / b;
-    let lum3 = |p: &[f64; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
-    let pt_mean = pm.iter().map(lum3).sum::<f64>() / n as f64;
-    let pt_se2 = pv
-        .iter()
-        .map(|v| 0.2126f64.powi(2) * v[0] + 0.7152f64.powi(2) * v[1] + 0.0722f64.powi(2) * v[2])
-        .sum::<f64>()
-        / (n * n) as f64;
+    let pt_mean = pm.iter().map(luminance).sum::<f64>() / n as f64;
+    let pt_se2 = pv.iter().map(luminance_variance).sum::<f64>() / (n * n) as f64;
     let z = (m - pt_mean) / (se2 + pt_se2).sqrt();
     eprintln!(
         "vpl image mean {m:.5} ± {:.5}, pt {pt_mean:.5} ± {:.5}: z {z:.2}",
@@ -108,10 +103,7 @@ fn per_pixel_agreement(
     b: &[[f64; 3]],
     vb: &[[f64; 3]],
 ) {
-    let lum3 = |p: &[f64; 3]| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
-    let lvar = |v: &[f64; 3]| {
-        0.2126f64.powi(2) * v[0] + 0.7152f64.powi(2) * v[1] + 0.0722f64.powi(2) * v[2]
-    };
+    let (lum3, lvar) = (luminance, luminance_variance);
     let mut failed = 0;
     let mut worst: f64 = 0.0;
     for i in 0..a.len() {

@@ -54,28 +54,21 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
 
 // s = 1, t = 1 for an area light's sampled point.
 fn connect_light_to_camera(li: u32, e: EmissionSample) {
-    let raster = camera_raster(e.origin);
-    if raster.z <= 0.0 {
+    let cc = connect_to_camera(e.origin, e.n, e.n);
+    if !cc.valid {
         return;
     }
-    let to_cam = camera_position() - e.origin;
-    let dist2 = dot(to_cam, to_cam);
-    let wc = to_cam * inverseSqrt(dist2);
-    let cos_cam = dot(camera_forward(), -wc);
-    let le = triangle_emission(lights[li], e.n, wc);
-    if cos_cam <= 0.0 || max(le.x, max(le.y, le.z)) <= 0.0 {
+    let le = triangle_emission(lights[li], e.n, cc.wc);
+    if max(le.x, max(le.y, le.z)) <= 0.0 {
         return;
     }
-    let d_img = image_plane_distance() / cos_cam;
-    let image_to_surface = d_img * d_img / cos_cam * abs(dot(e.n, wc)) / dist2;
-    let contrib = le * (image_to_surface / (e.direct_pdf_a * f32(frame.light_paths)));
-    let o = offset_ray_origin(e.origin, select(-e.n, e.n, dot(e.n, wc) > 0.0));
+    let contrib = le * (cc.image_to_surface / (e.direct_pdf_a * f32(frame.light_paths)));
     atomicAdd(&counters[COUNT_SHADOW_RAYS], 1u);
     if is_non_finite(contrib.x) || is_non_finite(contrib.y) || is_non_finite(contrib.z) {
         atomicAdd(&counters[COUNT_NAN], 1u);
         return;
     }
-    if !trace_any(Ray(vec4<f32>(o, 0.0), vec4<f32>(camera_position() - o, 1.0))) {
-        splat_add(u32(raster.y) * frame.width + u32(raster.x), contrib);
+    if !trace_any(cc.ray) {
+        splat_add(cc.pixel, contrib);
     }
 }

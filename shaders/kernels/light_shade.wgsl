@@ -72,30 +72,18 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         }
         // t = 1: connect to the camera.
         if (frame.techniques & TECHNIQUE_CAMERA) != 0u && edges + 1u <= frame.max_depth {
-            let raster = camera_raster(sp.p);
-            if raster.z > 0.0 {
-                let to_cam = camera_position() - sp.p;
-                let dist2 = dot(to_cam, to_cam);
-                let dist = sqrt(dist2);
-                let wc = to_cam / dist;
-                let cos_cam = dot(camera_forward(), -wc);
-                if cos_cam > 0.0 && sides_agree(ns, sp.ng, wo, wc) {
-                    let f = bsdf_eval(m, ns, wo, wc, BSDF_IMPORTANCE) * shading_correction(wo, wc, ns, sp.ng);
-                    let rev_pdf = bsdf_pdf(m, ns, wc, wo);
-                    let d_img = image_plane_distance() / cos_cam;
-                    let image_to_surface = d_img * d_img / cos_cam * abs(dot(ns, wc)) / dist2;
-                    let w = weight_camera(mq, image_to_surface, rev_pdf);
-                    let contrib = beta * f * (w * image_to_surface / f32(frame.light_paths));
-                    if max3(contrib) > 0.0 {
-                        let ng_out = select(-sp.ng, sp.ng, dot(sp.ng, wc) > 0.0);
-                        let o = offset_ray_origin(sp.p, ng_out);
-                        let pixel = u32(raster.y) * frame.width + u32(raster.x);
-                        let s = atomicAdd(&counters[COUNT_SHADOW], 1u);
-                        shadow_queue[s] = ShadowRay(Ray(vec4<f32>(o, 0.0), vec4<f32>(camera_position() - o, 1.0)), vec4<f32>(contrib, bitcast<f32>(pixel)));
-                        let tag = technique_tag(edges + 1u, edges + 1u);
-                        if tag != NO_TAG {
-                            shadow_extra[s] = vec4<f32>(w, bitcast<f32>(tag), 0.0, 0.0);
-                        }
+            let cc = connect_to_camera(sp.p, ns, sp.ng);
+            if cc.valid && sides_agree(ns, sp.ng, wo, cc.wc) {
+                let f = bsdf_eval(m, ns, wo, cc.wc, BSDF_IMPORTANCE) * shading_correction(wo, cc.wc, ns, sp.ng);
+                let rev_pdf = bsdf_pdf(m, ns, cc.wc, wo);
+                let w = weight_camera(mq, cc.image_to_surface, rev_pdf);
+                let contrib = beta * f * (w * cc.image_to_surface / f32(frame.light_paths));
+                if max3(contrib) > 0.0 {
+                    let s = atomicAdd(&counters[COUNT_SHADOW], 1u);
+                    shadow_queue[s] = ShadowRay(cc.ray, vec4<f32>(contrib, bitcast<f32>(cc.pixel)));
+                    let tag = technique_tag(edges + 1u, edges + 1u);
+                    if tag != NO_TAG {
+                        shadow_extra[s] = vec4<f32>(w, bitcast<f32>(tag), 0.0, 0.0);
                     }
                 }
             }

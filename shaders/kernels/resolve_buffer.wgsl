@@ -8,9 +8,7 @@
 
 @compute @workgroup_size(8, 8)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    if gid.x >= params.width || gid.y >= params.height {
-        return;
+    if in_image(gid) {
+        resolve_out[gid.y * params.width + gid.x] = resolved_at(gid);
     }
-    let i = gid.y * params.width + gid.x;
-    resolve_out[i] = vec4<f32>(resolved(i), 1.0);
 }

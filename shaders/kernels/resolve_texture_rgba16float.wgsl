@@ -7,9 +7,7 @@
 
 @compute @workgroup_size(8, 8)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    if gid.x >= params.width || gid.y >= params.height {
-        return;
+    if in_image(gid) {
+        textureStore(resolve_texture, gid.xy, resolved_at(gid));
     }
-    let i = gid.y * params.width + gid.x;
-    textureStore(resolve_texture, vec2<u32>(gid.xy), vec4<f32>(resolved(i), 1.0));
 }

@@ -161,3 +161,38 @@ fn weight_connect(light: vec2<f32>, cam: vec2<f32>, cam_to_light_a: f32, light_t
     let w_camera = mis(light_to_cam_a) * (cam.x + cam.y * mis(cam_rev));
     return mis_weight(w_light + w_camera);
 }
+
+// The geometry of connecting surface point p to the pinhole (t = 1): the pixel it projects to,
+// the unit direction to the camera, the camera's area pdf of p (SmallVCM's image_to_surface,
+// with |cos| at p from the shading normal ns), and the shadow ray (offset along the geometric
+// normal ng to the camera's side). `valid` is false outside the image or behind the camera.
+struct CameraConnection {
+    pixel: u32,
+    wc: vec3<f32>,
+    image_to_surface: f32,
+    ray: Ray,
+    valid: bool,
+}
+
+fn connect_to_camera(p: vec3<f32>, ns: vec3<f32>, ng: vec3<f32>) -> CameraConnection {
+    var c: CameraConnection;
+    c.valid = false;
+    let raster = camera_raster(p);
+    if raster.z <= 0.0 {
+        return c;
+    }
+    let to_cam = camera_position() - p;
+    let dist2 = dot(to_cam, to_cam);
+    c.wc = to_cam / sqrt(dist2);
+    let cos_cam = dot(camera_forward(), -c.wc);
+    if cos_cam <= 0.0 {
+        return c;
+    }
+    let d_img = image_plane_distance() / cos_cam;
+    c.image_to_surface = d_img * d_img / cos_cam * abs(dot(ns, c.wc)) / dist2;
+    let o = offset_ray_origin(p, select(-ng, ng, dot(ng, c.wc) > 0.0));
+    c.ray = Ray(vec4<f32>(o, 0.0), vec4<f32>(camera_position() - o, 1.0));
+    c.pixel = u32(raster.y) * frame.width + u32(raster.x);
+    c.valid = true;
+    return c;
+}

@@ -24,3 +24,13 @@ fn resolved(i: u32) -> vec3<f32> {
     }
     return v;
 }
+
+// Whether invocation `gid` of the 8×8-workgroup grid lies inside the image.
+fn in_image(gid: vec3<u32>) -> bool {
+    return gid.x < params.width && gid.y < params.height;
+}
+
+// The resolved pixel of invocation `gid` (rgb, a = 1).
+fn resolved_at(gid: vec3<u32>) -> vec4<f32> {
+    return vec4<f32>(resolved(gid.y * params.width + gid.x), 1.0);
+}
