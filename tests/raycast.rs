@@ -283,6 +283,21 @@ fn rays_aimed_at_vertices_and_edges_never_escape_a_closed_sphere() {
         escaped, 0,
         "{escaped} of {n} rays escaped the closed sphere"
     );
+    // n exceeds CAST_PERSISTENT, so invocations cast several rays each: every ray's hit must
+    // be its own (an unwritten hit reads t = 0), on the sphere within its tessellation error
+    // (1 − cos(π/48) ≈ 0.002).
+    let c = Vec3::new(0.3, 0.1, -0.2);
+    let off = rays
+        .iter()
+        .zip(&hits)
+        .filter(|(r, h)| {
+            let o = Vec3::from_slice(&r.origin[..3]);
+            let d = Vec3::from_slice(&r.direction[..3]);
+            !(h.t > 0.0 && ((o + d * h.t - c).length() - 1.0).abs() < 0.01)
+        })
+        .count();
+    assert!(n > veach::gpu::raycast::CAST_PERSISTENT as usize);
+    assert_eq!(off, 0, "{off} of {n} hits are not on the sphere");
     let occluded = caster.any(&buffers, &rays).unwrap();
     let escaped_any = occluded.iter().filter(|&&o| !o).count();
     assert_eq!(escaped_any, 0, "{escaped_any} of {n} any-hit rays escaped");

@@ -1,5 +1,9 @@
-// Closest-hit ray casting.
-// Dispatch: one invocation per ray, 2D grid of 64-wide workgroups (index = y * row_pitch + x).
+// Closest-hit ray casting with persistent invocations: invocation k casts rays k, k + stride,
+// k + 2 stride, ..., starting the next as soon as one is done, so that a SIMD lane does not
+// idle while the slowest ray of its group finishes (with one ray per invocation, half of
+// lavapipe's lanes idled on incoherent rays).
+// Dispatch: min(count, CAST_PERSISTENT) invocations (params.stride of them, rounded up to
+// whole rows) in a 2D grid of 64-wide workgroups.
 // Reads: scene (group 0), params, rays. Writes: hits.
 #import intersect
 #import cast
@@ -10,9 +14,20 @@
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = dispatch_index(gid, params.row_pitch);
+    var i = dispatch_index(gid, params.row_pitch);
     if i >= params.count {
         return;
     }
-    hits[i] = trace_closest(rays[i]);
+    var t: ClosestTraversal;
+    closest_reset(&t, rays[i]);
+    loop {
+        if !closest_step(&t) {
+            hits[i] = t.best;
+            i += params.stride;
+            if i >= params.count {
+                break;
+            }
+            closest_reset(&t, rays[i]);
+        }
+    }
 }

@@ -3,7 +3,7 @@
 struct CastParams {
     count: u32,
     row_pitch: u32,
-    pad0: u32,
+    stride: u32,
     pad1: u32,
 }
 

@@ -111,75 +111,115 @@ fn safe_inverse(d: vec3<f32>) -> vec3<f32> {
     return 1.0 / dd;
 }
 
-// Intersects the `count` triangles of a leaf starting at `first`, keeping the closest in `best`.
-fn intersect_leaf_closest(first: u32, count: u32, o: vec3<f32>, sh: RayShear, tmin: f32, best: ptr<function, Hit>) {
-    for (var i = first; i < first + count; i++) {
-        let tri = bvh_triangle(i);
-        let r = intersect_triangle(tri, o, sh, tmin, (*best).t);
+// Traversal is one loop whose every iteration does one unit of work per ray: either the slab
+// test of one node's two children, or one triangle of the current leaf. Leaves and interior
+// children go through the same stack of (ref, count, near distance) entries. One loop with
+// fixed work is what SIMD execution wants: lavapipe runs both sides of every branch under a
+// lane mask and only skips nothing, so a loop body that nested a leaf loop inside the node
+// step paid for a triangle test on every node step; GPUs likewise keep lanes in step.
+struct TraversalEntry {
+    node: u32,
+    count: u32,
+    near: f32,
+}
+
+// The two children of a node in visiting order: `next` is the entry to continue with
+// (count = POP when neither child was hit), `push` the farther child when both were.
+struct Descent {
+    next: TraversalEntry,
+    push: TraversalEntry,
+    push_far: bool,
+}
+
+fn descend(n: BvhNode, ch: ChildHits) -> Descent {
+    let swap = ch.near.y < ch.near.x;
+    let near = TraversalEntry(select(n.refs.x, n.refs.y, swap), select(n.refs.z, n.refs.w, swap), min(ch.near.x, ch.near.y));
+    let far = TraversalEntry(select(n.refs.y, n.refs.x, swap), select(n.refs.w, n.refs.z, swap), max(ch.near.x, ch.near.y));
+    // A child slot (index 0, count 0) is empty (the root is nobody's child): never entered.
+    let go_near = select(ch.hit.x, ch.hit.y, swap) && (near.count > 0u || near.node != 0u);
+    let go_far = select(ch.hit.y, ch.hit.x, swap) && (far.count > 0u || far.node != 0u);
+    var next = TraversalEntry(0u, POP, 0.0);
+    if go_near {
+        next = near;
+    } else if go_far {
+        next = far;
+    }
+    return Descent(next, far, go_near && go_far);
+}
+
+const POP: u32 = 0xffffffffu;
+
+// The state of one closest-hit traversal, advanced one unit of work at a time by
+// closest_step: kernels that keep their lanes busy (cast_closest) refill a finished lane with
+// a new ray instead of idling it until the slowest ray of its SIMD group is done.
+struct ClosestTraversal {
+    o: vec3<f32>,
+    tmin: f32,
+    inv_d: vec3<f32>,
+    sp: u32,
+    sh: RayShear,
+    best: Hit,
+    cur: TraversalEntry,
+    stack: array<TraversalEntry, STACK_SIZE>,
+}
+
+// Starts (or restarts) the traversal of `ray`; the stack is reused as it is.
+fn closest_reset(t: ptr<function, ClosestTraversal>, ray: Ray) {
+    (*t).o = ray.origin.xyz;
+    (*t).tmin = ray.origin.w;
+    (*t).inv_d = safe_inverse(ray.direction.xyz);
+    (*t).sh = ray_shear(ray.direction.xyz);
+    (*t).sp = 0u;
+    (*t).best = Hit(ray.direction.w, NO_HIT, 0.0, 0.0);
+    (*t).cur = TraversalEntry(0u, 0u, ray.origin.w);
+}
+
+// One node or one triangle; false once the traversal is done (the hit is in t.best).
+// Children are visited near-first; a popped entry farther than the closest hit so far is
+// skipped.
+fn closest_step(t: ptr<function, ClosestTraversal>) -> bool {
+    if (*t).cur.count == POP || (*t).cur.near > (*t).best.t {
+        if (*t).sp == 0u {
+            return false;
+        }
+        (*t).sp -= 1u;
+        (*t).cur = (*t).stack[(*t).sp];
+        return true;
+    }
+    if (*t).cur.count > 0u {
+        let tri = bvh_triangle((*t).cur.node);
+        let r = intersect_triangle(tri, (*t).o, (*t).sh, (*t).tmin, (*t).best.t);
         if r.w > 0.0 {
-            *best = Hit(r.x, bitcast<u32>(tri.v0.w), r.y, r.z);
+            (*t).best = Hit(r.x, bitcast<u32>(tri.v0.w), r.y, r.z);
         }
+        (*t).cur.node += 1u;
+        (*t).cur.count -= 1u;
+        if (*t).cur.count == 0u {
+            (*t).cur.count = POP;
+        }
+    } else {
+        let n = bvh_nodes[(*t).cur.node];
+        let ch = intersect_children(n, (*t).o, (*t).inv_d, (*t).tmin, (*t).best.t);
+        let dn = descend(n, ch);
+        if dn.push_far {
+            (*t).stack[(*t).sp] = dn.push;
+            (*t).sp = min((*t).sp + 1u, STACK_SIZE - 1u);
+        }
+        (*t).cur = dn.next;
     }
+    return true;
 }
 
-fn intersect_leaf_any(first: u32, count: u32, o: vec3<f32>, sh: RayShear, tmin: f32, tmax: f32) -> bool {
-    for (var i = first; i < first + count; i++) {
-        if intersect_triangle(bvh_triangle(i), o, sh, tmin, tmax).w > 0.0 {
-            return true;
-        }
-    }
-    return false;
-}
-
-// Closest hit along the ray; Hit.prim = NO_HIT if none. Children are visited near-first;
-// leaf children are intersected at once (the nearer first), interior ones descended into
-// with the farther pushed on a stack.
+// Closest hit along the ray; Hit.prim = NO_HIT if none.
 fn trace_closest(ray: Ray) -> Hit {
-    let o = ray.origin.xyz;
-    let d = ray.direction.xyz;
-    let tmin = ray.origin.w;
-    let inv_d = safe_inverse(d);
-    let sh = ray_shear(d);
-    var best = Hit(ray.direction.w, NO_HIT, 0.0, 0.0);
-    var stack: array<u32, STACK_SIZE>;
-    var sp = 0u;
-    var node = 0u;
+    var t: ClosestTraversal;
+    closest_reset(&t, ray);
     loop {
-        let n = bvh_nodes[node];
-        let ch = intersect_children(n, o, inv_d, tmin, best.t);
-        let swap = ch.near.y < ch.near.x;
-        let near_ref = select(n.refs.x, n.refs.y, swap);
-        let near_count = select(n.refs.z, n.refs.w, swap);
-        let far_ref = select(n.refs.y, n.refs.x, swap);
-        let far_count = select(n.refs.w, n.refs.z, swap);
-        // A child slot (index 0, count 0) is empty (the root is nobody's child): never entered.
-        var go_near = select(ch.hit.x, ch.hit.y, swap) && (near_count > 0u || near_ref != 0u);
-        var go_far = select(ch.hit.y, ch.hit.x, swap) && (far_count > 0u || far_ref != 0u);
-        if go_near && near_count > 0u {
-            intersect_leaf_closest(near_ref, near_count, o, sh, tmin, &best);
-            go_near = false;
-        }
-        if go_far && far_count > 0u {
-            intersect_leaf_closest(far_ref, far_count, o, sh, tmin, &best);
-            go_far = false;
-        }
-        if go_near {
-            node = near_ref;
-            if go_far {
-                stack[sp] = far_ref;
-                sp = min(sp + 1u, STACK_SIZE - 1u);
-            }
-        } else if go_far {
-            node = far_ref;
-        } else {
-            if sp == 0u {
-                break;
-            }
-            sp -= 1u;
-            node = stack[sp];
+        if !closest_step(&t) {
+            break;
         }
     }
-    return best;
+    return t.best;
 }
 
 // True if anything blocks the ray over (t_min, t_max).
@@ -190,40 +230,35 @@ fn trace_any(ray: Ray) -> bool {
     let tmax = ray.direction.w;
     let inv_d = safe_inverse(d);
     let sh = ray_shear(d);
-    var stack: array<u32, STACK_SIZE>;
+    var stack: array<TraversalEntry, STACK_SIZE>;
     var sp = 0u;
-    var node = 0u;
+    var cur = TraversalEntry(0u, 0u, tmin);
     loop {
-        let n = bvh_nodes[node];
-        let ch = intersect_children(n, o, inv_d, tmin, tmax);
-        var go_l = ch.hit.x && (n.refs.z > 0u || n.refs.x != 0u);
-        var go_r = ch.hit.y && (n.refs.w > 0u || n.refs.y != 0u);
-        if go_l && n.refs.z > 0u {
-            if intersect_leaf_any(n.refs.x, n.refs.z, o, sh, tmin, tmax) {
-                return true;
-            }
-            go_l = false;
-        }
-        if go_r && n.refs.w > 0u {
-            if intersect_leaf_any(n.refs.y, n.refs.w, o, sh, tmin, tmax) {
-                return true;
-            }
-            go_r = false;
-        }
-        if go_l {
-            node = n.refs.x;
-            if go_r {
-                stack[sp] = n.refs.y;
-                sp = min(sp + 1u, STACK_SIZE - 1u);
-            }
-        } else if go_r {
-            node = n.refs.y;
-        } else {
+        if cur.count == POP {
             if sp == 0u {
                 break;
             }
             sp -= 1u;
-            node = stack[sp];
+            cur = stack[sp];
+            continue;
+        }
+        if cur.count > 0u {
+            if intersect_triangle(bvh_triangle(cur.node), o, sh, tmin, tmax).w > 0.0 {
+                return true;
+            }
+            cur.node += 1u;
+            cur.count -= 1u;
+            if cur.count == 0u {
+                cur.count = POP;
+            }
+        } else {
+            let n = bvh_nodes[cur.node];
+            let dn = descend(n, intersect_children(n, o, inv_d, tmin, tmax));
+            if dn.push_far {
+                stack[sp] = dn.push;
+                sp = min(sp + 1u, STACK_SIZE - 1u);
+            }
+            cur = dn.next;
         }
     }
     return false;

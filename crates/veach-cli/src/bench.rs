@@ -20,6 +20,13 @@ pub struct BenchArgs {
     /// Smaller scenes and fewer runs (under a minute on lavapipe).
     #[arg(long)]
     quick: bool,
+    /// Triangle counts of the procedural scenes, comma-separated (default 10k, 100k, 1M, 4M;
+    /// 10k, 100k with --quick).
+    #[arg(long, value_delimiter = ',')]
+    triangles: Vec<usize>,
+    /// Skip the per-method Cornell box measurements (ray casting only).
+    #[arg(long)]
+    rays_only: bool,
 }
 
 /// A tiny deterministic generator for benchmark rays.
@@ -83,7 +90,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let ctx = GpuContext::new()?;
     println!("adapter: {}", ctx.adapter_summary());
     let caster = RayCaster::new(&ctx)?;
-    let sizes: &[usize] = if args.quick {
+    let sizes: &[usize] = if !args.triangles.is_empty() {
+        &args.triangles
+    } else if args.quick {
         &[10_000, 100_000]
     } else {
         &[10_000, 100_000, 1_000_000, 4_000_000]
@@ -131,6 +140,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             }
         };
         let mut rates = Vec::new();
+        let mut gpu_rates = Vec::new();
         for (rays, kind) in [
             (&incoherent, CastKind::Closest),
             (&incoherent, CastKind::Any),
@@ -139,10 +149,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         ] {
             let batch = caster.upload(kind, rays)?;
             caster.run(&buffers, &batch, 1)?; // warm-up
-            let times: Vec<f64> = (0..runs)
-                .map(|_| caster.run(&buffers, &batch, 1))
+            let times: Vec<(f64, Option<f64>)> = (0..runs)
+                .map(|_| caster.run_timed(&buffers, &batch, 1))
                 .collect::<Result<_, _>>()?;
-            rates.push(rays.len() as f64 / median(times) / 1e6);
+            let wall = median(times.iter().map(|t| t.0).collect());
+            let gpu: Option<Vec<f64>> = times.iter().map(|t| t.1).collect();
+            rates.push(rays.len() as f64 / wall / 1e6);
+            gpu_rates.push(gpu.map(|g| rays.len() as f64 / median(g) / 1e6));
         }
         println!(
             "{:>10} {:>9} {:>6} {:>8.1} {:>10.1} | {:>42.2} {:>10.2} {:>10.2} {:>10.2}",
@@ -168,11 +181,48 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             "incoherent_any_mrays_s": rates[1],
             "coherent_closest_mrays_s": rates[2],
             "coherent_any_mrays_s": rates[3],
+            "gpu_timestamp_mrays_s": {
+                "incoherent_closest": gpu_rates[0],
+                "incoherent_any": gpu_rates[1],
+                "coherent_closest": gpu_rates[2],
+                "coherent_any": gpu_rates[3],
+            },
         }));
+        if let [Some(a), Some(b), Some(c), Some(d)] = gpu_rates[..] {
+            println!(
+                "{:>10} {:>9} {:>6} {:>8} {:>10} | {:>42.2} {:>10.2} {:>10.2} {:>10.2}",
+                "", "", "", "", "GPU time", a, b, c, d
+            );
+        }
     }
-    // Methods on the default Cornell box at 256×256, max depth 10.
+    let methods = if args.rays_only {
+        Vec::new()
+    } else {
+        bench_methods(&ctx, args, runs)?
+    };
+    if let Some(path) = &args.json {
+        let out = json!({
+            "methods": methods,
+            "adapter": ctx.adapter_summary(),
+            "timing": "Mrays/s fields: wall clock per submission (includes submit and wait), median of runs; gpu_timestamp_mrays_s: from timestamp queries around the dispatch, where the adapter has them",
+            "rays_incoherent": n_rays,
+            "rays_coherent": side * side,
+            "scenes": rows,
+        });
+        std::fs::write(path, serde_json::to_string_pretty(&out)?)?;
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// paths/s and rays/s of each method on the default Cornell box at 256×256, max depth 10.
+fn bench_methods(
+    ctx: &GpuContext,
+    args: &BenchArgs,
+    runs: usize,
+) -> Result<Vec<serde_json::Value>> {
     let scene = Scene::from_gltf(crate::DEFAULT_SCENE)?;
-    let renderer = veach::Renderer::new(&ctx, &scene)?;
+    let renderer = veach::Renderer::new(ctx, &scene)?;
     let spp = if args.quick { 4 } else { 16 };
     let mut methods = Vec::new();
     println!(
@@ -232,17 +282,5 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             "shadow_rays": s.shadow_rays,
         }));
     }
-    if let Some(path) = &args.json {
-        let out = json!({
-            "methods": methods,
-            "adapter": ctx.adapter_summary(),
-            "timing": "wall clock per submission (includes submit and wait)",
-            "rays_incoherent": n_rays,
-            "rays_coherent": side * side,
-            "scenes": rows,
-        });
-        std::fs::write(path, serde_json::to_string_pretty(&out)?)?;
-        println!("wrote {}", path.display());
-    }
-    Ok(())
+    Ok(methods)
 }

@@ -133,8 +133,9 @@ pub struct GpuCastParams {
     pub count: u32,
     /// Invocations per row of the 2D dispatch grid (workgroups × workgroup size in x).
     pub row_pitch: u32,
-    /// Unused.
-    pub pad0: u32,
+    /// Invocations of a persistent dispatch (each casts rays i, i + stride, ...); unused by
+    /// one-ray-per-invocation kernels.
+    pub stride: u32,
     /// Unused.
     pub pad1: u32,
 }
@@ -320,7 +321,11 @@ pub fn all_layouts() -> Vec<StructLayout> {
         layout!(GpuTriangle, "Triangle", [v0, v1, v2]),
         layout!(GpuRay, "Ray", [origin, direction]),
         layout!(GpuHit, "Hit", [t, prim, b1, b2]),
-        layout!(GpuCastParams, "CastParams", [count, row_pitch, pad0, pad1]),
+        layout!(
+            GpuCastParams,
+            "CastParams",
+            [count, row_pitch, stride, pad1]
+        ),
         layout!(
             GpuMaterial,
             "Material",

@@ -11,6 +11,10 @@ use wgpu::util::DeviceExt;
 
 /// Invocations per workgroup of the cast kernels (`@workgroup_size` in their WGSL).
 pub const CAST_WORKGROUP: u32 = 64;
+/// Most invocations of a persistent cast dispatch (each casts every `stride`-th ray): enough
+/// to fill a large GPU, few enough that each invocation has several rays, whose summed
+/// traversal lengths vary less than one ray's.
+pub const CAST_PERSISTENT: u32 = 1 << 16;
 
 /// Which traversal a dispatch runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -85,11 +89,15 @@ impl RayCaster {
         }
         .max(16);
         self.ctx.check_binding("ray output", out_bytes)?;
-        let (gx, gy, pitch) = grid_2d(&self.ctx, count, CAST_WORKGROUP);
+        let invocations = match kind {
+            CastKind::Closest => count.min(CAST_PERSISTENT),
+            _ => count,
+        };
+        let (gx, gy, pitch) = grid_2d(&self.ctx, invocations, CAST_WORKGROUP);
         let params = GpuCastParams {
             count,
             row_pitch: pitch,
-            pad0: 0,
+            stride: pitch * gy,
             pad1: 0,
         };
         let rays_buf = storage_buffer(&self.ctx, "rays", rays)?;
@@ -142,28 +150,49 @@ impl RayCaster {
     /// Records and submits `repeats` casts of `batch`, then waits. Returns the wall time of the
     /// submission in seconds.
     pub fn run(&self, scene: &SceneBuffers, batch: &RayBatch, repeats: u32) -> Result<f64> {
+        Ok(self.run_timed(scene, batch, repeats)?.0)
+    }
+
+    /// [`RayCaster::run`], also returning the GPU time of the casts from timestamp queries
+    /// (`None` where the adapter has no TIMESTAMP_QUERY).
+    pub fn run_timed(
+        &self,
+        scene: &SceneBuffers,
+        batch: &RayBatch,
+        repeats: u32,
+    ) -> Result<(f64, Option<f64>)> {
         let pipeline = match batch.kind {
             CastKind::Closest => &self.pipelines[usize::from(scene.triangles_split)][0],
             CastKind::Any => &self.pipelines[usize::from(scene.triangles_split)][1],
             CastKind::Spawn => &self.pipelines[usize::from(scene.triangles_split)][2],
         };
+        let mut profiler = super::profile::Profiler::new(&self.ctx, repeats.max(1));
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
-        {
+        for _ in 0..repeats {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("cast"),
-                timestamp_writes: None,
+                timestamp_writes: profiler.as_mut().and_then(|p| p.writes("cast")),
             });
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &scene.bind_group, &[]);
             pass.set_bind_group(1, &batch.bind_group, &[]);
-            for _ in 0..repeats {
-                pass.dispatch_workgroups(batch.grid.0, batch.grid.1, 1);
-            }
+            pass.dispatch_workgroups(batch.grid.0, batch.grid.1, 1);
+        }
+        if let Some(p) = &profiler {
+            p.resolve(&mut enc);
         }
         let start = std::time::Instant::now();
         self.ctx.queue.submit([enc.finish()]);
         self.ctx.wait()?;
-        Ok(start.elapsed().as_secs_f64())
+        let wall = start.elapsed().as_secs_f64();
+        let gpu = match profiler.as_mut() {
+            Some(p) => {
+                p.collect(&self.ctx)?;
+                Some(p.totals.iter().map(|(_, t)| t).sum())
+            }
+            None => None,
+        };
+        Ok((wall, gpu))
     }
 
     /// Closest hits of `rays`.
