@@ -114,6 +114,65 @@ fn device_loss_is_an_error_and_the_renderer_can_be_rebuilt() {
     assert!(r.render(&cfg).unwrap().film.mean.mean() > 0.0);
 }
 
+/// Out of GPU memory comes back as `Error::OutOfMemory` from the call that allocates, before
+/// anything is allocated, and the same renderer renders once memory is available. Lavapipe
+/// cannot be driven out of memory for real (it reports a 2 GiB heap but overcommits host
+/// memory: 40 buffers of 512 MiB were created without an error), so the test uses the
+/// context's memory budget, the same path an embedding application uses to cap the renderer;
+/// a driver's own out-of-memory error is mapped to the same variant by the error scopes of
+/// `GpuContext::scoped`.
+#[test]
+fn running_out_of_gpu_memory_is_a_typed_error_and_the_renderer_recovers() {
+    let scene = lit_sphere_field(2_000);
+    let cfg = RenderConfig {
+        width: 64,
+        height: 64,
+        spp: 2,
+        ..Default::default()
+    };
+    let ctx = GpuContext::new().unwrap();
+    let scene_bytes = {
+        let _r = Renderer::new(&ctx, &scene).unwrap();
+        ctx.memory_in_use()
+    };
+    assert!(scene_bytes > 100_000, "the scene holds {scene_bytes} bytes");
+    assert_eq!(
+        ctx.memory_in_use(),
+        0,
+        "dropping the renderer returns its memory"
+    );
+
+    // Too little for the scene: the renderer is refused.
+    ctx.set_memory_budget(Some(scene_bytes / 2));
+    match Renderer::new(&ctx, &scene) {
+        Err(Error::OutOfMemory(m)) => {
+            assert!(m.contains("scene") && m.contains("budget"), "{m}")
+        }
+        other => panic!("expected OutOfMemory, got {:?}", other.err()),
+    }
+    assert_eq!(ctx.memory_in_use(), 0);
+
+    // Enough for the scene, not for the film and the path state: the render is refused and
+    // leaves the renderer as it was.
+    ctx.set_memory_budget(Some(scene_bytes + 4096));
+    let r = Renderer::new(&ctx, &scene).unwrap();
+    match r.render(&cfg) {
+        Err(Error::OutOfMemory(m)) => assert!(m.contains("budget"), "{m}"),
+        other => panic!("expected OutOfMemory, got {:?}", other.err()),
+    }
+    assert_eq!(
+        ctx.memory_in_use(),
+        scene_bytes,
+        "a refused render holds nothing"
+    );
+
+    // Memory available again: the same renderer renders.
+    ctx.set_memory_budget(None);
+    let out = r.render(&cfg).unwrap();
+    assert!(out.film.mean.mean() > 0.0);
+    assert_eq!(ctx.memory_in_use(), scene_bytes);
+}
+
 /// A render can be cancelled from another thread: the progress callback sees the flag between
 /// passes and the render returns promptly with what it has.
 #[test]

@@ -61,6 +61,10 @@ pub enum Error {
     /// wgpu reported a validation error, out-of-memory or an internal error.
     #[error("GPU error: {0}")]
     Gpu(String),
+    /// GPU memory ran out: an allocation would exceed the context's memory budget
+    /// ([`crate::GpuContext::set_memory_budget`]), or the driver failed it.
+    #[error("out of GPU memory: {0}")]
+    OutOfMemory(String),
     /// The GPU device was lost (driver reset, `Device::destroy`, ...).
     #[error("GPU device lost: {0}")]
     DeviceLost(String),

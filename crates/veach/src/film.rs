@@ -27,6 +27,7 @@ pub struct Film {
     pub techniques: wgpu::Buffer,
     /// Per pixel: rgb sums of the contribution removed by clamping virtual point lights.
     pub loss: wgpu::Buffer,
+    _memory: crate::gpu::MemoryReservation,
 }
 
 /// The number of techniques (s, t) with 1 ≤ k = s + t − 1 ≤ `depth`: k + 1 of each length.
@@ -73,6 +74,12 @@ impl Film {
     pub fn new(ctx: &GpuContext, width: u32, height: u32, technique_depth: u32) -> Result<Self> {
         let bytes = u64::from(width) * u64::from(height) * 16;
         ctx.check_binding("film", bytes)?;
+        let tech_bytes = (bytes / 16) * 24 * u64::from(technique_count(technique_depth));
+        ctx.check_binding("per-technique images", tech_bytes)?;
+        let memory = ctx.reserve_memory(
+            "the film",
+            3 * bytes.max(16) + (bytes / 16 * 12).max(16) + tech_bytes.max(256),
+        )?;
         let make = |label| {
             ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -99,8 +106,6 @@ impl Film {
                 make("film clamp loss"),
             )
         })?;
-        let tech_bytes = (bytes / 16) * 24 * u64::from(technique_count(technique_depth));
-        ctx.check_binding("per-technique images", tech_bytes)?;
         let techniques = ctx.scoped(|| {
             ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("film techniques"),
@@ -121,6 +126,7 @@ impl Film {
             technique_depth,
             techniques,
             loss,
+            _memory: memory,
         })
     }
 

@@ -1,6 +1,7 @@
 //! The GPU device Veach renders with: chosen explicitly, or handed over by the caller.
 
 use crate::error::{Error, Result};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 /// How to choose the adapter for a headless [`GpuContext`].
@@ -79,6 +80,37 @@ pub struct GpuContext {
     pub features: wgpu::Features,
     errors: Arc<Mutex<Vec<String>>>,
     lost: Arc<Mutex<Option<String>>>,
+    memory: Arc<MemoryAccount>,
+}
+
+/// GPU memory that Veach holds on a context, against an optional budget; shared by the
+/// context's clones.
+#[derive(Debug)]
+struct MemoryAccount {
+    /// Bytes; `u64::MAX` for no budget.
+    budget: AtomicU64,
+    in_use: AtomicU64,
+}
+
+/// GPU memory reserved on a [`GpuContext`]'s account for a group of buffers (a scene, a
+/// film, a render's path state); returned to the account when dropped.
+#[derive(Debug)]
+pub struct MemoryReservation {
+    account: Arc<MemoryAccount>,
+    bytes: u64,
+}
+
+impl MemoryReservation {
+    /// The reserved bytes.
+    pub fn bytes(&self) -> u64 {
+        self.bytes
+    }
+}
+
+impl Drop for MemoryReservation {
+    fn drop(&mut self) {
+        self.account.in_use.fetch_sub(self.bytes, Ordering::AcqRel);
+    }
 }
 
 impl std::fmt::Debug for GpuContext {
@@ -203,6 +235,64 @@ impl GpuContext {
             adapter_info,
             errors,
             lost,
+            memory: Arc::new(MemoryAccount {
+                budget: AtomicU64::new(u64::MAX),
+                in_use: AtomicU64::new(0),
+            }),
+        }
+    }
+
+    /// Limits the GPU memory Veach may hold on this context (scene, film and path-state
+    /// buffers) to `bytes`, or lifts the limit (`None`, the default). An allocation that would
+    /// exceed it fails with [`Error::OutOfMemory`] before anything is allocated, so an
+    /// embedding application can keep the renderer within its share of the GPU. Lowering the
+    /// budget below what is held frees nothing; it only refuses further allocations.
+    pub fn set_memory_budget(&self, bytes: Option<u64>) {
+        self.memory
+            .budget
+            .store(bytes.unwrap_or(u64::MAX), Ordering::Release);
+    }
+
+    /// The memory budget, if any.
+    pub fn memory_budget(&self) -> Option<u64> {
+        match self.memory.budget.load(Ordering::Acquire) {
+            u64::MAX => None,
+            b => Some(b),
+        }
+    }
+
+    /// Bytes of GPU memory Veach holds on this context.
+    pub fn memory_in_use(&self) -> u64 {
+        self.memory.in_use.load(Ordering::Acquire)
+    }
+
+    /// Reserves `bytes` for `what` on the context's account, or fails with
+    /// [`Error::OutOfMemory`] naming both if the budget would be exceeded.
+    pub fn reserve_memory(&self, what: &str, bytes: u64) -> Result<MemoryReservation> {
+        let budget = self.memory.budget.load(Ordering::Acquire);
+        let mut cur = self.memory.in_use.load(Ordering::Acquire);
+        loop {
+            let next = cur.saturating_add(bytes);
+            if next > budget {
+                return Err(Error::OutOfMemory(format!(
+                    "{what} needs {bytes} bytes, {cur} of the {budget}-byte GPU memory budget \
+                     are in use"
+                )));
+            }
+            match self.memory.in_use.compare_exchange(
+                cur,
+                next,
+                Ordering::AcqRel,
+                Ordering::Acquire,
+            ) {
+                Ok(_) => {
+                    return Ok(MemoryReservation {
+                        account: self.memory.clone(),
+                        bytes,
+                    });
+                }
+                Err(now) => cur = now,
+            }
         }
     }
 
@@ -249,7 +339,7 @@ impl GpuContext {
         let o = pollster::block_on(oom.pop());
         self.check()?;
         if let Some(e) = o {
-            return Err(Error::Gpu(format!("out of memory: {e}")));
+            return Err(Error::OutOfMemory(format!("wgpu: {e}")));
         }
         if let Some(e) = v {
             return Err(Error::Gpu(e.to_string()));

@@ -6,7 +6,7 @@ pub mod profile;
 pub mod raycast;
 pub mod scene_buffers;
 
-pub use context::{ContextOptions, GpuContext};
+pub use context::{ContextOptions, GpuContext, MemoryReservation};
 pub use raycast::RayCaster;
 pub use scene_buffers::{LightTable, SceneBuffers, SceneFeatures};
 

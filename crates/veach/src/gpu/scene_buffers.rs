@@ -44,6 +44,7 @@ pub struct SceneBuffers {
     pub bvh_stats: BvhStats,
     /// Bytes uploaded.
     pub bytes: u64,
+    _memory: crate::gpu::MemoryReservation,
 }
 
 impl SceneBuffers {
@@ -85,6 +86,21 @@ impl SceneBuffers {
             .map(|p| [p.x, p.y, p.z, 1.0])
             .collect();
         let normals: Vec<[f32; 4]> = scene.normals.iter().map(|n| [n.x, n.y, n.z, 0.0]).collect();
+        let table = LightTable::new(scene);
+        // Everything below, reserved before any of it is allocated (buffers are at least
+        // 256 bytes, see storage_buffer).
+        let sized = |bytes: usize| (bytes as u64).max(256);
+        let need = sized(std::mem::size_of_val(&bvh.nodes[..]))
+            + sized(std::mem::size_of_val(&bvh.triangles[..]))
+            + 256
+            + sized(indices.len() * 16)
+            + sized(positions.len() * 16)
+            + sized(normals.len() * 16)
+            + sized(scene.materials.len() * std::mem::size_of::<GpuMaterial>())
+            + sized(std::mem::size_of_val(&table.lights[..]))
+            + sized(table.cdf.len() * 4)
+            + sized(table.triangle_lights.len() * 4);
+        let memory = ctx.reserve_memory("the scene's buffers", need)?;
         let nodes = storage_buffer(ctx, "BVH nodes", &bvh.nodes)?;
         // Triangles beyond one storage binding go on in a second one (binding 9); the first
         // then holds a multiple of 16 triangles (768 bytes), so that it has no padding and
@@ -112,7 +128,6 @@ impl SceneBuffers {
         let gpu_materials: Vec<GpuMaterial> =
             scene.materials.iter().map(GpuMaterial::from).collect();
         let materials = storage_buffer(ctx, "materials", &gpu_materials)?;
-        let table = LightTable::new(scene);
         let lights = storage_buffer(ctx, "lights", &table.lights)?;
         let light_cdf = storage_buffer(ctx, "light CDF", &table.cdf)?;
         let triangle_lights = storage_buffer(ctx, "triangle lights", &table.triangle_lights)?;
@@ -160,6 +175,7 @@ impl SceneBuffers {
             bind_group,
             bvh_stats: bvh.stats,
             bytes,
+            _memory: memory,
         })
     }
 }

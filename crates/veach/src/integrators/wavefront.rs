@@ -98,6 +98,7 @@ pub(crate) struct Wavefront {
 
 /// Per-render GPU state: path slots, queues, counters.
 struct PathBuffers {
+    _memory: crate::gpu::MemoryReservation,
     frame: wgpu::Buffer,
     counters: wgpu::Buffer,
     dispatch_args: wgpu::Buffer,
@@ -260,6 +261,10 @@ impl Wavefront {
         for (what, bytes) in sizes {
             ctx.check_binding(what, bytes)?;
         }
+        let memory = ctx.reserve_memory(
+            "the render's path state",
+            sizes.iter().map(|(_, b)| (*b).max(16)).sum::<u64>() + 256,
+        )?;
         let storage = wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_DST
             | wgpu::BufferUsages::COPY_SRC;
@@ -326,6 +331,7 @@ impl Wavefront {
             })
         })?;
         Ok(PathBuffers {
+            _memory: memory,
             frame,
             counters,
             dispatch_args,
