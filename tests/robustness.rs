@@ -171,6 +171,14 @@ fn running_out_of_gpu_memory_is_a_typed_error_and_the_renderer_recovers() {
     let out = r.render(&cfg).unwrap();
     assert!(out.film.mean.mean() > 0.0);
     assert_eq!(ctx.memory_in_use(), scene_bytes);
+    // The render reports what its path state held: at least a path's state, ray, hit and
+    // two queue entries (64 + 32 + 16 + 8 bytes) per path in flight.
+    let s = &out.stats;
+    assert!(s.paths_in_flight > 0);
+    assert!(
+        s.path_state_bytes >= 120 * u64::from(s.paths_in_flight),
+        "{s:?}"
+    );
 }
 
 /// A render can be cancelled from another thread: the progress callback sees the flag between

@@ -226,8 +226,8 @@ fn bench_methods(
     let spp = if args.quick { 4 } else { 16 };
     let mut methods = Vec::new();
     println!(
-        "{:>8} {:>12} {:>12} {:>12} {:>12}   (Cornell box 256x256, max depth 10, {spp} spp, median of {runs})",
-        "method", "M paths/s", "M rays/s", "ext rays", "shadow rays"
+        "{:>8} {:>12} {:>12} {:>12} {:>12} {:>10} {:>10}   (Cornell box 256x256, max depth 10, {spp} spp, median of {runs})",
+        "method", "M paths/s", "M rays/s", "ext rays", "shadow rays", "in flight", "B/path"
     );
     // vpl: every pixel connects to every VPL, so its cost per pass grows with the VPL count;
     // it is measured with 128 light subpaths per pass (about 300 VPLs here), 1 pass.
@@ -262,13 +262,16 @@ fn bench_methods(
         let rays = s.extension_rays + s.shadow_rays;
         let paths_s = s.paths as f64 / s.render_s / 1e6;
         let rays_s = rays as f64 / s.render_s / 1e6;
+        let per_path = s.path_state_bytes as f64 / f64::from(s.paths_in_flight.max(1));
         println!(
-            "{:>8} {:>12.3} {:>12.3} {:>12} {:>12}",
+            "{:>8} {:>12.3} {:>12.3} {:>12} {:>12} {:>10} {:>10.0}",
             method.to_string(),
             paths_s,
             rays_s,
             s.extension_rays,
-            s.shadow_rays
+            s.shadow_rays,
+            s.paths_in_flight,
+            per_path
         );
         methods.push(json!({
             "method": method.to_string(),
@@ -280,6 +283,9 @@ fn bench_methods(
             "rays_per_s": rays_s * 1e6,
             "extension_rays": s.extension_rays,
             "shadow_rays": s.shadow_rays,
+            "paths_in_flight": s.paths_in_flight,
+            "path_state_bytes": s.path_state_bytes,
+            "gpu_bytes_per_path_in_flight": per_path,
         }));
     }
     Ok(methods)

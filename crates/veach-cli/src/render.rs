@@ -238,6 +238,11 @@ fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
             "nan_samples_discarded": s.nan_samples_discarded,
             "russian_roulette_kills": s.russian_roulette_kills,
             "cancelled": s.cancelled,
+            "memory": {
+                "paths_in_flight": s.paths_in_flight,
+                "path_state_bytes": s.path_state_bytes,
+                "bytes_per_path_in_flight": s.path_state_bytes as f64 / f64::from(s.paths_in_flight.max(1)),
+            },
             "vpl": if config.method == Method::Vpl {
                 json!({
                     "light_paths_per_pass": config.vpl.count,

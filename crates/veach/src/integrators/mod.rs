@@ -215,6 +215,12 @@ pub struct RenderStats {
     pub cancelled: bool,
     /// GPU seconds per stage (kernel name), when profiling was asked for and is available.
     pub stage_seconds: Vec<(String, f64)>,
+    /// Paths in flight: the path slots one submission works on (bounded by the adapter's
+    /// storage-binding limit and 2^20).
+    pub paths_in_flight: u32,
+    /// GPU bytes of the per-render path state (slots, queues, rays, hits, light vertices,
+    /// shadow rays): divided by `paths_in_flight`, the memory each path in flight costs.
+    pub path_state_bytes: u64,
 }
 
 /// The result of a render.

@@ -98,7 +98,7 @@ pub(crate) struct Wavefront {
 
 /// Per-render GPU state: path slots, queues, counters.
 struct PathBuffers {
-    _memory: crate::gpu::MemoryReservation,
+    memory: crate::gpu::MemoryReservation,
     frame: wgpu::Buffer,
     counters: wgpu::Buffer,
     dispatch_args: wgpu::Buffer,
@@ -331,7 +331,7 @@ impl Wavefront {
             })
         })?;
         Ok(PathBuffers {
-            _memory: memory,
+            memory,
             frame,
             counters,
             dispatch_args,
@@ -502,6 +502,8 @@ impl Wavefront {
         stats.shadow_rays = u64::from(c[4]);
         stats.nan_samples_discarded = u64::from(c[5]);
         stats.russian_roulette_kills = u64::from(c[6]);
+        stats.paths_in_flight = state.in_flight;
+        stats.path_state_bytes = state.bufs.memory.bytes();
         if let Some(p) = &state.profiler {
             stats.stage_seconds = p.totals.iter().map(|(s, t)| (s.to_string(), *t)).collect();
         }
