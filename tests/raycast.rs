@@ -204,6 +204,17 @@ fn closest_hit_matches_brute_force_on_a_random_triangle_soup() {
     compare_with_brute_force("soup", &scene, &rays);
 }
 
+/// A scene small enough for the inline-leaf traversal (`INLINE_LEAVES_MAX_TRIANGLES`).
+#[test]
+fn closest_hit_matches_brute_force_on_a_small_soup_with_inline_leaves() {
+    let mut rng = Pcg::new(12);
+    let mesh = soup(&mut rng, 800, Vec3::ZERO, 1.0);
+    let scene = scene_of(&[mesh]);
+    assert!(scene.triangles.len() <= veach::gpu::scene_buffers::INLINE_LEAVES_MAX_TRIANGLES);
+    let rays = random_rays(&mut rng, &scene, 35_000);
+    compare_with_brute_force("small soup", &scene, &rays);
+}
+
 #[test]
 fn closest_hit_matches_brute_force_a_million_units_from_the_origin() {
     let mut rng = Pcg::new(3);

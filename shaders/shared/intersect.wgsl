@@ -212,6 +212,9 @@ fn closest_step(t: ptr<function, ClosestTraversal>) -> bool {
 
 // Closest hit along the ray; Hit.prim = NO_HIT if none.
 fn trace_closest(ray: Ray) -> Hit {
+    if INLINE_LEAVES {
+        return trace_closest_inline_leaves(ray);
+    }
     var t: ClosestTraversal;
     closest_reset(&t, ray);
     loop {
@@ -224,6 +227,9 @@ fn trace_closest(ray: Ray) -> Hit {
 
 // True if anything blocks the ray over (t_min, t_max).
 fn trace_any(ray: Ray) -> bool {
+    if INLINE_LEAVES {
+        return trace_any_inline_leaves(ray);
+    }
     let o = ray.origin.xyz;
     let d = ray.direction.xyz;
     let tmin = ray.origin.w;
@@ -259,6 +265,125 @@ fn trace_any(ray: Ray) -> bool {
                 sp = min(sp + 1u, STACK_SIZE - 1u);
             }
             cur = dn.next;
+        }
+    }
+    return false;
+}
+
+// Intersects the `count` triangles of a leaf starting at `first`, keeping the closest in `best`.
+fn intersect_leaf_closest(first: u32, count: u32, o: vec3<f32>, sh: RayShear, tmin: f32, best: ptr<function, Hit>) {
+    for (var i = first; i < first + count; i++) {
+        let tri = bvh_triangle(i);
+        let r = intersect_triangle(tri, o, sh, tmin, (*best).t);
+        if r.w > 0.0 {
+            *best = Hit(r.x, bitcast<u32>(tri.v0.w), r.y, r.z);
+        }
+    }
+}
+
+fn intersect_leaf_any(first: u32, count: u32, o: vec3<f32>, sh: RayShear, tmin: f32, tmax: f32) -> bool {
+    for (var i = first; i < first + count; i++) {
+        if intersect_triangle(bvh_triangle(i), o, sh, tmin, tmax).w > 0.0 {
+            return true;
+        }
+    }
+    return false;
+}
+
+// The traversal for small scenes (INLINE_LEAVES): each iteration tests a node's children and
+// intersects leaf children at once (the nearer first), interior ones descended into with the
+// farther pushed on a stack. Where most of the work is triangles this beats one unit of work
+// per iteration. Closest hit along the ray; Hit.prim = NO_HIT if none.
+fn trace_closest_inline_leaves(ray: Ray) -> Hit {
+    let o = ray.origin.xyz;
+    let d = ray.direction.xyz;
+    let tmin = ray.origin.w;
+    let inv_d = safe_inverse(d);
+    let sh = ray_shear(d);
+    var best = Hit(ray.direction.w, NO_HIT, 0.0, 0.0);
+    var stack: array<u32, STACK_SIZE>;
+    var sp = 0u;
+    var node = 0u;
+    loop {
+        let n = bvh_nodes[node];
+        let ch = intersect_children(n, o, inv_d, tmin, best.t);
+        let swap = ch.near.y < ch.near.x;
+        let near_ref = select(n.refs.x, n.refs.y, swap);
+        let near_count = select(n.refs.z, n.refs.w, swap);
+        let far_ref = select(n.refs.y, n.refs.x, swap);
+        let far_count = select(n.refs.w, n.refs.z, swap);
+        // A child slot (index 0, count 0) is empty (the root is nobody's child): never entered.
+        var go_near = select(ch.hit.x, ch.hit.y, swap) && (near_count > 0u || near_ref != 0u);
+        var go_far = select(ch.hit.y, ch.hit.x, swap) && (far_count > 0u || far_ref != 0u);
+        if go_near && near_count > 0u {
+            intersect_leaf_closest(near_ref, near_count, o, sh, tmin, &best);
+            go_near = false;
+        }
+        if go_far && far_count > 0u {
+            intersect_leaf_closest(far_ref, far_count, o, sh, tmin, &best);
+            go_far = false;
+        }
+        if go_near {
+            node = near_ref;
+            if go_far {
+                stack[sp] = far_ref;
+                sp = min(sp + 1u, STACK_SIZE - 1u);
+            }
+        } else if go_far {
+            node = far_ref;
+        } else {
+            if sp == 0u {
+                break;
+            }
+            sp -= 1u;
+            node = stack[sp];
+        }
+    }
+    return best;
+}
+
+// True if anything blocks the ray over (t_min, t_max); the INLINE_LEAVES traversal.
+fn trace_any_inline_leaves(ray: Ray) -> bool {
+    let o = ray.origin.xyz;
+    let d = ray.direction.xyz;
+    let tmin = ray.origin.w;
+    let tmax = ray.direction.w;
+    let inv_d = safe_inverse(d);
+    let sh = ray_shear(d);
+    var stack: array<u32, STACK_SIZE>;
+    var sp = 0u;
+    var node = 0u;
+    loop {
+        let n = bvh_nodes[node];
+        let ch = intersect_children(n, o, inv_d, tmin, tmax);
+        var go_l = ch.hit.x && (n.refs.z > 0u || n.refs.x != 0u);
+        var go_r = ch.hit.y && (n.refs.w > 0u || n.refs.y != 0u);
+        if go_l && n.refs.z > 0u {
+            if intersect_leaf_any(n.refs.x, n.refs.z, o, sh, tmin, tmax) {
+                return true;
+            }
+            go_l = false;
+        }
+        if go_r && n.refs.w > 0u {
+            if intersect_leaf_any(n.refs.y, n.refs.w, o, sh, tmin, tmax) {
+                return true;
+            }
+            go_r = false;
+        }
+        if go_l {
+            node = n.refs.x;
+            if go_r {
+                stack[sp] = n.refs.y;
+                sp = min(sp + 1u, STACK_SIZE - 1u);
+            }
+        } else if go_r {
+            node = n.refs.y;
+        } else {
+            if sp == 0u {
+                break;
+            }
+            sp -= 1u;
+            node = stack[sp];
         }
     }
     return false;

@@ -47,6 +47,11 @@ const NO_HIT: u32 = 0xffffffffu;
 // compiles the second binding's branch out of the traversal loops.
 override SPLIT_TRIANGLES: bool = false;
 
+// True (a pipeline constant set from the scene: SceneBuffers::inline_leaves) for small scenes,
+// whose traversals are mostly triangle tests: trace_closest and trace_any then intersect a
+// node's leaf children within the node's iteration instead of one triangle per iteration.
+override INLINE_LEAVES: bool = false;
+
 // Triangle i in BVH leaf order, from whichever binding holds it.
 fn bvh_triangle(i: u32) -> Triangle {
     if !SPLIT_TRIANGLES {

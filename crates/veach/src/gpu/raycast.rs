@@ -31,8 +31,9 @@ pub enum CastKind {
 pub struct RayCaster {
     ctx: GpuContext,
     layout: wgpu::BindGroupLayout,
-    /// (closest, any, spawn) for scenes whose triangles fit one binding, then for split ones.
-    pipelines: [[wgpu::ComputePipeline; 3]; 2],
+    /// (closest, any, spawn) for scenes whose triangles fit one binding, for split ones, and
+    /// for small scenes traced with inline leaves (`SceneBuffers::inline_leaves`).
+    pipelines: [[wgpu::ComputePipeline; 3]; 3],
 }
 
 /// Rays uploaded once, with their output buffer, ready to be cast repeatedly.
@@ -58,8 +59,8 @@ impl RayCaster {
                 ],
             });
         let layouts = [&scene_layout, &layout];
-        let make = |split: f64| -> Result<[wgpu::ComputePipeline; 3]> {
-            let c = [("SPLIT_TRIANGLES", split)];
+        let make = |split: f64, inline: f64| -> Result<[wgpu::ComputePipeline; 3]> {
+            let c = [("SPLIT_TRIANGLES", split), ("INLINE_LEAVES", inline)];
             Ok([
                 kernel_pipeline_with(ctx, "cast_closest", &layouts, &c)?,
                 kernel_pipeline_with(ctx, "cast_any", &layouts, &c)?,
@@ -67,7 +68,8 @@ impl RayCaster {
             ])
         };
         Ok(RayCaster {
-            pipelines: [make(0.0)?, make(1.0)?],
+            // Split scenes are far above INLINE_LEAVES_MAX_TRIANGLES.
+            pipelines: [make(0.0, 0.0)?, make(1.0, 0.0)?, make(0.0, 1.0)?],
             layout,
             ctx: ctx.clone(),
         })
@@ -161,10 +163,17 @@ impl RayCaster {
         batch: &RayBatch,
         repeats: u32,
     ) -> Result<(f64, Option<f64>)> {
+        let variant = if scene.triangles_split {
+            1
+        } else if scene.inline_leaves() {
+            2
+        } else {
+            0
+        };
         let pipeline = match batch.kind {
-            CastKind::Closest => &self.pipelines[usize::from(scene.triangles_split)][0],
-            CastKind::Any => &self.pipelines[usize::from(scene.triangles_split)][1],
-            CastKind::Spawn => &self.pipelines[usize::from(scene.triangles_split)][2],
+            CastKind::Closest => &self.pipelines[variant][0],
+            CastKind::Any => &self.pipelines[variant][1],
+            CastKind::Spawn => &self.pipelines[variant][2],
         };
         let mut profiler = super::profile::Profiler::new(&self.ctx, repeats.max(1));
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
