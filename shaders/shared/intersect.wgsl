@@ -111,6 +111,21 @@ fn safe_inverse(d: vec3<f32>) -> vec3<f32> {
     return 1.0 / dd;
 }
 
+// The per-ray constants every traversal needs: origin, t range (origin.w, direction.w), the
+// safe inverse direction of the slab tests and the shear of the watertight triangle test.
+struct RayFrame {
+    o: vec3<f32>,
+    tmin: f32,
+    inv_d: vec3<f32>,
+    tmax: f32,
+    sh: RayShear,
+}
+
+fn ray_frame(ray: Ray) -> RayFrame {
+    let d = ray.direction.xyz;
+    return RayFrame(ray.origin.xyz, ray.origin.w, safe_inverse(d), ray.direction.w, ray_shear(d));
+}
+
 // Traversal is one loop whose every iteration does one unit of work per ray: either the slab
 // test of one node's two children, or one triangle of the current leaf. Leaves and interior
 // children go through the same stack of (ref, count, near distance) entries. One loop with
@@ -153,11 +168,8 @@ const POP: u32 = 0xffffffffu;
 // closest_step: kernels that keep their lanes busy (cast_closest) refill a finished lane with
 // a new ray instead of idling it until the slowest ray of its SIMD group is done.
 struct ClosestTraversal {
-    o: vec3<f32>,
-    tmin: f32,
-    inv_d: vec3<f32>,
+    f: RayFrame,
     sp: u32,
-    sh: RayShear,
     best: Hit,
     cur: TraversalEntry,
     stack: array<TraversalEntry, STACK_SIZE>,
@@ -165,10 +177,7 @@ struct ClosestTraversal {
 
 // Starts (or restarts) the traversal of `ray`; the stack is reused as it is.
 fn closest_reset(t: ptr<function, ClosestTraversal>, ray: Ray) {
-    (*t).o = ray.origin.xyz;
-    (*t).tmin = ray.origin.w;
-    (*t).inv_d = safe_inverse(ray.direction.xyz);
-    (*t).sh = ray_shear(ray.direction.xyz);
+    (*t).f = ray_frame(ray);
     (*t).sp = 0u;
     (*t).best = Hit(ray.direction.w, NO_HIT, 0.0, 0.0);
     (*t).cur = TraversalEntry(0u, 0u, ray.origin.w);
@@ -188,7 +197,7 @@ fn closest_step(t: ptr<function, ClosestTraversal>) -> bool {
     }
     if (*t).cur.count > 0u {
         let tri = bvh_triangle((*t).cur.node);
-        let r = intersect_triangle(tri, (*t).o, (*t).sh, (*t).tmin, (*t).best.t);
+        let r = intersect_triangle(tri, (*t).f.o, (*t).f.sh, (*t).f.tmin, (*t).best.t);
         if r.w > 0.0 {
             (*t).best = Hit(r.x, bitcast<u32>(tri.v0.w), r.y, r.z);
         }
@@ -199,7 +208,7 @@ fn closest_step(t: ptr<function, ClosestTraversal>) -> bool {
         }
     } else {
         let n = bvh_nodes[(*t).cur.node];
-        let ch = intersect_children(n, (*t).o, (*t).inv_d, (*t).tmin, (*t).best.t);
+        let ch = intersect_children(n, (*t).f.o, (*t).f.inv_d, (*t).f.tmin, (*t).best.t);
         let dn = descend(n, ch);
         if dn.push_far {
             (*t).stack[(*t).sp] = dn.push;
@@ -230,15 +239,10 @@ fn trace_any(ray: Ray) -> bool {
     if INLINE_LEAVES {
         return trace_any_inline_leaves(ray);
     }
-    let o = ray.origin.xyz;
-    let d = ray.direction.xyz;
-    let tmin = ray.origin.w;
-    let tmax = ray.direction.w;
-    let inv_d = safe_inverse(d);
-    let sh = ray_shear(d);
+    let f = ray_frame(ray);
     var stack: array<TraversalEntry, STACK_SIZE>;
     var sp = 0u;
-    var cur = TraversalEntry(0u, 0u, tmin);
+    var cur = TraversalEntry(0u, 0u, f.tmin);
     loop {
         if cur.count == POP {
             if sp == 0u {
@@ -249,7 +253,7 @@ fn trace_any(ray: Ray) -> bool {
             continue;
         }
         if cur.count > 0u {
-            if intersect_triangle(bvh_triangle(cur.node), o, sh, tmin, tmax).w > 0.0 {
+            if intersect_triangle(bvh_triangle(cur.node), f.o, f.sh, f.tmin, f.tmax).w > 0.0 {
                 return true;
             }
             cur.node += 1u;
@@ -259,7 +263,7 @@ fn trace_any(ray: Ray) -> bool {
             }
         } else {
             let n = bvh_nodes[cur.node];
-            let dn = descend(n, intersect_children(n, o, inv_d, tmin, tmax));
+            let dn = descend(n, intersect_children(n, f.o, f.inv_d, f.tmin, f.tmax));
             if dn.push_far {
                 stack[sp] = dn.push;
                 sp = min(sp + 1u, STACK_SIZE - 1u);
@@ -295,18 +299,14 @@ fn intersect_leaf_any(first: u32, count: u32, o: vec3<f32>, sh: RayShear, tmin: 
 // farther pushed on a stack. Where most of the work is triangles this beats one unit of work
 // per iteration. Closest hit along the ray; Hit.prim = NO_HIT if none.
 fn trace_closest_inline_leaves(ray: Ray) -> Hit {
-    let o = ray.origin.xyz;
-    let d = ray.direction.xyz;
-    let tmin = ray.origin.w;
-    let inv_d = safe_inverse(d);
-    let sh = ray_shear(d);
+    let f = ray_frame(ray);
     var best = Hit(ray.direction.w, NO_HIT, 0.0, 0.0);
     var stack: array<u32, STACK_SIZE>;
     var sp = 0u;
     var node = 0u;
     loop {
         let n = bvh_nodes[node];
-        let ch = intersect_children(n, o, inv_d, tmin, best.t);
+        let ch = intersect_children(n, f.o, f.inv_d, f.tmin, best.t);
         let swap = ch.near.y < ch.near.x;
         let near_ref = select(n.refs.x, n.refs.y, swap);
         let near_count = select(n.refs.z, n.refs.w, swap);
@@ -316,11 +316,11 @@ fn trace_closest_inline_leaves(ray: Ray) -> Hit {
         var go_near = select(ch.hit.x, ch.hit.y, swap) && (near_count > 0u || near_ref != 0u);
         var go_far = select(ch.hit.y, ch.hit.x, swap) && (far_count > 0u || far_ref != 0u);
         if go_near && near_count > 0u {
-            intersect_leaf_closest(near_ref, near_count, o, sh, tmin, &best);
+            intersect_leaf_closest(near_ref, near_count, f.o, f.sh, f.tmin, &best);
             go_near = false;
         }
         if go_far && far_count > 0u {
-            intersect_leaf_closest(far_ref, far_count, o, sh, tmin, &best);
+            intersect_leaf_closest(far_ref, far_count, f.o, f.sh, f.tmin, &best);
             go_far = false;
         }
         if go_near {
@@ -344,28 +344,23 @@ fn trace_closest_inline_leaves(ray: Ray) -> Hit {
 
 // True if anything blocks the ray over (t_min, t_max); the INLINE_LEAVES traversal.
 fn trace_any_inline_leaves(ray: Ray) -> bool {
-    let o = ray.origin.xyz;
-    let d = ray.direction.xyz;
-    let tmin = ray.origin.w;
-    let tmax = ray.direction.w;
-    let inv_d = safe_inverse(d);
-    let sh = ray_shear(d);
+    let f = ray_frame(ray);
     var stack: array<u32, STACK_SIZE>;
     var sp = 0u;
     var node = 0u;
     loop {
         let n = bvh_nodes[node];
-        let ch = intersect_children(n, o, inv_d, tmin, tmax);
+        let ch = intersect_children(n, f.o, f.inv_d, f.tmin, f.tmax);
         var go_l = ch.hit.x && (n.refs.z > 0u || n.refs.x != 0u);
         var go_r = ch.hit.y && (n.refs.w > 0u || n.refs.y != 0u);
         if go_l && n.refs.z > 0u {
-            if intersect_leaf_any(n.refs.x, n.refs.z, o, sh, tmin, tmax) {
+            if intersect_leaf_any(n.refs.x, n.refs.z, f.o, f.sh, f.tmin, f.tmax) {
                 return true;
             }
             go_l = false;
         }
         if go_r && n.refs.w > 0u {
-            if intersect_leaf_any(n.refs.y, n.refs.w, o, sh, tmin, tmax) {
+            if intersect_leaf_any(n.refs.y, n.refs.w, f.o, f.sh, f.tmin, f.tmax) {
                 return true;
             }
             go_r = false;

@@ -101,21 +101,6 @@ impl SceneBuffers {
             .collect();
         let normals: Vec<[f32; 4]> = scene.normals.iter().map(|n| [n.x, n.y, n.z, 0.0]).collect();
         let table = LightTable::new(scene);
-        // Everything below, reserved before any of it is allocated (buffers are at least
-        // 256 bytes, see storage_buffer).
-        let sized = |bytes: usize| (bytes as u64).max(256);
-        let need = sized(std::mem::size_of_val(&bvh.nodes[..]))
-            + sized(std::mem::size_of_val(&bvh.triangles[..]))
-            + 256
-            + sized(indices.len() * 16)
-            + sized(positions.len() * 16)
-            + sized(normals.len() * 16)
-            + sized(scene.materials.len() * std::mem::size_of::<GpuMaterial>())
-            + sized(std::mem::size_of_val(&table.lights[..]))
-            + sized(table.cdf.len() * 4)
-            + sized(table.triangle_lights.len() * 4);
-        let memory = ctx.reserve_memory("the scene's buffers", need)?;
-        let nodes = storage_buffer(ctx, "BVH nodes", &bvh.nodes)?;
         // Triangles beyond one storage binding go on in a second one (binding 9); the first
         // then holds a multiple of 16 triangles (768 bytes), so that it has no padding and
         // its arrayLength is the split point (shaders/shared/scene.wgsl).
@@ -127,6 +112,21 @@ impl SceneBuffers {
             per_binding as usize
         };
         let (lo, hi) = bvh.triangles.split_at(split);
+        // Everything below, reserved before any of it is allocated (storage_buffer makes
+        // buffers of at least 256 bytes, otherwise of their contents' size).
+        let sized = |bytes: usize| (bytes as u64).max(256);
+        let need = sized(std::mem::size_of_val(&bvh.nodes[..]))
+            + sized(std::mem::size_of_val(lo))
+            + sized(std::mem::size_of_val(hi))
+            + sized(indices.len() * 16)
+            + sized(positions.len() * 16)
+            + sized(normals.len() * 16)
+            + sized(scene.materials.len() * std::mem::size_of::<GpuMaterial>())
+            + sized(std::mem::size_of_val(&table.lights[..]))
+            + sized(table.cdf.len() * 4)
+            + sized(table.triangle_lights.len() * 4);
+        let memory = ctx.reserve_memory("the scene's buffers", need)?;
+        let nodes = storage_buffer(ctx, "BVH nodes", &bvh.nodes)?;
         if !hi.is_empty() {
             log::info!(
                 "BVH triangles: {} in the first binding, {} in the second",
@@ -157,7 +157,7 @@ impl SceneBuffers {
             &triangle_lights,
             &triangles_hi,
         ];
-        let bytes = all.iter().map(|b| b.size()).sum();
+        debug_assert_eq!(all.iter().map(|b| b.size()).sum::<u64>(), memory.bytes());
         let layout = Self::bind_group_layout(ctx);
         let bind_group = ctx.scoped(|| {
             ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -188,7 +188,7 @@ impl SceneBuffers {
             layout,
             bind_group,
             bvh_stats: bvh.stats,
-            bytes,
+            bytes: memory.bytes(),
             _memory: memory,
         })
     }
