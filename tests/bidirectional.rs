@@ -6,9 +6,11 @@ use glam::Vec3;
 use veach::gpu::SceneBuffers;
 use veach::gpu::layout::{GpuFrame, GpuPathState};
 use veach::scene::procedural::{quad, uv_sphere};
-use veach::{Camera, Material, Method, PunctualLight, RenderConfig, Renderer, Scene};
+use veach::{
+    Camera, LightVertices, Material, Method, PunctualLight, RenderConfig, Renderer, Scene,
+};
 use veach_tests::{
-    batched, batched_from, cornell, gpu, pt_reference, run_test_kernel, z_test, z_test_with,
+    batched, cornell, gpu, mean_and_variance, pt_reference, run_test_kernel, z_test,
 };
 
 #[test]
@@ -32,6 +34,9 @@ fn light_tracing_converges_to_the_path_tracer_on_the_cornell_box() {
     z_test("lt vs pt", &lm, &lv, &pm, &pv, &no_skip);
 }
 
+/// bpt with the power and balance heuristics (light vertex cache), and with per-path light
+/// vertices, against the
+/// path tracer: 64 batches of 8 spp against 32 of 128 (24×24, max depth 5).
 #[test]
 fn bidirectional_converges_to_the_path_tracer_on_the_cornell_box() {
     let scene = cornell();
@@ -39,7 +44,15 @@ fn bidirectional_converges_to_the_path_tracer_on_the_cornell_box() {
     let (w, h, depth) = (24, 24, 5);
     let (pm, pv) = pt_reference(&r, w, h, depth, 4096);
     let no_skip = vec![false; (w * h) as usize];
-    for balance_heuristic in [false, true] {
+    for (name, balance_heuristic, light_vertices) in [
+        ("bpt (power) vs pt", false, LightVertices::Cache),
+        ("bpt (balance) vs pt", true, LightVertices::Cache),
+        (
+            "bpt (power, per-path light vertices) vs pt",
+            false,
+            LightVertices::PerPath,
+        ),
+    ] {
         let cfg = RenderConfig {
             method: Method::Bpt,
             width: w,
@@ -47,21 +60,11 @@ fn bidirectional_converges_to_the_path_tracer_on_the_cornell_box() {
             spp: 8,
             max_depth: depth,
             balance_heuristic,
+            light_vertices,
             ..Default::default()
         };
         let (bm, bv) = batched(&r, &cfg, 64);
-        z_test(
-            if balance_heuristic {
-                "bpt (balance) vs pt"
-            } else {
-                "bpt (power) vs pt"
-            },
-            &bm,
-            &bv,
-            &pm,
-            &pv,
-            &no_skip,
-        );
+        z_test(name, &bm, &bv, &pm, &pv, &no_skip);
     }
 }
 
@@ -235,15 +238,22 @@ fn mis_weights_of_all_techniques_of_a_path_sum_to_one() {
 
 /// Per-technique images: the MIS-weighted ones sum to the bpt image (per pixel, 1e-4
 /// relative), and every unweighted (s, t) technique of path lengths 2 to 4 alone converges to
-/// the path tracer's image of that path length (pt with max depth k minus pt with max depth
-/// k − 1, independent batches): image means within 4σ, on the Cornell box at 16×16.
+/// the path tracer's image of that path length, by the per-pixel z-test of [`z_test`] (≥ 99%
+/// of the pixels within 3.89σ, none beyond 5σ, image means within 4σ), on the Cornell box at
+/// 16×16. Samples per pixel: each technique 64 batches of 128 (8,192), the reference 32
+/// batches of 128 (4,096) for each path length. Connections (s ≥ 2, t ≥ 2) skip the pixels
+/// that see an edge, where their variance is infinite (see
+/// `pixels_seeing_more_than_one_plane`).
 #[test]
 fn every_unweighted_technique_converges_to_the_path_tracer_per_path_length() {
-    // The Cornell box with its light enlarged to most of the ceiling (4× in x, 4.5× in z,
-    // radiance / 18): the techniques that must hit the light by chance (s = 0) then see it
-    // often enough at these sample counts for the z-test's Gaussian assumption, and no floor
-    // point sees only a sliver of it (where a technique that rarely finds the light reports 0
-    // with a sample variance of 0).
+    // The Cornell box (walls at x = ±0.99, z = −1, open at z = +1; ceiling at y = 0.98) with
+    // its light stretched from 0.47 × 0.38 to 1.4 × 1.75 (x in [−0.7, 0.7], z in [−0.8,
+    // 0.95]), radiance scaled by the area ratio. The techniques that must hit the light by
+    // chance (s = 0) then find it often enough for the z-test's Gaussian assumption, also
+    // from the short block's front face (z ≈ 0.77, facing +z), which sees only the light in
+    // front of it. The light keeps 0.29 from the side walls and 0.2 from the back wall: a
+    // wall point just below a light edge at distance a has G ≤ 1/(4a²), and a smaller gap
+    // would give light sampling (s = 1) a heavy tail there.
     let mut scene = cornell();
     let mut light_vertices: Vec<u32> = Vec::new();
     for (t, tri) in scene.triangles.iter().enumerate() {
@@ -257,17 +267,20 @@ fn every_unweighted_technique_converges_to_the_path_tracer_per_path_length() {
     }
     light_vertices.sort();
     light_vertices.dedup();
+    assert_eq!(light_vertices.len(), 4, "the Cornell light is one quad");
     let centre = light_vertices
         .iter()
         .map(|&v| scene.positions[v as usize])
         .sum::<Vec3>()
-        / light_vertices.len() as f32;
+        / 4.0;
     for &v in &light_vertices {
         let p = &mut scene.positions[v as usize];
-        *p = centre + (*p - centre) * Vec3::new(4.0, 1.0, 4.5);
+        p.x = if p.x < centre.x { -0.7 } else { 0.7 };
+        p.z = if p.z < centre.z { -0.8 } else { 0.95 };
     }
+    let old_area = 0.465f32 * 0.375;
     for m in &mut scene.materials {
-        m.emissive_strength /= 18.0;
+        m.emissive_strength *= old_area / (1.4 * 1.75);
     }
     let r = Renderer::new(gpu(), &scene).unwrap();
     let (w, h, depth) = (16u32, 16u32, 4u32);
@@ -277,7 +290,7 @@ fn every_unweighted_technique_converges_to_the_path_tracer_per_path_length() {
         method: Method::Bpt,
         width: w,
         height: h,
-        spp: 8,
+        spp: 128,
         max_depth: depth,
         technique_depth: depth,
         seed: 3,
@@ -300,19 +313,46 @@ fn every_unweighted_technique_converges_to_the_path_tracer_per_path_length() {
             );
         }
     }
-    // Per-length path-traced references from independent batches.
-    let pt_batches = |max_depth: u32, seed: u32| {
-        let cfg = RenderConfig {
-            width: w,
-            height: h,
-            spp: 64,
-            max_depth,
-            ..Default::default()
-        };
-        batched_from(&r, &cfg, 32, seed)
-    };
-    let pt: Vec<_> = (1..=depth)
-        .map(|k| pt_batches(k, 20_000 + 100 * k))
+    // Per-length path-traced references: pt renders with max depth 1..=4 from the same seed
+    // trace the same paths (one random stream per path, consumed in the same order up to the
+    // depth cap), so their difference k − (k − 1) is exactly the length-k part of the same
+    // samples; its batch variance is the length-k estimator's own. Differencing independent
+    // renders instead adds both renders' noise and their outliers to every length.
+    let pt_batches = 32u32;
+    let mut pt_sums = vec![vec![[0.0f64; 3]; n]; depth as usize];
+    let mut pt_sqs = vec![vec![[0.0f64; 3]; n]; depth as usize];
+    for b in 0..pt_batches {
+        let mut shorter = vec![[0.0f64; 3]; n];
+        for k in 1..=depth {
+            let o = r
+                .render(&RenderConfig {
+                    width: w,
+                    height: h,
+                    spp: 128,
+                    max_depth: k,
+                    seed: 20_000 + b,
+                    ..Default::default()
+                })
+                .unwrap();
+            for (i, p) in o.film.mean.pixels.iter().enumerate() {
+                for c in 0..3 {
+                    let v = f64::from(p[c]);
+                    let d = v - shorter[i][c];
+                    // The prefix property: a longer cap only adds longer paths.
+                    assert!(
+                        d >= -1e-5 * v.abs() - 1e-7,
+                        "pixel {i}: pt max depth {k} is below max depth {} ({d})",
+                        k - 1
+                    );
+                    pt_sums[k as usize - 1][i][c] += d;
+                    pt_sqs[k as usize - 1][i][c] += d * d;
+                    shorter[i][c] = v;
+                }
+            }
+        }
+    }
+    let pt: Vec<_> = (0..depth as usize)
+        .map(|k| mean_and_variance(&pt_sums[k], &pt_sqs[k], pt_batches))
         .collect();
     // Unweighted techniques from 64 batches.
     let batches = 64u32;
@@ -335,42 +375,31 @@ fn every_unweighted_technique_converges_to_the_path_tracer_per_path_length() {
             }
         }
     }
-    let bf = f64::from(batches);
-    let skip = vec![false; n];
+    let no_skip = vec![false; n];
+    let edges = pixels_seeing_more_than_one_plane(&scene, w, h);
     let mut tested = 0;
     for (ti, t) in out.film.techniques.iter().enumerate() {
         let k = t.s + t.t - 1;
         if k < 2 {
             continue;
         }
-        let mean: Vec<[f64; 3]> = sums[ti].iter().map(|s| s.map(|v| v / bf)).collect();
-        let var: Vec<[f64; 3]> = sqs[ti]
-            .iter()
-            .zip(&mean)
-            .map(|(q, m)| {
-                [0, 1, 2].map(|c| ((q[c] / bf - m[c] * m[c]) * bf / (bf - 1.0)).max(0.0) / bf)
-            })
-            .collect();
-        let (hi, hv) = &pt[k as usize - 1];
-        let (lo, lv) = &pt[k as usize - 2];
-        let refm: Vec<[f64; 3]> = hi
-            .iter()
-            .zip(lo)
-            .map(|(a, b)| [0, 1, 2].map(|c| a[c] - b[c]))
-            .collect();
-        let refv: Vec<[f64; 3]> = hv
-            .iter()
-            .zip(lv)
-            .map(|(a, b)| [0, 1, 2].map(|c| a[c] + b[c]))
-            .collect();
-        // Image means are asserted; the per-pixel test is reported only. A technique alone
-        // is a skewed estimator where it rarely samples the light: on the short block's face
-        // the light-sampled pt value 0.0012 means BSDF sampling hits the light about once in
-        // 500 samples, so a pixel often has no hit at all and a sample variance of 0, and the
-        // connections' 1/d² near corners make heavy tails; 1-4% of the pixels of some
-        // techniques then lie beyond 3.89σ though the images agree in the mean.
+        let (mean, var) = mean_and_variance(&sums[ti], &sqs[ti], batches);
+        let (refm, refv) = &pt[k as usize - 1];
+        // A technique alone is a skewed estimator where its rare paths carry much of the
+        // value (the light found by chance, bright routes past the blocks' bases): a pixel
+        // that missed them reports both a low mean and a low batch variance, so its z is
+        // too large. Each pixel's variance is therefore the larger of its own and the mean of
+        // its 3×3 neighbourhood's (pixels the test skips excluded), which is independent of
+        // the pixel's own mean and never lowers its own estimate.
+        let skip = if t.s >= 2 && t.t >= 2 {
+            &edges
+        } else {
+            &no_skip
+        };
+        let var = with_neighbourhood_variance(&var, skip, w);
+        let refv = with_neighbourhood_variance(refv, skip, w);
         let name = format!("unweighted (s={}, t={}) vs pt length {k}", t.s, t.t);
-        z_test_with(&name, &mean, &var, &refm, &refv, &skip, false);
+        z_test(&name, &mean, &var, refm, &refv, skip);
         tested += 1;
     }
     assert_eq!(tested, 12);
@@ -423,4 +452,89 @@ fn bidirectional_beats_path_tracing_at_equal_cost_on_an_indirectly_lit_room() {
         bpt_err < pt_err,
         "bpt relMSE {bpt_err} not below pt {pt_err} at equal cost"
     );
+}
+
+/// Pixels whose footprint (an 8×8 grid of primary rays, traced on the CPU against every
+/// triangle) sees more than one plane: where two surfaces meet in a pixel, a connection
+/// (s ≥ 2, t = 2) can join points on both arbitrarily close to the edge, and its G = cos·cos/d²
+/// has infinite variance over the pixel (∫ G² over the wall near a floor point at distance x
+/// from the edge grows as 1/x², and ∫ dx/x² diverges), so no z-test applies there.
+fn pixels_seeing_more_than_one_plane(scene: &Scene, w: u32, h: u32) -> Vec<bool> {
+    let cam = &scene.camera;
+    let eye = cam.world_from_camera.transform_point3(Vec3::ZERO);
+    let tan = (cam.yfov * 0.5).tan();
+    let aspect = w as f32 / h as f32;
+    let plane_of = |tri: &[u32; 3]| {
+        let [a, b, c] = tri.map(|v| scene.positions[v as usize]);
+        let n = (b - a).cross(c - a).normalize();
+        (n, n.dot(a))
+    };
+    let hit = |dir: Vec3| -> Option<(Vec3, f32)> {
+        let mut best: Option<(f32, (Vec3, f32))> = None;
+        for tri in &scene.triangles {
+            let [a, b, c] = tri.map(|v| scene.positions[v as usize]);
+            let (e1, e2) = (b - a, c - a);
+            let p = dir.cross(e2);
+            let det = e1.dot(p);
+            if det.abs() < 1e-12 {
+                continue;
+            }
+            let o = eye - a;
+            let u = o.dot(p) / det;
+            let q = o.cross(e1);
+            let v = dir.dot(q) / det;
+            let t = e2.dot(q) / det;
+            if u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t > 1e-4 && best.is_none_or(|b| t < b.0) {
+                best = Some((t, plane_of(tri)));
+            }
+        }
+        best.map(|b| b.1)
+    };
+    let same = |a: (Vec3, f32), b: (Vec3, f32)| a.0.dot(b.0) > 0.999 && (a.1 - b.1).abs() < 1e-3;
+    (0..w * h)
+        .map(|i| {
+            let (px, py) = ((i % w) as f32, (i / w) as f32);
+            let mut first = None;
+            for j in 0..64 {
+                let fx = px + ((j % 8) as f32 + 0.5) / 8.0;
+                let fy = py + ((j / 8) as f32 + 0.5) / 8.0;
+                let ndc = (2.0 * fx / w as f32 - 1.0, 1.0 - 2.0 * fy / h as f32);
+                let d_cam = Vec3::new(ndc.0 * tan * aspect, ndc.1 * tan, -1.0);
+                let dir = cam.world_from_camera.transform_vector3(d_cam).normalize();
+                let Some(plane) = hit(dir) else { continue };
+                match first {
+                    None => first = Some(plane),
+                    Some(f) if !same(f, plane) => return true,
+                    _ => {}
+                }
+            }
+            false
+        })
+        .collect()
+}
+
+/// Per pixel, the larger of `var` and the mean of `var` over the pixel's 3×3 neighbourhood
+/// (image of width `w`; pixels marked in `skip` left out of the mean).
+fn with_neighbourhood_variance(var: &[[f64; 3]], skip: &[bool], w: u32) -> Vec<[f64; 3]> {
+    let (w, h) = (w as i32, (var.len() as u32 / w) as i32);
+    (0..var.len())
+        .map(|i| {
+            let (x, y) = (i as i32 % w, i as i32 / w);
+            let mut sum = [0.0f64; 3];
+            let mut count = 0.0;
+            for (nx, ny) in (-1..=1).flat_map(|dy| (-1..=1).map(move |dx| (x + dx, y + dy))) {
+                let j = (ny * w + nx) as usize;
+                if nx >= 0 && ny >= 0 && nx < w && ny < h && !skip[j] {
+                    for c in 0..3 {
+                        sum[c] += var[j][c];
+                    }
+                    count += 1.0;
+                }
+            }
+            if count == 0.0 {
+                return var[i];
+            }
+            [0, 1, 2].map(|c| var[i][c].max(sum[c] / count))
+        })
+        .collect()
 }

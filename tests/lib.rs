@@ -368,6 +368,16 @@ pub fn batched_from(
             }
         }
     }
+    mean_and_variance(&sum, &sq, batches)
+}
+
+/// Per-pixel mean of `batches` batch values from their sums and sums of squares, and the
+/// variance of that mean (the unbiased batch variance over the number of batches).
+pub fn mean_and_variance(
+    sum: &[[f64; 3]],
+    sq: &[[f64; 3]],
+    batches: u32,
+) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
     let b = f64::from(batches);
     let mean: Vec<[f64; 3]> = sum.iter().map(|s| s.map(|v| v / b)).collect();
     let var = sq

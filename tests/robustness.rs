@@ -41,6 +41,9 @@ fn buffers_beyond_the_binding_limit_split_or_fail_up_front_naming_the_limit() {
         height: 48,
         spp: 2,
         method: Method::Bpt,
+        // The same sub-passes for both: the lowered limit alone would allow only 1310 paths
+        // in flight, and the light vertex cache draws from each sub-pass's light subpaths.
+        max_paths_in_flight: Some(1024),
         ..Default::default()
     };
     let split = Renderer::new(&ctx, &scene).unwrap();
@@ -281,7 +284,14 @@ fn a_scene_built_to_provoke_nan_never_puts_one_on_the_film() {
         0.9,
     );
     let r = Renderer::new(gpu(), &scene).unwrap();
-    for method in [Method::Pt, Method::Lt, Method::Bpt, Method::Vpl] {
+    use veach::LightVertices::{Cache, PerPath};
+    for (method, light_vertices) in [
+        (Method::Pt, Cache),
+        (Method::Lt, Cache),
+        (Method::Bpt, Cache),
+        (Method::Bpt, PerPath),
+        (Method::Vpl, Cache),
+    ] {
         let out = r
             .render(&RenderConfig {
                 method,
@@ -293,17 +303,23 @@ fn a_scene_built_to_provoke_nan_never_puts_one_on_the_film() {
                     count: 64,
                     clamp: None,
                 },
+                light_vertices,
                 ..Default::default()
             })
             .unwrap();
+        let name = if method == Method::Bpt {
+            format!("{method} ({light_vertices} light vertices)")
+        } else {
+            method.to_string()
+        };
         eprintln!(
-            "{method}: {} NaN/Inf samples screened, image mean {:.4}",
+            "{name}: {} NaN/Inf samples screened, image mean {:.4}",
             out.stats.nan_samples_discarded,
             out.film.mean.mean()
         );
-        assert_eq!(out.film.mean.non_finite_pixels(), 0, "{method}");
-        assert_eq!(out.film.variance.non_finite_pixels(), 0, "{method}");
-        assert!(out.film.mean.mean() > 0.0, "{method}");
+        assert_eq!(out.film.mean.non_finite_pixels(), 0, "{name}");
+        assert_eq!(out.film.variance.non_finite_pixels(), 0, "{name}");
+        assert!(out.film.mean.mean() > 0.0, "{name}");
     }
 }
 

@@ -6,7 +6,8 @@
 //   s = 0  emission at this vertex:            w = 1 / (1 + mis(pdf_direct_a)·dVCM + mis(pdf_emit)·dVC)
 //   s = 1  light sampling (shadow ray):         w = 1 / (1 + mis(pdf_bsdf / pdf_light)
 //                                                    + mis(pdf_emit cos_v / (pdf_light cos_l))·(dVCM + dVC·mis(pdf_rev)))
-//   s ≥ 2  connection to each stored vertex of this slot's light subpath (shadow ray):
+//   s ≥ 2  connection to each stored vertex of this slot's light subpath, or to vertices drawn
+//          from the light vertex cache (shadow ray):
 //          w = 1 / (1 + mis(pdf_cam→light_a)·(dVCM_l + dVC_l·mis(pdf_rev_l))
 //                     + mis(pdf_light→cam_a)·(dVCM_c + dVC_c·mis(pdf_rev_c)))
 // (SmallVCM's GetLightRadiance, DirectIllumination and ConnectVertices without merging.)
@@ -39,6 +40,35 @@ fn queue_shadow(from_p: vec3<f32>, ng: vec3<f32>, to_p: vec3<f32>, to_n: vec3<f3
     shadow_queue[s] = ShadowRay(Ray(vec4<f32>(o, 0.0), vec4<f32>(end - o, 1.0)), vec4<f32>(contrib, bitcast<f32>(pixel)));
     if tag != NO_TAG {
         shadow_extra[s] = vec4<f32>(w, bitcast<f32>(tag), 0.0, 0.0);
+    }
+}
+
+// What a connection needs of the camera vertex: material, position, shading normal (on the
+// geometric normal's side of wo), geometric normal, direction back along the subpath, MIS
+// quantities after the hit, throughput, pixel and edges from the camera.
+struct CameraVertex {
+    m: Material,
+    p: vec3<f32>,
+    ns: vec3<f32>,
+    ng: vec3<f32>,
+    wo: vec3<f32>,
+    mq: vec2<f32>,
+    beta: vec3<f32>,
+    pixel: u32,
+    edges: u32,
+}
+
+// Technique (s ≥ 2, t ≥ 2): camera vertex cv connected to light vertex lv, its contribution
+// times `scale` queued as a shadow ray if the path is not too long.
+fn connect_to_light_vertex(cv: CameraVertex, lv: LightVertex, scale: f32) {
+    let light_edges = bitcast<u32>(lv.wo.w);
+    if light_edges + 1u + cv.edges > frame.max_depth {
+        return;
+    }
+    let c = connect_vertices(cv.m, cv.p, cv.ns, cv.ng, cv.wo, cv.mq, lv);
+    let contrib = cv.beta * lv.throughput.xyz * c.term * (c.w * scale);
+    if c.valid && max3(contrib) > 0.0 {
+        queue_shadow(cv.p, cv.ng, lv.position.xyz, lv.geo_normal.xyz, true, contrib, cv.pixel, c.w, technique_tag(light_edges + 1u, light_edges + 1u + cv.edges));
     }
 }
 
@@ -119,19 +149,36 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         }
     }
 
-    // s ≥ 2: connections to the stored vertices of this slot's light subpath.
+    // s ≥ 2: connections to the stored vertices of this slot's light subpath, or to vertices
+    // drawn from the light vertex cache.
     if CONNECTIONS && (frame.techniques & TECHNIQUE_CONNECT) != 0u && non_delta {
-        let count = bitcast<u32>(pm.z);
-        for (var k = 0u; k < count; k++) {
-            let lv = light_vertices[pi * frame.max_depth + k];
-            let light_edges = bitcast<u32>(lv.wo.w);
-            if light_edges + 1u + edges > frame.max_depth {
-                continue;
+        let cv = CameraVertex(m, sp.p, ns, sp.ng, wo, mq, beta, pixel, edges);
+        if (frame.techniques & TECHNIQUE_CACHE) != 0u {
+            // The cache is every slot's stored vertices (V of them, counted in
+            // counters[COUNT_VPLS], from N = path_count light subpaths). Each of `picks` draws
+            // takes a slot j uniformly and one of its c_j vertices uniformly, so c_j times the
+            // connection, over picks, is an unbiased estimate of the sum over one light
+            // subpath's vertices. picks ≈ V / N, the mean stored vertex count, keeps the
+            // connection techniques' MIS weights those of one subpath per camera path; the
+            // weights sum to 1 either way. Slots rather than an atomically appended list keep
+            // a render deterministic.
+            let cached = atomicLoad(&counters[COUNT_VPLS]);
+            if cached > 0u {
+                let n = frame.path_count;
+                let picks = clamp(u32(round(f32(cached) / f32(n))), 1u, frame.max_depth);
+                for (var d = 0u; d < picks; d++) {
+                    let j = rng_next_u32(&rng) % n;
+                    let c = bitcast<u32>(path_mis[j].z);
+                    if c > 0u {
+                        let k = rng_next_u32(&rng) % c;
+                        connect_to_light_vertex(cv, light_vertices[j * frame.max_depth + k], f32(c) / f32(picks));
+                    }
+                }
             }
-            let c = connect_vertices(m, sp.p, ns, sp.ng, wo, mq, lv);
-            let contrib = beta * lv.throughput.xyz * c.term * c.w;
-            if c.valid && max3(contrib) > 0.0 {
-                queue_shadow(sp.p, sp.ng, lv.position.xyz, lv.geo_normal.xyz, true, contrib, pixel, c.w, technique_tag(light_edges + 1u, light_edges + 1u + edges));
+        } else {
+            let count = bitcast<u32>(pm.z);
+            for (var k = 0u; k < count; k++) {
+                connect_to_light_vertex(cv, light_vertices[pi * frame.max_depth + k], 1.0);
             }
         }
     }
@@ -164,7 +211,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 st.info = vec4<u32>(pixel, bounce + 1u, 0u, rng.state);
                 st.radiance = vec4<f32>(radiance, 0.0);
                 paths[pi] = st;
-                path_mis[pi] = vec4<f32>(mq, pm.z, pm.w);
+                path_mis[pi].x = mq.x;
+                path_mis[pi].y = mq.y;
                 append_next(pi);
                 return;
             }
@@ -173,5 +221,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     st.radiance = vec4<f32>(radiance, 0.0);
     st.info.w = rng.state;
     paths[pi] = st;
-    path_mis[pi] = vec4<f32>(mq, pm.z, pm.w);
+    // Only the MIS quantities: other invocations read the slot's stored light vertex count
+    // (z) for the light vertex cache.
+    path_mis[pi].x = mq.x;
+    path_mis[pi].y = mq.y;
 }

@@ -1,5 +1,6 @@
 // Light subpath shading stage (lt, bpt): at each hit of a light subpath, updates the MIS
-// quantities, stores the vertex for connections (bpt), connects it to the camera (t = 1,
+// quantities, stores the vertex for connections (bpt: in its slot, counted for the light vertex
+// cache; vpl: in the shared set), connects it to the camera (t = 1,
 // light tracing: a shadow ray whose contribution is splatted at the vertex's pixel), and
 // samples the adjoint BSDF (importance transport, shading-normal corrected) to continue.
 // A vertex reached after b bounces is b + 1 edges from the light; connecting it to the camera
@@ -61,6 +62,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 vec4<f32>(wo, bitcast<f32>(edges)),
                 vec4<f32>(beta, 0.0),
             );
+            if (frame.techniques & TECHNIQUE_CACHE) != 0u {
+                // The light vertex cache's size (an integer sum: the same in any order).
+                atomicAdd(&counters[COUNT_VPLS], 1u);
+            }
             if (frame.techniques & TECHNIQUE_VPL) != 0u {
                 // One shared set: the buffer holds path_count · max_depth vertices, and a
                 // light subpath stores at most max_depth − 2 of them.

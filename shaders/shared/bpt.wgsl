@@ -26,6 +26,11 @@ const TECHNIQUE_VPL: u32 = 64u;
 // s = 1, t = 1: a point on an area light connected to the camera (light tracing's view of the
 // emitters; bpt has s = 0 for that path length instead).
 const TECHNIQUE_LIGHT_CAMERA: u32 = 128u;
+// Bidirectional with a light vertex cache (after Davidovič et al. 2014): each camera vertex
+// connects to a few vertices drawn from all the sub-pass's light subpaths (their slots, with
+// the total counted in counters[COUNT_VPLS]) instead of to its own light subpath's. (Bits
+// 8-15 hold the technique-image depth.)
+const TECHNIQUE_CACHE: u32 = 65536u;
 
 struct LightVertex {
     // xyz = position, w = material (u32 bits).

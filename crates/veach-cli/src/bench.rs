@@ -226,20 +226,23 @@ fn bench_methods(
     let spp = if args.quick { 4 } else { 16 };
     let mut methods = Vec::new();
     println!(
-        "{:>8} {:>12} {:>12} {:>12} {:>12} {:>10} {:>10}   (Cornell box 256x256, max depth 10, {spp} spp, median of {runs})",
+        "{:>12} {:>12} {:>12} {:>12} {:>12} {:>10} {:>10}   (Cornell box 256x256, max depth 10, {spp} spp, median of {runs})",
         "method", "M paths/s", "M rays/s", "ext rays", "shadow rays", "in flight", "B/path"
     );
     // vpl: every pixel connects to every VPL, so its cost per pass grows with the VPL count;
     // it is measured with 128 light subpaths per pass (about 300 VPLs here), 1 pass.
     let vpl_paths = 128;
-    for method in [
-        veach::Method::Pt,
-        veach::Method::Lt,
-        veach::Method::Bpt,
-        veach::Method::Vpl,
+    use veach::LightVertices::{Cache, PerPath};
+    for (name, method, light_vertices) in [
+        ("pt", veach::Method::Pt, PerPath),
+        ("lt", veach::Method::Lt, PerPath),
+        ("bpt", veach::Method::Bpt, Cache),
+        ("bpt-per-path", veach::Method::Bpt, PerPath),
+        ("vpl", veach::Method::Vpl, PerPath),
     ] {
         let cfg = veach::RenderConfig {
             method,
+            light_vertices,
             width: 256,
             height: 256,
             spp: if method == veach::Method::Vpl { 1 } else { spp },
@@ -264,17 +267,13 @@ fn bench_methods(
         let rays_s = rays as f64 / s.render_s / 1e6;
         let per_path = s.path_state_bytes as f64 / f64::from(s.paths_in_flight.max(1));
         println!(
-            "{:>8} {:>12.3} {:>12.3} {:>12} {:>12} {:>10} {:>10.0}",
-            method.to_string(),
-            paths_s,
-            rays_s,
-            s.extension_rays,
-            s.shadow_rays,
-            s.paths_in_flight,
-            per_path
+            "{:>12} {:>12.3} {:>12.3} {:>12} {:>12} {:>10} {:>10.0}",
+            name, paths_s, rays_s, s.extension_rays, s.shadow_rays, s.paths_in_flight, per_path
         );
         methods.push(json!({
             "method": method.to_string(),
+            "name": name,
+            "light_vertices": if method == veach::Method::Bpt { json!(light_vertices.to_string()) } else { json!(null) },
             "width": 256, "height": 256, "max_depth": 10, "spp": cfg.spp,
             "vpl_light_paths": if method == veach::Method::Vpl { json!(vpl_paths) } else { json!(null) },
             "virtual_point_lights": s.virtual_point_lights,

@@ -9,7 +9,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use veach::gpu::GpuContext;
-use veach::{Image, Method, RenderConfig, Renderer, Scene};
+use veach::{Image, LightVertices, Method, RenderConfig, Renderer, Scene};
 
 #[derive(clap::Args)]
 pub struct ConvergeArgs {
@@ -49,6 +49,10 @@ pub struct ConvergeArgs {
     /// (vpl itself stays unclamped), with the energy clamping removed in the CSV.
     #[arg(long)]
     clamp: Option<f32>,
+    /// bpt: also run bpt with per-path light vertices (`--light-vertices per-path` of `veach
+    /// render`; bpt itself uses the light vertex cache), as `bpt-per-path`.
+    #[arg(long)]
+    bpt_per_path: bool,
     /// The rendered reference's time, as a multiple of --budget.
     #[arg(long, default_value_t = 8.0)]
     reference_multiple: f64,
@@ -86,7 +90,8 @@ fn colour(r: &Run) -> RGBColor {
     match r.method {
         Method::Pt => RGBColor(0, 114, 178),
         Method::Lt => RGBColor(230, 159, 0),
-        Method::Bpt => RGBColor(0, 158, 115),
+        Method::Bpt if r.name == "bpt" => RGBColor(0, 158, 115),
+        Method::Bpt => RGBColor(86, 180, 233),
         Method::Vpl if r.name == "vpl" => RGBColor(204, 121, 167),
         Method::Vpl => RGBColor(213, 94, 0),
     }
@@ -189,17 +194,28 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
             )
         }
     };
-    let mut plan: Vec<(Method, Option<f32>)> = methods.iter().map(|&m| (m, None)).collect();
+    // (method, vpl clamp, bpt light vertices): each method as it stands, then the variants.
+    let mut plan: Vec<(Method, Option<f32>, LightVertices)> = methods
+        .iter()
+        .map(|&m| (m, None, LightVertices::default()))
+        .collect();
     if let Some(c) = args.clamp {
         if !methods.contains(&Method::Vpl) {
             bail!("--clamp needs vpl in --methods");
         }
-        plan.push((Method::Vpl, Some(c)));
+        plan.push((Method::Vpl, Some(c), LightVertices::default()));
+    }
+    if args.bpt_per_path {
+        if !methods.contains(&Method::Bpt) {
+            bail!("--bpt-per-path needs bpt in --methods");
+        }
+        plan.push((Method::Bpt, None, LightVertices::PerPath));
     }
     let mut runs = Vec::new();
-    for (method, clamp) in plan {
+    for (method, clamp, light_vertices) in plan {
         let mut cfg = base.clone();
         cfg.vpl.clamp = clamp;
+        cfg.light_vertices = light_vertices;
         let run = converge_method(&renderer, &cfg, method, args.budget, &reference)?;
         let name = &run.name;
         let last = run.points.last().unwrap();
@@ -323,6 +339,10 @@ fn converge_method(
                     method,
                     name: if method == Method::Vpl && base.vpl.clamp.is_some() {
                         "vpl-clamped".into()
+                    } else if method == Method::Bpt
+                        && base.light_vertices != LightVertices::default()
+                    {
+                        format!("bpt-{}", base.light_vertices)
                     } else {
                         method.to_string()
                     },

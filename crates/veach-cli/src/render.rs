@@ -59,6 +59,11 @@ pub struct RenderArgs {
     /// energy removed is reported in the stats. Default: unclamped (unbiased).
     #[arg(long)]
     clamp: Option<f32>,
+    /// With --method bpt: cache (the default: each camera vertex connects to vertices drawn
+    /// from a light vertex cache shared by the sub-pass) or per-path (each camera subpath
+    /// connects to every vertex of its own light subpath).
+    #[arg(long)]
+    light_vertices: Option<veach::LightVertices>,
     /// Time each GPU stage (timestamp queries) and report it in the stats.
     #[arg(long)]
     profile: bool,
@@ -119,7 +124,11 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             count: args.vpls,
             clamp: args.clamp,
         },
+        light_vertices: args.light_vertices.unwrap_or_default(),
     };
+    if args.light_vertices.is_some() && args.method != Method::Bpt {
+        bail!("--light-vertices needs --method bpt");
+    }
     if args.clamp.is_some() && args.method != Method::Vpl {
         bail!("--clamp needs --method vpl");
     }
@@ -242,6 +251,11 @@ fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
                 "paths_in_flight": s.paths_in_flight,
                 "path_state_bytes": s.path_state_bytes,
                 "bytes_per_path_in_flight": s.path_state_bytes as f64 / f64::from(s.paths_in_flight.max(1)),
+            },
+            "light_vertices": if config.method == Method::Bpt {
+                json!(config.light_vertices.to_string())
+            } else {
+                serde_json::Value::Null
             },
             "vpl": if config.method == Method::Vpl {
                 json!({

@@ -90,7 +90,7 @@ pub use error::{Error, Result};
 pub use gpu::{ContextOptions, GpuContext};
 pub use image::Image;
 pub use integrators::{
-    Method, Progress, ProgressiveRender, RenderConfig, RenderOutput, RenderStats, Renderer,
-    VplOptions,
+    LightVertices, Method, Progress, ProgressiveRender, RenderConfig, RenderOutput, RenderStats,
+    Renderer, VplOptions,
 };
 pub use scene::{Camera, Material, PunctualLight, Scene};

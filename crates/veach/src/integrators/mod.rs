@@ -81,6 +81,44 @@ impl Default for VplOptions {
     }
 }
 
+/// How [`Method::Bpt`] pairs camera vertices with stored light vertices.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LightVertices {
+    /// Each camera subpath is paired with one light subpath, whose vertices are stored in the
+    /// pair's slot, and every camera vertex connects to all of them (Veach's BPT).
+    PerPath,
+    /// A light vertex cache (after Davidovič et al. 2014): every camera vertex connects to
+    /// about as many light vertices as a light subpath stores on average, each a uniformly
+    /// chosen vertex of a uniformly chosen light subpath of the sub-pass (so the image also
+    /// depends on the paths in flight, which set the sub-passes). The default:
+    /// on the Cornell box it reaches the same error per sample about 3% faster (fewer and
+    /// less divergent connections; see the README's Performance section).
+    #[default]
+    Cache,
+}
+
+impl std::str::FromStr for LightVertices {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "per-path" => Ok(LightVertices::PerPath),
+            "cache" => Ok(LightVertices::Cache),
+            other => Err(Error::InvalidConfig(format!(
+                "unknown light vertex pairing {other:?}: use per-path or cache"
+            ))),
+        }
+    }
+}
+
+impl std::fmt::Display for LightVertices {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            LightVertices::PerPath => "per-path",
+            LightVertices::Cache => "cache",
+        })
+    }
+}
+
 /// What to render.
 #[derive(Clone, Debug)]
 pub struct RenderConfig {
@@ -96,7 +134,9 @@ pub struct RenderConfig {
     pub time_budget: Option<Duration>,
     /// Maximum path length in edges (direct light is 2).
     pub max_depth: u32,
-    /// Seed: the same seed gives the same image, bit for bit, on the same adapter.
+    /// Seed: the same seed gives the same image on the same adapter, bit for bit for pt and
+    /// vpl; lt and bpt splat onto the film with f32 atomic adds, whose order can vary between
+    /// runs, so their images agree only to rounding.
     pub seed: u32,
     /// Paths in flight per submission; `None` picks it from the adapter's limits (at most 2^20).
     pub max_paths_in_flight: Option<u32>,
@@ -110,6 +150,8 @@ pub struct RenderConfig {
     pub profile: bool,
     /// Options of [`Method::Vpl`].
     pub vpl: VplOptions,
+    /// For [`Method::Bpt`]: which light vertices a camera vertex connects to.
+    pub light_vertices: LightVertices,
 }
 
 impl Default for RenderConfig {
@@ -127,6 +169,7 @@ impl Default for RenderConfig {
             balance_heuristic: false,
             technique_depth: 0,
             vpl: VplOptions::default(),
+            light_vertices: LightVertices::default(),
         }
     }
 }

@@ -11,7 +11,8 @@
 //!       accumulate
 //! lt:   light_generate
 //!       repeat max_depth: queue_setup_extend, extend, light_shade, queue_setup_shadow, splat_shadow
-//! bpt:  the lt plan (storing light vertices), then
+//! bpt:  the lt plan (storing light vertices in per-path slots, or in the sub-pass's light
+//!       vertex cache), then
 //!       camera_generate
 //!       repeat max_depth: queue_setup_extend, extend, bpt_shade, queue_setup_shadow, splat_shadow
 //!       accumulate
@@ -28,7 +29,7 @@
 //! ping-pong between two buffers by alternating two bind groups; light and camera subpaths of
 //! the same slot pair up for bidirectional connections.
 
-use super::{Method, RenderConfig, RenderStats};
+use super::{LightVertices, Method, RenderConfig, RenderStats};
 use crate::error::Result;
 use crate::film::Film;
 use crate::gpu::layout::{GpuFrame, GpuHit, GpuLightVertex, GpuPathState, GpuRay, GpuShadowRay};
@@ -51,6 +52,7 @@ pub(crate) mod technique {
     pub const BALANCE: u32 = 32;
     pub const VPL: u32 = 64;
     pub const LIGHT_CAMERA: u32 = 128;
+    pub const CACHE: u32 = 65536;
 }
 
 /// Bindings of the path-state group (group 1); binding 8 is unused (the dispatch arguments
@@ -384,6 +386,11 @@ impl Wavefront {
                         0
                     }
                     | (film.technique_depth << TECHNIQUE_DEPTH_SHIFT)
+                    | if config.light_vertices == LightVertices::Cache {
+                        technique::CACHE
+                    } else {
+                        0
+                    }
             }
             Method::Vpl => {
                 technique::EMISSION | technique::NEE | technique::NO_MIS | technique::VPL
@@ -593,6 +600,10 @@ impl Wavefront {
         };
         if lights {
             enc.clear_buffer(&bufs.counters, 4, Some(4));
+            if config.method == Method::Bpt && config.light_vertices == LightVertices::Cache {
+                // This sub-pass's light vertex cache starts empty.
+                enc.clear_buffer(&bufs.counters, COUNT_VPLS * 4, Some(4));
+            }
             stage(
                 &mut enc,
                 "light_generate",
