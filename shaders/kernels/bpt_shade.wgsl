@@ -161,7 +161,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             // subpath's vertices. picks ≈ V / N, the mean stored vertex count, keeps the
             // connection techniques' MIS weights those of one subpath per camera path; the
             // weights sum to 1 either way. Slots rather than an atomically appended list keep
-            // a render deterministic.
+            // a render deterministic. (The modulo draws are nonuniform by at most N / 2^32,
+            // relative: 2.4e-4 at 2^20 paths in flight.)
             let cached = atomicLoad(&counters[COUNT_VPLS]);
             if cached > 0u {
                 let n = frame.path_count;

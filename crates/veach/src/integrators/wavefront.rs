@@ -11,8 +11,8 @@
 //!       accumulate
 //! lt:   light_generate
 //!       repeat max_depth: queue_setup_extend, extend, light_shade, queue_setup_shadow, splat_shadow
-//! bpt:  the lt plan (storing light vertices in per-path slots, or in the sub-pass's light
-//!       vertex cache), then
+//! bpt:  the lt plan (storing light vertices in per-path slots; for the light vertex cache
+//!       also counting them), then
 //!       camera_generate
 //!       repeat max_depth: queue_setup_extend, extend, bpt_shade, queue_setup_shadow, splat_shadow
 //!       accumulate
