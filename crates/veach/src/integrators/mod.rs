@@ -91,8 +91,8 @@ pub enum LightVertices {
     /// about as many light vertices as a light subpath stores on average, each a uniformly
     /// chosen vertex of a uniformly chosen light subpath of the sub-pass (so the image also
     /// depends on the paths in flight, which set the sub-passes). The default:
-    /// on the Cornell box it has the same error per sample with 14% fewer shadow rays, and is
-    /// as fast or slightly faster (see the README's Performance section).
+    /// on the Cornell box it has the same error per sample with 14% fewer shadow rays and 10%
+    /// fewer instructions per path on lavapipe (see the README's Performance section).
     #[default]
     Cache,
 }
