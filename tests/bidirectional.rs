@@ -10,7 +10,8 @@ use veach::{
     Camera, LightVertices, Material, Method, PunctualLight, RenderConfig, Renderer, Scene,
 };
 use veach_tests::{
-    batched, cornell, gpu, mean_and_variance, pt_reference, run_test_kernel, z_test,
+    batched, brute_force_closest, cornell, gpu, mean_and_variance, pt_reference, run_test_kernel,
+    z_test,
 };
 
 #[test]
@@ -454,8 +455,8 @@ fn bidirectional_beats_path_tracing_at_equal_cost_on_an_indirectly_lit_room() {
     );
 }
 
-/// Pixels whose footprint (an 8×8 grid of primary rays, traced on the CPU against every
-/// triangle) sees more than one plane: where two surfaces meet in a pixel, a connection
+/// Pixels whose footprint (an 8×8 grid of primary rays, traced on the CPU by
+/// `brute_force_closest`) sees more than one plane: where two surfaces meet in a pixel, a connection
 /// (s ≥ 2, t = 2) can join points on both arbitrarily close to the edge, and its G = cos·cos/d²
 /// has infinite variance over the pixel (∫ G² over the wall near a floor point at distance x
 /// from the edge grows as 1/x², and ∫ dx/x² diverges), so no z-test applies there.
@@ -469,26 +470,9 @@ fn pixels_seeing_more_than_one_plane(scene: &Scene, w: u32, h: u32) -> Vec<bool>
         let n = (b - a).cross(c - a).normalize();
         (n, n.dot(a))
     };
-    let hit = |dir: Vec3| -> Option<(Vec3, f32)> {
-        let mut best: Option<(f32, (Vec3, f32))> = None;
-        for tri in &scene.triangles {
-            let [a, b, c] = tri.map(|v| scene.positions[v as usize]);
-            let (e1, e2) = (b - a, c - a);
-            let p = dir.cross(e2);
-            let det = e1.dot(p);
-            if det.abs() < 1e-12 {
-                continue;
-            }
-            let o = eye - a;
-            let u = o.dot(p) / det;
-            let q = o.cross(e1);
-            let v = dir.dot(q) / det;
-            let t = e2.dot(q) / det;
-            if u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t > 1e-4 && best.is_none_or(|b| t < b.0) {
-                best = Some((t, plane_of(tri)));
-            }
-        }
-        best.map(|b| b.1)
+    let hit = |dir: Vec3| {
+        brute_force_closest(scene, eye, dir, f32::MAX)
+            .map(|h| plane_of(&scene.triangles[h.prim as usize]))
     };
     let same = |a: (Vec3, f32), b: (Vec3, f32)| a.0.dot(b.0) > 0.999 && (a.1 - b.1).abs() < 1e-3;
     (0..w * h)

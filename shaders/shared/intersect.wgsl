@@ -294,6 +294,28 @@ fn intersect_leaf_any(first: u32, count: u32, o: vec3<f32>, sh: RayShear, tmin: 
     return false;
 }
 
+// The next node of an inline-leaf traversal: `first` if it is entered (with `second` pushed
+// if it is entered too), else `second`, else the top of the stack; false when the stack is
+// empty and the traversal is done.
+fn inline_advance(go_first: bool, first: u32, go_second: bool, second: u32, node: ptr<function, u32>, stack: ptr<function, array<u32, STACK_SIZE>>, sp: ptr<function, u32>) -> bool {
+    if go_first {
+        *node = first;
+        if go_second {
+            (*stack)[*sp] = second;
+            *sp = min(*sp + 1u, STACK_SIZE - 1u);
+        }
+    } else if go_second {
+        *node = second;
+    } else {
+        if *sp == 0u {
+            return false;
+        }
+        *sp -= 1u;
+        *node = (*stack)[*sp];
+    }
+    return true;
+}
+
 // The traversal for small scenes (INLINE_LEAVES): each iteration tests a node's children and
 // intersects leaf children at once (the nearer first), interior ones descended into with the
 // farther pushed on a stack. Where most of the work is triangles this beats one unit of work
@@ -323,20 +345,8 @@ fn trace_closest_inline_leaves(ray: Ray) -> Hit {
             intersect_leaf_closest(far_ref, far_count, f.o, f.sh, f.tmin, &best);
             go_far = false;
         }
-        if go_near {
-            node = near_ref;
-            if go_far {
-                stack[sp] = far_ref;
-                sp = min(sp + 1u, STACK_SIZE - 1u);
-            }
-        } else if go_far {
-            node = far_ref;
-        } else {
-            if sp == 0u {
-                break;
-            }
-            sp -= 1u;
-            node = stack[sp];
+        if !inline_advance(go_near, near_ref, go_far, far_ref, &node, &stack, &sp) {
+            break;
         }
     }
     return best;
@@ -365,20 +375,8 @@ fn trace_any_inline_leaves(ray: Ray) -> bool {
             }
             go_r = false;
         }
-        if go_l {
-            node = n.refs.x;
-            if go_r {
-                stack[sp] = n.refs.y;
-                sp = min(sp + 1u, STACK_SIZE - 1u);
-            }
-        } else if go_r {
-            node = n.refs.y;
-        } else {
-            if sp == 0u {
-                break;
-            }
-            sp -= 1u;
-            node = stack[sp];
+        if !inline_advance(go_l, n.refs.x, go_r, n.refs.y, &node, &stack, &sp) {
+            break;
         }
     }
     return false;
