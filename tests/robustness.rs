@@ -24,17 +24,17 @@ fn lit_sphere_field(triangles: usize) -> Scene {
     scene
 }
 
-/// Scenes beyond one storage binding: triangles that exceed `max_storage_buffer_binding_size`
-/// are split across two bindings and render exactly as with one; beyond what two bindings
-/// hold, the scene fails up front with an error naming the limit and both sizes; so does a
-/// film too large for it. (The adapter's limit is lowered to 1 MiB in a copy of the context,
-/// so generated scenes of 30k and 60k triangles exceed it without allocating hundreds of MiB
-/// in CI.)
+/// GPU limits are respected up front. The BVH lives in a texture: a scene whose BVH exceeds
+/// `max_storage_buffer_binding_size` renders exactly as with the full limit, and one whose
+/// BVH needs more texture rows than `max_texture_dimension_2d` fails with an error naming
+/// that limit; so does a film too large for the binding limit, and paths in flight are
+/// bounded by it. (The adapter's limits are lowered in a copy of the context, so that small
+/// scenes exceed them without allocating hundreds of MiB in CI.)
 #[test]
-fn buffers_beyond_the_binding_limit_split_or_fail_up_front_naming_the_limit() {
+fn scenes_beyond_the_adapter_limits_render_or_fail_up_front_naming_the_limit() {
     let mut ctx = gpu().clone();
     ctx.limits.max_storage_buffer_binding_size = 1 << 20;
-    // 30k triangles: 1.4 MB of leaf triangles, split into two bindings.
+    // 30k triangles: a BVH texture of 2.3 MB, more than a 1 MiB binding.
     let scene = lit_sphere_field(30_000);
     let cfg = RenderConfig {
         width: 48,
@@ -46,23 +46,30 @@ fn buffers_beyond_the_binding_limit_split_or_fail_up_front_naming_the_limit() {
         max_paths_in_flight: Some(1024),
         ..Default::default()
     };
-    let split = Renderer::new(&ctx, &scene).unwrap();
-    assert!(split.scene_buffers().triangles_hi.size() > 256);
-    let one = Renderer::new(gpu(), &scene).unwrap();
-    assert!(one.scene_buffers().triangles_hi.size() <= 256);
-    let a = split.render(&cfg).unwrap().film.mean;
-    let b = one.render(&cfg).unwrap().film.mean;
+    let limited = Renderer::new(&ctx, &scene).unwrap();
+    let texture = &limited.scene_buffers().bvh;
+    let texture_bytes = u64::from(texture.width()) * u64::from(texture.height()) * 16;
+    assert!(texture_bytes > 1 << 20, "{texture_bytes} bytes");
+    let full = Renderer::new(gpu(), &scene).unwrap();
+    let a = limited.render(&cfg).unwrap().film.mean;
+    let b = full.render(&cfg).unwrap().film.mean;
     assert!(a.mean() > 0.0);
-    assert_eq!(a.pixels, b.pixels, "the split scene renders differently");
-    // 60k triangles: 2.9 MB, more than two 1 MiB bindings.
-    match Renderer::new(&ctx, &lit_sphere_field(60_000)) {
+    assert_eq!(
+        a.pixels, b.pixels,
+        "the scene renders differently under the lower limit"
+    );
+    // Texture rows: 6000 texels per dimension hold the BVH of a smallest sphere field (4733
+    // texels) in one row, not a 2000-triangle one's (over 8192 texels, in rows of 8192).
+    let mut small_textures = gpu().clone();
+    small_textures.limits.max_texture_dimension_2d = 6000;
+    Renderer::new(&small_textures, &lit_sphere_field(100)).unwrap();
+    match Renderer::new(&small_textures, &lit_sphere_field(2_000)) {
         Err(e @ Error::LimitExceeded { .. }) => {
             let msg = e.to_string();
-            assert!(msg.contains("max_storage_buffer_binding_size"), "{msg}");
-            assert!(msg.contains("1048576"), "{msg}");
+            assert!(msg.contains("max_texture_dimension_2d"), "{msg}");
         }
         Err(e) => panic!("expected LimitExceeded, got {e}"),
-        Ok(_) => panic!("2.9 MB of triangles passed two 1 MiB bindings"),
+        Ok(_) => panic!("a BVH in rows of 8192 texels passed a 6000-texel limit"),
     }
     // A scene that fits, and an image whose film does not.
     let small = lit_sphere_field(2_000);

@@ -183,31 +183,27 @@ fn closest_reset(t: ptr<function, ClosestTraversal>, ray: Ray) {
     (*t).cur = TraversalEntry(0u, 0u, ray.origin.w);
 }
 
-// One node or one triangle; false once the traversal is done (the hit is in t.best).
-// Children are visited near-first; a popped entry farther than the closest hit so far is
-// skipped.
+// One node or one triangle, then the pops to the next entry to work on; false once the
+// traversal is done (the hit is in t.best). Children are visited near-first; a popped entry
+// farther than the closest hit so far is skipped. Popping within the step, rather than in
+// an iteration of its own, keeps a lane from idling through an iteration in which the other
+// lanes of its SIMD group fetch and test.
 fn closest_step(t: ptr<function, ClosestTraversal>) -> bool {
-    if (*t).cur.count == POP || (*t).cur.near > (*t).best.t {
-        if (*t).sp == 0u {
-            return false;
-        }
-        (*t).sp -= 1u;
-        (*t).cur = (*t).stack[(*t).sp];
-        return true;
-    }
+    // One fetch serves both kinds of step (the lanes of a SIMD group mix them).
+    let x = bvh_fetch((*t).cur.node);
     if (*t).cur.count > 0u {
-        let tri = bvh_triangle((*t).cur.node);
+        let tri = as_triangle(x);
         let r = intersect_triangle(tri, (*t).f.o, (*t).f.sh, (*t).f.tmin, (*t).best.t);
         if r.w > 0.0 {
             (*t).best = Hit(r.x, bitcast<u32>(tri.v0.w), r.y, r.z);
         }
-        (*t).cur.node += 1u;
+        (*t).cur.node += TRIANGLE_TEXELS;
         (*t).cur.count -= 1u;
         if (*t).cur.count == 0u {
             (*t).cur.count = POP;
         }
     } else {
-        let n = bvh_nodes[(*t).cur.node];
+        let n = as_node(x);
         let ch = intersect_children(n, (*t).f.o, (*t).f.inv_d, (*t).f.tmin, (*t).best.t);
         let dn = descend(n, ch);
         if dn.push_far {
@@ -215,6 +211,16 @@ fn closest_step(t: ptr<function, ClosestTraversal>) -> bool {
             (*t).sp = min((*t).sp + 1u, STACK_SIZE - 1u);
         }
         (*t).cur = dn.next;
+    }
+    loop {
+        if (*t).cur.count != POP && (*t).cur.near <= (*t).best.t {
+            break;
+        }
+        if (*t).sp == 0u {
+            return false;
+        }
+        (*t).sp -= 1u;
+        (*t).cur = (*t).stack[(*t).sp];
     }
     return true;
 }
@@ -244,25 +250,18 @@ fn trace_any(ray: Ray) -> bool {
     var sp = 0u;
     var cur = TraversalEntry(0u, 0u, f.tmin);
     loop {
-        if cur.count == POP {
-            if sp == 0u {
-                break;
-            }
-            sp -= 1u;
-            cur = stack[sp];
-            continue;
-        }
+        let x = bvh_fetch(cur.node);
         if cur.count > 0u {
-            if intersect_triangle(bvh_triangle(cur.node), f.o, f.sh, f.tmin, f.tmax).w > 0.0 {
+            if intersect_triangle(as_triangle(x), f.o, f.sh, f.tmin, f.tmax).w > 0.0 {
                 return true;
             }
-            cur.node += 1u;
+            cur.node += TRIANGLE_TEXELS;
             cur.count -= 1u;
             if cur.count == 0u {
                 cur.count = POP;
             }
         } else {
-            let n = bvh_nodes[cur.node];
+            let n = as_node(x);
             let dn = descend(n, intersect_children(n, f.o, f.inv_d, f.tmin, f.tmax));
             if dn.push_far {
                 stack[sp] = dn.push;
@@ -270,13 +269,22 @@ fn trace_any(ray: Ray) -> bool {
             }
             cur = dn.next;
         }
+        // The next entry, popped within this iteration (as in closest_step).
+        if cur.count == POP {
+            if sp == 0u {
+                break;
+            }
+            sp -= 1u;
+            cur = stack[sp];
+        }
     }
     return false;
 }
 
-// Intersects the `count` triangles of a leaf starting at `first`, keeping the closest in `best`.
+// Intersects the `count` triangles of a leaf from texel address `first` on, keeping the
+// closest in `best`.
 fn intersect_leaf_closest(first: u32, count: u32, o: vec3<f32>, sh: RayShear, tmin: f32, best: ptr<function, Hit>) {
-    for (var i = first; i < first + count; i++) {
+    for (var i = first; i < first + TRIANGLE_TEXELS * count; i += TRIANGLE_TEXELS) {
         let tri = bvh_triangle(i);
         let r = intersect_triangle(tri, o, sh, tmin, (*best).t);
         if r.w > 0.0 {
@@ -286,7 +294,7 @@ fn intersect_leaf_closest(first: u32, count: u32, o: vec3<f32>, sh: RayShear, tm
 }
 
 fn intersect_leaf_any(first: u32, count: u32, o: vec3<f32>, sh: RayShear, tmin: f32, tmax: f32) -> bool {
-    for (var i = first; i < first + count; i++) {
+    for (var i = first; i < first + TRIANGLE_TEXELS * count; i += TRIANGLE_TEXELS) {
         if intersect_triangle(bvh_triangle(i), o, sh, tmin, tmax).w > 0.0 {
             return true;
         }
@@ -327,7 +335,7 @@ fn trace_closest_inline_leaves(ray: Ray) -> Hit {
     var sp = 0u;
     var node = 0u;
     loop {
-        let n = bvh_nodes[node];
+        let n = as_node(bvh_fetch(node));
         let ch = intersect_children(n, f.o, f.inv_d, f.tmin, best.t);
         let swap = ch.near.y < ch.near.x;
         let near_ref = select(n.refs.x, n.refs.y, swap);
@@ -359,7 +367,7 @@ fn trace_any_inline_leaves(ray: Ray) -> bool {
     var sp = 0u;
     var node = 0u;
     loop {
-        let n = bvh_nodes[node];
+        let n = as_node(bvh_fetch(node));
         let ch = intersect_children(n, f.o, f.inv_d, f.tmin, f.tmax);
         var go_l = ch.hit.x && (n.refs.z > 0u || n.refs.x != 0u);
         var go_r = ch.hit.y && (n.refs.w > 0u || n.refs.y != 0u);

@@ -3,9 +3,9 @@
 #import material
 
 // Both children's boxes: xs/ys/zs = (left lo, left hi, right lo, right hi) per axis;
-// refs = (left, right, left count, right count); count 0 = interior node index, else a leaf of
-// `count` triangles starting at the index; index 0 with count 0 is an empty slot (the root is
-// nobody's child).
+// refs = (left, right, left count, right count) with texel addresses (bvh_texels below):
+// count 0 = an interior node at the address, else a leaf of `count` triangles from the
+// address on; address 0 with count 0 is an empty slot (the root is nobody's child).
 struct BvhNode {
     xs: vec4<f32>,
     ys: vec4<f32>,
@@ -36,33 +36,57 @@ struct Hit {
 
 const NO_HIT: u32 = 0xffffffffu;
 
-@group(0) @binding(0) var<storage, read> bvh_nodes: array<BvhNode>;
-@group(0) @binding(1) var<storage, read> bvh_triangles: array<Triangle>;
-// Triangles past the first binding when the scene's triangles exceed one storage binding
-// (max_storage_buffer_binding_size): the first binding then holds exactly
-// arrayLength(&bvh_triangles) of them, and triangle i ≥ that is bvh_triangles_hi[i − it].
-@group(0) @binding(9) var<storage, read> bvh_triangles_hi: array<Triangle>;
+// The BVH is one texture of 16-byte texels (rgba32uint), read with textureLoad: on lavapipe
+// a texel fetch is a vectorised gather, where a storage-buffer load of a varying index is a
+// loop over the SIMD lanes with a branch per lane and component; on GPUs both go through the
+// same cache. Texel i is at (i mod TEXEL_ROW, i / TEXEL_ROW); a BVH of fewer texels than a row
+// has one row of exactly its texels (plus one). Nodes come first, 4 texels each (xs, ys, zs,
+// refs), then the leaf triangles, 3 each (v0, v1, v2), and one texel of padding. The child
+// refs of a node are texel addresses: of the child node, or of the leaf's first triangle.
+// A traversal step fetches the 4 texels at its address whether it is a node or a triangle,
+// so lanes at nodes and lanes at triangles share one fetch. Mirrors
+// crates/veach/src/gpu/scene_buffers.rs.
+@group(0) @binding(0) var bvh_texels: texture_2d<u32>;
 
-// True (a pipeline constant set from the scene) when the triangles span both bindings; false
-// compiles the second binding's branch out of the traversal loops.
-override SPLIT_TRIANGLES: bool = false;
+const TEXEL_ROW_SHIFT: u32 = 13u; // scene_buffers::TEXEL_ROW = 8192
+const TEXEL_ROW_MASK: u32 = 8191u;
+// Texels per triangle: a leaf's triangles follow each other TRIANGLE_TEXELS apart.
+const TRIANGLE_TEXELS: u32 = 3u;
+
+fn bvh_texel(i: u32) -> vec4<u32> {
+    return textureLoad(bvh_texels, vec2<u32>(i & TEXEL_ROW_MASK, i >> TEXEL_ROW_SHIFT), 0);
+}
+
+// The 4 texels at address i: a node, or a triangle and the next one's first vertex.
+struct BvhTexels {
+    t0: vec4<u32>,
+    t1: vec4<u32>,
+    t2: vec4<u32>,
+    t3: vec4<u32>,
+}
+
+fn bvh_fetch(i: u32) -> BvhTexels {
+    return BvhTexels(bvh_texel(i), bvh_texel(i + 1u), bvh_texel(i + 2u), bvh_texel(i + 3u));
+}
+
+fn as_node(x: BvhTexels) -> BvhNode {
+    return BvhNode(bitcast<vec4<f32>>(x.t0), bitcast<vec4<f32>>(x.t1), bitcast<vec4<f32>>(x.t2), x.t3);
+}
+
+fn as_triangle(x: BvhTexels) -> Triangle {
+    return Triangle(bitcast<vec4<f32>>(x.t0), bitcast<vec4<f32>>(x.t1), bitcast<vec4<f32>>(x.t2));
+}
+
+// The triangle at texel address i.
+fn bvh_triangle(i: u32) -> Triangle {
+    return Triangle(bitcast<vec4<f32>>(bvh_texel(i)), bitcast<vec4<f32>>(bvh_texel(i + 1u)), bitcast<vec4<f32>>(bvh_texel(i + 2u)));
+}
 
 // True (a pipeline constant set from the scene: SceneBuffers::inline_leaves) for small scenes,
 // whose traversals are mostly triangle tests: trace_closest and trace_any then intersect a
 // node's leaf children within the node's iteration instead of one triangle per iteration.
 override INLINE_LEAVES: bool = false;
 
-// Triangle i in BVH leaf order, from whichever binding holds it.
-fn bvh_triangle(i: u32) -> Triangle {
-    if !SPLIT_TRIANGLES {
-        return bvh_triangles[i];
-    }
-    let n = arrayLength(&bvh_triangles);
-    if i < n {
-        return bvh_triangles[i];
-    }
-    return bvh_triangles_hi[i - n];
-}
 // Original-order geometry for shading: per triangle (i0, i1, i2, material), per vertex
 // position (w unused) and shading normal (w unused).
 @group(0) @binding(2) var<storage, read> scene_indices: array<vec4<u32>>;

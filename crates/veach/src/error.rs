@@ -38,7 +38,7 @@ pub enum Error {
     RequestDevice(String),
     /// A GPU limit of the adapter is too small for the request.
     #[error(
-        "GPU limit exceeded: {what} needs {needed} bytes but the adapter's {limit} is {available}"
+        "GPU limit exceeded: {what} needs {needed} bytes but the adapter's {limit} allows {available}"
     )]
     LimitExceeded {
         /// What needed the resource (e.g. "triangle buffer").
@@ -47,7 +47,7 @@ pub enum Error {
         limit: &'static str,
         /// Bytes needed.
         needed: u64,
-        /// The limit's value.
+        /// The most bytes the limit allows.
         available: u64,
     },
     /// A WGSL shader failed to assemble, parse or validate.

@@ -31,9 +31,9 @@ pub enum CastKind {
 pub struct RayCaster {
     ctx: GpuContext,
     layout: wgpu::BindGroupLayout,
-    /// (closest, any, spawn) for scenes whose triangles fit one binding, for split ones, and
+    /// (closest, any, spawn) for scenes traced one node or one triangle per iteration, and
     /// for small scenes traced with inline leaves (`SceneBuffers::inline_leaves`).
-    pipelines: [[wgpu::ComputePipeline; 3]; 3],
+    pipelines: [[wgpu::ComputePipeline; 3]; 2],
 }
 
 /// Rays uploaded once, with their output buffer, ready to be cast repeatedly.
@@ -59,8 +59,8 @@ impl RayCaster {
                 ],
             });
         let layouts = [&scene_layout, &layout];
-        let make = |split: f64, inline: f64| -> Result<[wgpu::ComputePipeline; 3]> {
-            let c = [("SPLIT_TRIANGLES", split), ("INLINE_LEAVES", inline)];
+        let make = |inline: f64| -> Result<[wgpu::ComputePipeline; 3]> {
+            let c = [("INLINE_LEAVES", inline)];
             Ok([
                 kernel_pipeline_with(ctx, "cast_closest", &layouts, &c)?,
                 kernel_pipeline_with(ctx, "cast_any", &layouts, &c)?,
@@ -68,8 +68,7 @@ impl RayCaster {
             ])
         };
         Ok(RayCaster {
-            // Split scenes are far above INLINE_LEAVES_MAX_TRIANGLES.
-            pipelines: [make(0.0, 0.0)?, make(1.0, 0.0)?, make(0.0, 1.0)?],
+            pipelines: [make(0.0)?, make(1.0)?],
             layout,
             ctx: ctx.clone(),
         })
@@ -163,13 +162,7 @@ impl RayCaster {
         batch: &RayBatch,
         repeats: u32,
     ) -> Result<(f64, Option<f64>)> {
-        let variant = if scene.triangles_split {
-            1
-        } else if scene.inline_leaves() {
-            2
-        } else {
-            0
-        };
+        let variant = usize::from(scene.inline_leaves());
         let pipeline = match batch.kind {
             CastKind::Closest => &self.pipelines[variant][0],
             CastKind::Any => &self.pipelines[variant][1],

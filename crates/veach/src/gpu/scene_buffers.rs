@@ -8,20 +8,12 @@ use crate::scene::PunctualLight;
 use crate::scene::Scene;
 
 /// GPU buffers of a scene's geometry and BVH, and the bind group (group 0) over them:
-/// binding 0 BVH nodes, 1 leaf-ordered triangles (9: those past the first binding), 2
-/// per-triangle (i0, i1, i2, material),
-/// 3 vertex positions, 4 vertex normals, 5 materials, 6 lights, 7 the lights' pick CDF,
-/// 8 per-triangle light index.
+/// binding 0 the BVH (one texture of 16-byte texels, [`TEXEL_ROW`] per row: [`bvh_texels`]),
+/// 2 per-triangle (i0, i1, i2, material), 3 vertex positions, 4 vertex normals, 5 materials,
+/// 6 lights, 7 the lights' pick CDF, 8 per-triangle light index (binding 1 is unused).
 pub struct SceneBuffers {
-    /// BVH nodes.
-    pub nodes: wgpu::Buffer,
-    /// Leaf-ordered triangles (the first binding's share).
-    pub triangles: wgpu::Buffer,
-    /// Leaf-ordered triangles past the first binding (a dummy when they fit in one).
-    pub triangles_hi: wgpu::Buffer,
-    /// Whether the triangles span both bindings (the `SPLIT_TRIANGLES` pipeline constant of
-    /// every kernel that traces rays in this scene).
-    pub triangles_split: bool,
+    /// The BVH's nodes and leaf triangles ([`bvh_texels`]).
+    pub bvh: wgpu::Texture,
     /// Per-triangle indices and material.
     pub indices: wgpu::Buffer,
     /// Vertex positions (vec4).
@@ -55,6 +47,122 @@ pub struct SceneBuffers {
 /// an estimate, not a measured optimum.
 pub const INLINE_LEAVES_MAX_TRIANGLES: usize = 1024;
 
+/// Texels per row of the BVH textures (`TEXEL_ROW_SHIFT` in `shaders/shared/scene.wgsl`):
+/// WebGPU's least `max_texture_dimension_2d`, so rows fit every adapter; their number is
+/// bounded by the adapter's `max_texture_dimension_2d`. Rows hold whole nodes (4 texels).
+pub const TEXEL_ROW: u32 = 8192;
+
+/// The extent (width, rows) of a BVH texture of `texels` texels: one row of exactly the texels
+/// when they fit one, else full rows of [`TEXEL_ROW`]; an error naming the limit when the
+/// adapter's `max_texture_dimension_2d` cannot hold it.
+fn texel_extent(ctx: &GpuContext, what: &str, texels: usize) -> Result<(u32, u32)> {
+    let texels = texels.max(1) as u64;
+    let row = u64::from(TEXEL_ROW);
+    let (width, rows) = if texels <= row {
+        (texels, 1)
+    } else {
+        (row, texels.div_ceil(row))
+    };
+    let max = u64::from(ctx.limits.max_texture_dimension_2d);
+    if width > max || rows > max {
+        let rows_allowed = if row <= max { max } else { 0 };
+        return Err(crate::error::Error::LimitExceeded {
+            what: format!("{what} ({texels} texels of 16 bytes, in rows of {TEXEL_ROW})"),
+            limit: "max_texture_dimension_2d",
+            needed: texels * 16,
+            available: if row <= max {
+                rows_allowed * row * 16
+            } else {
+                max * 16
+            },
+        });
+    }
+    Ok((width as u32, rows as u32))
+}
+
+/// The BVH as the texels of `bvh_texels` in `shaders/shared/scene.wgsl`: the nodes (4 texels
+/// each: xs, ys, zs, refs), then the leaf triangles (3 each), then one texel of padding (a
+/// traversal step fetches 4 texels, also at the last triangle). Child refs become texel
+/// addresses: 4 × the node index for interior children, the first triangle's texel for leaves.
+pub fn bvh_texels(bvh: &Bvh) -> Vec<[u32; 4]> {
+    let tri_base = 4 * bvh.nodes.len() as u32;
+    let mut texels = Vec::with_capacity(4 * bvh.nodes.len() + 3 * bvh.triangles.len() + 1);
+    for n in &bvh.nodes {
+        let mut refs = n.refs;
+        for c in 0..2 {
+            let (index, count) = (refs[c], refs[2 + c]);
+            refs[c] = if count > 0 {
+                tri_base + 3 * index
+            } else {
+                4 * index
+            };
+        }
+        texels.push(n.xs.map(f32::to_bits));
+        texels.push(n.ys.map(f32::to_bits));
+        texels.push(n.zs.map(f32::to_bits));
+        texels.push(refs);
+    }
+    for t in &bvh.triangles {
+        texels.extend_from_slice(bytemuck::cast_slice::<_, [u32; 4]>(std::slice::from_ref(t)));
+    }
+    texels.push([0; 4]);
+    texels
+}
+
+/// Uploads `texels` as an rgba32uint texture of extent `(width, rows)` (from [`texel_extent`]),
+/// zero-padding the last row.
+fn texel_texture(
+    ctx: &GpuContext,
+    label: &str,
+    texels: &[[u32; 4]],
+    (width, rows): (u32, u32),
+) -> Result<wgpu::Texture> {
+    use wgpu::util::DeviceExt;
+    let mut data: Vec<[u32; 4]> = Vec::new();
+    let full = width as usize * rows as usize;
+    let contents: &[[u32; 4]] = if texels.len() == full {
+        texels
+    } else {
+        data.extend_from_slice(texels);
+        data.resize(full, [0; 4]);
+        &data
+    };
+    ctx.scoped(|| {
+        ctx.device.create_texture_with_data(
+            &ctx.queue,
+            &wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d {
+                    width,
+                    height: rows,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::Rgba32Uint,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            },
+            wgpu::util::TextureDataOrder::LayerMajor,
+            bytemuck::cast_slice(contents),
+        )
+    })
+}
+
+fn texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Uint,
+            view_dimension: wgpu::TextureViewDimension::D2,
+            multisampled: false,
+        },
+        count: None,
+    }
+}
+
 impl SceneBuffers {
     /// Whether kernels for this scene use the inline-leaf traversal
     /// ([`INLINE_LEAVES_MAX_TRIANGLES`]).
@@ -67,7 +175,16 @@ impl SceneBuffers {
         ctx.device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("scene"),
-                entries: &(0..10).map(|b| storage_entry(b, true)).collect::<Vec<_>>(),
+                entries: &[
+                    texture_entry(0),
+                    storage_entry(2, true),
+                    storage_entry(3, true),
+                    storage_entry(4, true),
+                    storage_entry(5, true),
+                    storage_entry(6, true),
+                    storage_entry(7, true),
+                    storage_entry(8, true),
+                ],
             })
     }
 
@@ -101,41 +218,23 @@ impl SceneBuffers {
             .collect();
         let normals: Vec<[f32; 4]> = scene.normals.iter().map(|n| [n.x, n.y, n.z, 0.0]).collect();
         let table = LightTable::new(scene);
-        // Triangles beyond one storage binding go on in a second one (binding 9); the first
-        // then holds a multiple of 16 triangles (768 bytes), so that it has no padding and
-        // its arrayLength is the split point (shaders/shared/scene.wgsl).
-        let tri_size = std::mem::size_of::<crate::gpu::layout::GpuTriangle>() as u64;
-        let per_binding = (ctx.limits.max_storage_buffer_binding_size / (16 * tri_size)) * 16;
-        let split = if (bvh.triangles.len() as u64) <= per_binding {
-            bvh.triangles.len()
-        } else {
-            per_binding as usize
-        };
-        let (lo, hi) = bvh.triangles.split_at(split);
+        let texels = bvh_texels(&bvh);
+        let extent = texel_extent(ctx, "the BVH", texels.len())?;
+        let texture_bytes = |(w, h): (u32, u32)| u64::from(w) * u64::from(h) * 16;
         // Everything below, reserved before any of it is allocated (storage_buffer makes
         // buffers of at least 256 bytes, otherwise of their contents' size).
         let sized = |bytes: usize| (bytes as u64).max(256);
-        let need = sized(std::mem::size_of_val(&bvh.nodes[..]))
-            + sized(std::mem::size_of_val(lo))
-            + sized(std::mem::size_of_val(hi))
-            + sized(indices.len() * 16)
+        let buffer_bytes = sized(indices.len() * 16)
             + sized(positions.len() * 16)
             + sized(normals.len() * 16)
             + sized(scene.materials.len() * std::mem::size_of::<GpuMaterial>())
             + sized(std::mem::size_of_val(&table.lights[..]))
             + sized(table.cdf.len() * 4)
             + sized(table.triangle_lights.len() * 4);
+        let need = texture_bytes(extent) + buffer_bytes;
         let memory = ctx.reserve_memory("the scene's buffers", need)?;
-        let nodes = storage_buffer(ctx, "BVH nodes", &bvh.nodes)?;
-        if !hi.is_empty() {
-            log::info!(
-                "BVH triangles: {} in the first binding, {} in the second",
-                lo.len(),
-                hi.len()
-            );
-        }
-        let triangles = storage_buffer(ctx, "BVH triangles", lo)?;
-        let triangles_hi = storage_buffer(ctx, "BVH triangles past the first binding", hi)?;
+        let bvh_texture = texel_texture(ctx, "BVH", &texels, extent)?;
+        drop(texels);
         let indices_buf = storage_buffer(ctx, "triangle indices", &indices)?;
         let positions_buf = storage_buffer(ctx, "vertex positions", &positions)?;
         let normals_buf = storage_buffer(ctx, "vertex normals", &normals)?;
@@ -145,9 +244,7 @@ impl SceneBuffers {
         let lights = storage_buffer(ctx, "lights", &table.lights)?;
         let light_cdf = storage_buffer(ctx, "light CDF", &table.cdf)?;
         let triangle_lights = storage_buffer(ctx, "triangle lights", &table.triangle_lights)?;
-        let all = [
-            &nodes,
-            &triangles,
+        let buffers = [
             &indices_buf,
             &positions_buf,
             &normals_buf,
@@ -155,29 +252,32 @@ impl SceneBuffers {
             &lights,
             &light_cdf,
             &triangle_lights,
-            &triangles_hi,
         ];
-        debug_assert_eq!(all.iter().map(|b| b.size()).sum::<u64>(), memory.bytes());
+        debug_assert_eq!(buffers.iter().map(|b| b.size()).sum::<u64>(), buffer_bytes);
         let layout = Self::bind_group_layout(ctx);
+        let view = bvh_texture.create_view(&Default::default());
+        let mut entries = vec![wgpu::BindGroupEntry {
+            binding: 0,
+            resource: wgpu::BindingResource::TextureView(&view),
+        }];
+        entries.extend(
+            buffers
+                .iter()
+                .enumerate()
+                .map(|(i, b)| wgpu::BindGroupEntry {
+                    binding: i as u32 + 2,
+                    resource: b.as_entire_binding(),
+                }),
+        );
         let bind_group = ctx.scoped(|| {
             ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("scene"),
                 layout: &layout,
-                entries: &all
-                    .iter()
-                    .enumerate()
-                    .map(|(i, b)| wgpu::BindGroupEntry {
-                        binding: i as u32,
-                        resource: b.as_entire_binding(),
-                    })
-                    .collect::<Vec<_>>(),
+                entries: &entries,
             })
         })?;
         Ok(SceneBuffers {
-            nodes,
-            triangles,
-            triangles_hi,
-            triangles_split: split < bvh.triangles.len(),
+            bvh: bvh_texture,
             indices: indices_buf,
             positions: positions_buf,
             normals: normals_buf,

@@ -167,17 +167,12 @@ impl Wavefront {
         };
         log::info!("splat film: {splat}");
         let aliases = [("splat", splat)];
-        let split = (
-            "SPLIT_TRIANGLES",
-            if scene.triangles_split { 1.0 } else { 0.0 },
-        );
         let inline = (
             "INLINE_LEAVES",
             if scene.inline_leaves() { 1.0 } else { 0.0 },
         );
         let k = |name: &str, layouts: &[&wgpu::BindGroupLayout], constants: &[(&str, f64)]| {
             let mut all = constants.to_vec();
-            all.push(split);
             all.push(inline);
             kernel_pipeline_from(ctx, name, layouts, &all, &aliases)
         };
