@@ -3,7 +3,7 @@
 
 use glam::Vec3;
 use rayon::prelude::*;
-use veach::gpu::layout::{GpuRay, NO_HIT};
+use veach::gpu::layout::{GpuHit, GpuRay, NO_HIT};
 use veach::gpu::{RayCaster, SceneBuffers};
 use veach::scene::procedural::{quad, uv_sphere};
 use veach::{Material, Scene};
@@ -90,9 +90,14 @@ fn compare_with_brute_force(name: &str, scene: &Scene, rays: &[GpuRay]) {
     let buffers = SceneBuffers::new(ctx, scene).unwrap();
     let caster = RayCaster::new(ctx).unwrap();
     let gpu_hits = caster.closest(&buffers, rays).unwrap();
+    compare_hits_with_brute_force(name, scene, rays, &gpu_hits);
+}
+
+/// Checks the closest hits `gpu_hits` of `rays` against the CPU's brute force.
+fn compare_hits_with_brute_force(name: &str, scene: &Scene, rays: &[GpuRay], gpu_hits: &[GpuHit]) {
     let results: Vec<Result<(), String>> = rays
         .par_iter()
-        .zip(&gpu_hits)
+        .zip(gpu_hits)
         .map(|(r, g)| {
             let o = Vec3::from_slice(&r.origin[..3]);
             let d = Vec3::from_slice(&r.direction[..3]);
@@ -204,15 +209,38 @@ fn closest_hit_matches_brute_force_on_a_random_triangle_soup() {
     compare_with_brute_force("soup", &scene, &rays);
 }
 
-/// A scene small enough for the inline-leaf traversal (`INLINE_LEAVES_MAX_TRIANGLES`).
+/// A BVH of fewer texels than one texture row (8192): a single row of exactly its texels.
 #[test]
-fn closest_hit_matches_brute_force_on_a_small_soup_with_inline_leaves() {
+fn closest_hit_matches_brute_force_on_a_small_soup_in_one_texture_row() {
     let mut rng = Pcg::new(12);
     let mesh = soup(&mut rng, 800, Vec3::ZERO, 1.0);
     let scene = scene_of(&[mesh]);
-    assert!(scene.triangles.len() <= veach::gpu::scene_buffers::INLINE_LEAVES_MAX_TRIANGLES);
+    let texels = veach::gpu::scene_buffers::bvh_texels(&veach::bvh::Bvh::build(
+        &scene.positions,
+        &scene.triangles,
+    ))
+    .len();
+    assert!(
+        texels < veach::gpu::scene_buffers::TEXEL_ROW as usize,
+        "{texels}"
+    );
     let rays = random_rays(&mut rng, &scene, 35_000);
     compare_with_brute_force("small soup", &scene, &rays);
+}
+
+/// The textbook kernel that `veach bench` measures the traversal against
+/// (`bench_reference_closest.wgsl`) is itself correct, so that the speed-up it reports is
+/// over a working traversal.
+#[test]
+fn the_benchmark_reference_kernel_matches_brute_force() {
+    let mut rng = Pcg::new(21);
+    let mesh = soup(&mut rng, 3000, Vec3::ZERO, 1.0);
+    let scene = scene_of(&[mesh]);
+    let rays = random_rays(&mut rng, &scene, 20_000);
+    let bvh = veach::bvh::Bvh::build(&scene.positions, &scene.triangles);
+    let reference = veach::gpu::ReferenceCaster::new(gpu(), &bvh).unwrap();
+    let (_, hits) = reference.run(&rays, 1).unwrap();
+    compare_hits_with_brute_force("reference kernel", &scene, &rays, &hits);
 }
 
 #[test]

@@ -95,6 +95,54 @@ fn unclamped_vpl_converges_to_the_path_tracer_on_the_cornell_box() {
     per_pixel_agreement("vpl vs pt", &mean, &var, &pm, &pv);
 }
 
+/// A gather over tens of thousands of virtual point lights is complete. lavapipe ends every
+/// loop of an invocation once its loops together have run 65535 iterations
+/// (LP_MAX_TGSI_LOOP_ITERATIONS): one dispatch over all lights, with a traversal loop for
+/// each, stopped early and darkened the image silently (by 5% at 7k lights on the Cornell box,
+/// by more with more lights), so `vpl_gather` runs in chunks of lights.
+/// The clamped estimator (C = 0.1, against the 1/d² spikes) has the same expectation whatever
+/// the number of light subpaths per pass. 6 pairs of renders of 8 passes at 8×8, max depth 5:
+/// 8192 light subpaths a pass (about 17k lights and connections per pixel) against 64 (about
+/// 140 lights, far within the budget), with the same seed, so that both trace the same camera
+/// paths (their directly seen light and next-event estimates cancel in the difference). The
+/// mean over the pairs of the difference of their image means must be within 4 standard
+/// errors (from the spread over the pairs) of 0. Measured: 0.00016 ± 0.00034 with the chunked
+/// gather, −0.0160 ± 0.0004 (−38σ: the many-light images 11% darker) with one dispatch.
+#[test]
+fn a_gather_over_tens_of_thousands_of_lights_misses_none() {
+    let scene = cornell();
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    let (w, h, depth, passes) = (8, 8, 5, 8);
+    let image_mean = |count: u32, seed: u32| -> f64 {
+        let out = r
+            .render(&RenderConfig {
+                seed,
+                ..vpl_config(w, h, depth, passes, count, Some(0.1))
+            })
+            .unwrap();
+        assert_eq!(out.film.mean.non_finite_pixels(), 0);
+        if count == 8192 {
+            assert!(out.stats.virtual_point_lights > 15_000 * u64::from(passes));
+        }
+        image_lum(&out.film.mean.pixels)
+    };
+    let pairs: Vec<(f64, f64)> = (0..6)
+        .map(|k| (image_mean(8192, 900 + k), image_mean(64, 900 + k)))
+        .collect();
+    let d: Vec<f64> = pairs.iter().map(|(a, b)| a - b).collect();
+    let n = d.len() as f64;
+    let m = d.iter().sum::<f64>() / n;
+    let se = (d.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    eprintln!(
+        "clamped vpl image means (17k lights, 140 lights): {pairs:.5?}; difference {m:.5} ± {se:.5}"
+    );
+    assert!(
+        m.abs() <= 4.0 * se,
+        "the image means differ by {:.2}σ",
+        m / se
+    );
+}
+
 /// ≥ 99% of the pixels' luminances within 3.89σ, every one within 5σ.
 fn per_pixel_agreement(
     name: &str,

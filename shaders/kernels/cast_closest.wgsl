@@ -18,16 +18,6 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if i >= params.count {
         return;
     }
-    if INLINE_LEAVES {
-        // Small scenes: the inline-leaf traversal, one ray after another.
-        loop {
-            hits[i] = trace_closest(rays[i]);
-            i += params.stride;
-            if i >= params.count {
-                return;
-            }
-        }
-    }
     var t: ClosestTraversal;
     closest_reset(&t, rays[i]);
     loop {

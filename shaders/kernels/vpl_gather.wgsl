@@ -1,5 +1,7 @@
 // Virtual point light gather (vpl): every camera path stopped at its first non-delta vertex
-// (PATH_GATHER) is connected to every virtual point light of this pass — the stored vertices
+// (PATH_GATHER) is connected to every virtual point light of this pass, VPL_CHUNK of them per
+// dispatch (from counters[COUNT_GATHER] on; the host alternates this kernel with
+// vpl_next_chunk until all are done), adding to the path's radiance — the stored vertices
 // of frame.light_paths light subpaths, shared by all pixels — by the same connection routine
 // as bidirectional path tracing (technique t = 2, no MIS), with its shadow ray traced here:
 //   L += β_camera · Σ_v β_v · min(1, C / max(term_v)) · term_v / light_paths,
@@ -7,7 +9,8 @@
 // What clamping removes from unoccluded connections is added to film_loss at the pixel, so
 // the bias is measured: film + loss is the unclamped estimate.
 // Dispatch: one invocation per path slot (frame.path_count), 2D grid of 64-wide workgroups.
-// Reads: scene, frame, paths, path_rays, path_hits, light_vertices, counters[COUNT_VPLS].
+// Reads: scene, frame, paths, path_rays, path_hits, light_vertices, counters[COUNT_VPLS],
+// counters[COUNT_GATHER].
 // Writes: paths[].radiance, film_loss, counters[COUNT_SHADOW_RAYS].
 #import connect
 #import intersect
@@ -38,11 +41,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let ns = select(-sp.ns, sp.ns, dot(sp.ns, sp.ng) >= 0.0);
     let beta = st.throughput.xyz * (1.0 / f32(frame.light_paths));
     let edges = st.info.y + 1u;
-    let count = atomicLoad(&counters[COUNT_VPLS]);
+    let first = atomicLoad(&counters[COUNT_GATHER]);
+    let end = min(atomicLoad(&counters[COUNT_VPLS]), first + VPL_CHUNK);
     var sum = vec3<f32>(0.0);
     var loss = vec3<f32>(0.0);
     var traced = 0u;
-    for (var v = 0u; v < count; v++) {
+    for (var v = first; v < end; v++) {
         let lv = light_vertices[v];
         if bitcast<u32>(lv.wo.w) + 1u + edges > frame.max_depth {
             continue;

@@ -227,9 +227,6 @@ fn closest_step(t: ptr<function, ClosestTraversal>) -> bool {
 
 // Closest hit along the ray; Hit.prim = NO_HIT if none.
 fn trace_closest(ray: Ray) -> Hit {
-    if INLINE_LEAVES {
-        return trace_closest_inline_leaves(ray);
-    }
     var t: ClosestTraversal;
     closest_reset(&t, ray);
     loop {
@@ -242,18 +239,17 @@ fn trace_closest(ray: Ray) -> Hit {
 
 // True if anything blocks the ray over (t_min, t_max).
 fn trace_any(ray: Ray) -> bool {
-    if INLINE_LEAVES {
-        return trace_any_inline_leaves(ray);
-    }
     let f = ray_frame(ray);
     var stack: array<TraversalEntry, STACK_SIZE>;
     var sp = 0u;
     var cur = TraversalEntry(0u, 0u, f.tmin);
+    var blocked = false;
     loop {
         let x = bvh_fetch(cur.node);
         if cur.count > 0u {
             if intersect_triangle(as_triangle(x), f.o, f.sh, f.tmin, f.tmax).w > 0.0 {
-                return true;
+                blocked = true;
+                break;
             }
             cur.node += TRIANGLE_TEXELS;
             cur.count -= 1u;
@@ -278,114 +274,5 @@ fn trace_any(ray: Ray) -> bool {
             cur = stack[sp];
         }
     }
-    return false;
-}
-
-// Intersects the `count` triangles of a leaf from texel address `first` on, keeping the
-// closest in `best`.
-fn intersect_leaf_closest(first: u32, count: u32, o: vec3<f32>, sh: RayShear, tmin: f32, best: ptr<function, Hit>) {
-    for (var i = first; i < first + TRIANGLE_TEXELS * count; i += TRIANGLE_TEXELS) {
-        let tri = bvh_triangle(i);
-        let r = intersect_triangle(tri, o, sh, tmin, (*best).t);
-        if r.w > 0.0 {
-            *best = Hit(r.x, bitcast<u32>(tri.v0.w), r.y, r.z);
-        }
-    }
-}
-
-fn intersect_leaf_any(first: u32, count: u32, o: vec3<f32>, sh: RayShear, tmin: f32, tmax: f32) -> bool {
-    for (var i = first; i < first + TRIANGLE_TEXELS * count; i += TRIANGLE_TEXELS) {
-        if intersect_triangle(bvh_triangle(i), o, sh, tmin, tmax).w > 0.0 {
-            return true;
-        }
-    }
-    return false;
-}
-
-// The next node of an inline-leaf traversal: `first` if it is entered (with `second` pushed
-// if it is entered too), else `second`, else the top of the stack; false when the stack is
-// empty and the traversal is done.
-fn inline_advance(go_first: bool, first: u32, go_second: bool, second: u32, node: ptr<function, u32>, stack: ptr<function, array<u32, STACK_SIZE>>, sp: ptr<function, u32>) -> bool {
-    if go_first {
-        *node = first;
-        if go_second {
-            (*stack)[*sp] = second;
-            *sp = min(*sp + 1u, STACK_SIZE - 1u);
-        }
-    } else if go_second {
-        *node = second;
-    } else {
-        if *sp == 0u {
-            return false;
-        }
-        *sp -= 1u;
-        *node = (*stack)[*sp];
-    }
-    return true;
-}
-
-// The traversal for small scenes (INLINE_LEAVES): each iteration tests a node's children and
-// intersects leaf children at once (the nearer first), interior ones descended into with the
-// farther pushed on a stack. Where most of the work is triangles this beats one unit of work
-// per iteration. Closest hit along the ray; Hit.prim = NO_HIT if none.
-fn trace_closest_inline_leaves(ray: Ray) -> Hit {
-    let f = ray_frame(ray);
-    var best = Hit(ray.direction.w, NO_HIT, 0.0, 0.0);
-    var stack: array<u32, STACK_SIZE>;
-    var sp = 0u;
-    var node = 0u;
-    loop {
-        let n = as_node(bvh_fetch(node));
-        let ch = intersect_children(n, f.o, f.inv_d, f.tmin, best.t);
-        let swap = ch.near.y < ch.near.x;
-        let near_ref = select(n.refs.x, n.refs.y, swap);
-        let near_count = select(n.refs.z, n.refs.w, swap);
-        let far_ref = select(n.refs.y, n.refs.x, swap);
-        let far_count = select(n.refs.w, n.refs.z, swap);
-        // A child slot (index 0, count 0) is empty (the root is nobody's child): never entered.
-        var go_near = select(ch.hit.x, ch.hit.y, swap) && (near_count > 0u || near_ref != 0u);
-        var go_far = select(ch.hit.y, ch.hit.x, swap) && (far_count > 0u || far_ref != 0u);
-        if go_near && near_count > 0u {
-            intersect_leaf_closest(near_ref, near_count, f.o, f.sh, f.tmin, &best);
-            go_near = false;
-        }
-        if go_far && far_count > 0u {
-            intersect_leaf_closest(far_ref, far_count, f.o, f.sh, f.tmin, &best);
-            go_far = false;
-        }
-        if !inline_advance(go_near, near_ref, go_far, far_ref, &node, &stack, &sp) {
-            break;
-        }
-    }
-    return best;
-}
-
-// True if anything blocks the ray over (t_min, t_max); the INLINE_LEAVES traversal.
-fn trace_any_inline_leaves(ray: Ray) -> bool {
-    let f = ray_frame(ray);
-    var stack: array<u32, STACK_SIZE>;
-    var sp = 0u;
-    var node = 0u;
-    loop {
-        let n = as_node(bvh_fetch(node));
-        let ch = intersect_children(n, f.o, f.inv_d, f.tmin, f.tmax);
-        var go_l = ch.hit.x && (n.refs.z > 0u || n.refs.x != 0u);
-        var go_r = ch.hit.y && (n.refs.w > 0u || n.refs.y != 0u);
-        if go_l && n.refs.z > 0u {
-            if intersect_leaf_any(n.refs.x, n.refs.z, f.o, f.sh, f.tmin, f.tmax) {
-                return true;
-            }
-            go_l = false;
-        }
-        if go_r && n.refs.w > 0u {
-            if intersect_leaf_any(n.refs.y, n.refs.w, f.o, f.sh, f.tmin, f.tmax) {
-                return true;
-            }
-            go_r = false;
-        }
-        if !inline_advance(go_l, n.refs.x, go_r, n.refs.y, &node, &stack, &sp) {
-            break;
-        }
-    }
-    return false;
+    return blocked;
 }

@@ -30,7 +30,8 @@ const PATH_GATHER: u32 = 2u;
 
 // Counters: [0] = current queue length, [1] = next queue length, [2] = shadow queue length,
 // [3] = extension rays traced (total), [4] = shadow rays traced (total), [5] = NaN/Inf samples
-// discarded, [6] = paths ended by Russian roulette, [7] = virtual point lights stored.
+// discarded, [6] = paths ended by Russian roulette, [7] = virtual point lights stored, [8] =
+// the first virtual point light of the vpl_gather chunk (vpl_next_chunk advances it).
 const COUNT_CUR: u32 = 0u;
 const COUNT_NEXT: u32 = 1u;
 const COUNT_SHADOW: u32 = 2u;
@@ -39,6 +40,14 @@ const COUNT_SHADOW_RAYS: u32 = 4u;
 const COUNT_NAN: u32 = 5u;
 const COUNT_RR: u32 = 6u;
 const COUNT_VPLS: u32 = 7u;
+const COUNT_GATHER: u32 = 8u;
+
+// Virtual point lights per vpl_gather dispatch (wavefront::VPL_CHUNK). lavapipe ends every
+// loop of an invocation once all its loops together have run 65535 iterations
+// (LP_MAX_TGSI_LOOP_ITERATIONS, one budget per shader): a gather over thousands of lights
+// with a traversal loop for each would stop early and silently darken the image. A chunk
+// of 128 connections keeps within the budget for traversals of up to 500 iterations.
+const VPL_CHUNK: u32 = 128u;
 
 @group(1) @binding(1) var<storage, read_write> paths: array<PathState>;
 @group(1) @binding(2) var<storage, read_write> path_rays: array<Ray>;
@@ -46,7 +55,7 @@ const COUNT_VPLS: u32 = 7u;
 @group(1) @binding(4) var<storage, read_write> queue_cur: array<u32>;
 @group(1) @binding(5) var<storage, read_write> queue_next: array<u32>;
 @group(1) @binding(6) var<storage, read_write> shadow_queue: array<ShadowRay>;
-@group(1) @binding(7) var<storage, read_write> counters: array<atomic<u32>, 8>;
+@group(1) @binding(7) var<storage, read_write> counters: array<atomic<u32>, 12>;
 // Film: per pixel rgb sums and sample count (w), and rgb sums of squares.
 @group(1) @binding(9) var<storage, read_write> film_sum: array<vec4<f32>>;
 @group(1) @binding(10) var<storage, read_write> film_sq: array<vec4<f32>>;

@@ -77,16 +77,6 @@ fn as_triangle(x: BvhTexels) -> Triangle {
     return Triangle(bitcast<vec4<f32>>(x.t0), bitcast<vec4<f32>>(x.t1), bitcast<vec4<f32>>(x.t2));
 }
 
-// The triangle at texel address i.
-fn bvh_triangle(i: u32) -> Triangle {
-    return Triangle(bitcast<vec4<f32>>(bvh_texel(i)), bitcast<vec4<f32>>(bvh_texel(i + 1u)), bitcast<vec4<f32>>(bvh_texel(i + 2u)));
-}
-
-// True (a pipeline constant set from the scene: SceneBuffers::inline_leaves) for small scenes,
-// whose traversals are mostly triangle tests: trace_closest and trace_any then intersect a
-// node's leaf children within the node's iteration instead of one triangle per iteration.
-override INLINE_LEAVES: bool = false;
-
 // Original-order geometry for shading: per triangle (i0, i1, i2, material), per vertex
 // position (w unused) and shading normal (w unused).
 @group(0) @binding(2) var<storage, read> scene_indices: array<vec4<u32>>;

@@ -9,7 +9,7 @@ use veach::Scene;
 use veach::bvh::Bvh;
 use veach::gpu::layout::GpuRay;
 use veach::gpu::raycast::CastKind;
-use veach::gpu::{GpuContext, RayCaster, SceneBuffers};
+use veach::gpu::{GpuContext, RayCaster, ReferenceCaster, SceneBuffers};
 use veach::scene::procedural::sphere_field;
 
 #[derive(clap::Args)]
@@ -103,7 +103,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let incoherent = incoherent_rays(n_rays, 7);
     let coherent = camera_rays(side);
     println!(
-        "{:>10} {:>9} {:>6} {:>8} {:>10} | Mrays/s (wall, median of {runs}) {:>10} {:>10} {:>10} {:>10}",
+        "{:>10} {:>9} {:>6} {:>8} {:>10} | Mrays/s (wall, median of {runs}) {:>10} {:>10} {:>10} {:>10} | {:>9} {:>6}",
         "triangles",
         "nodes",
         "depth",
@@ -112,7 +112,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "incoh-CH",
         "incoh-AH",
         "coh-CH",
-        "coh-AH"
+        "coh-AH",
+        "plain-CH",
+        "ratio"
     );
     let mut rows = Vec::new();
     for &target in sizes {
@@ -131,6 +133,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         let bvh = bvh.expect("at least one build");
         let stats = bvh.stats.clone();
         let build_ms = median(builds) * 1e3;
+        // The textbook kernel on the same BVH (storage buffers: skipped where they exceed a
+        // binding).
+        let reference = ReferenceCaster::new(&ctx, &bvh).ok();
         let buffers = match SceneBuffers::from_bvh(&ctx, &scene, bvh) {
             Ok(b) => b,
             Err(e) => {
@@ -157,8 +162,20 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             rates.push(rays.len() as f64 / wall / 1e6);
             gpu_rates.push(gpu.map(|g| rays.len() as f64 / median(g) / 1e6));
         }
+        // Incoherent closest hit with the textbook kernel, interleaved with Veach's so that
+        // both see the same machine state.
+        let plain = match &reference {
+            Some(reference) => {
+                reference.run(&incoherent, 1)?; // warm-up
+                let times: Vec<f64> = (0..runs)
+                    .map(|_| reference.run(&incoherent, 1).map(|r| r.0))
+                    .collect::<Result<_, _>>()?;
+                Some(incoherent.len() as f64 / median(times) / 1e6)
+            }
+            None => None,
+        };
         println!(
-            "{:>10} {:>9} {:>6} {:>8.1} {:>10.1} | {:>42.2} {:>10.2} {:>10.2} {:>10.2}",
+            "{:>10} {:>9} {:>6} {:>8.1} {:>10.1} | {:>42.2} {:>10.2} {:>10.2} {:>10.2} | {:>9} {:>6}",
             scene.triangles.len(),
             stats.nodes,
             stats.depth,
@@ -167,7 +184,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             rates[0],
             rates[1],
             rates[2],
-            rates[3]
+            rates[3],
+            plain.map_or("-".into(), |p| format!("{p:.2}")),
+            plain.map_or("-".into(), |p| format!("{:.2}", rates[0] / p)),
         );
         rows.push(json!({
             "triangles": scene.triangles.len(),
@@ -181,6 +200,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             "incoherent_any_mrays_s": rates[1],
             "coherent_closest_mrays_s": rates[2],
             "coherent_any_mrays_s": rates[3],
+            "reference_incoherent_closest_mrays_s": plain,
+            "incoherent_closest_speedup_over_reference": plain.map(|p| rates[0] / p),
             "gpu_timestamp_mrays_s": {
                 "incoherent_closest": gpu_rates[0],
                 "incoherent_any": gpu_rates[1],

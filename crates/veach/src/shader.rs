@@ -40,6 +40,7 @@ pub const KERNELS: &[(&str, &str)] = embed!(
     [
         "cast_closest",
         "cast_any",
+        "bench_reference_closest",
         "test_spawn",
         "test_bsdf",
         "camera_generate",
@@ -55,6 +56,7 @@ pub const KERNELS: &[(&str, &str)] = embed!(
         "splat_shadow",
         "test_mis",
         "vpl_gather",
+        "vpl_next_chunk",
         "resolve_buffer",
         "resolve_texture_rgba32float",
         "resolve_texture_rgba16float"

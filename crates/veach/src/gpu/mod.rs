@@ -7,7 +7,7 @@ pub mod raycast;
 pub mod scene_buffers;
 
 pub use context::{ContextOptions, GpuContext, MemoryReservation};
-pub use raycast::RayCaster;
+pub use raycast::{RayCaster, ReferenceCaster};
 pub use scene_buffers::{LightTable, SceneBuffers, SceneFeatures};
 
 use crate::error::Result;

@@ -11,10 +11,15 @@ use wgpu::util::DeviceExt;
 
 /// Invocations per workgroup of the cast kernels (`@workgroup_size` in their WGSL).
 pub const CAST_WORKGROUP: u32 = 64;
-/// Most invocations of a persistent cast dispatch (each casts every `stride`-th ray): enough
-/// to fill a large GPU, few enough that each invocation has several rays, whose summed
-/// traversal lengths vary less than one ray's.
+/// Invocations of a persistent cast dispatch (each casts every `stride`-th ray): enough to
+/// fill a large GPU, few enough that each invocation has several rays, whose summed traversal
+/// lengths vary less than one ray's. More for batches of over [`CAST_RAYS_PER_INVOCATION`]
+/// rays per invocation.
 pub const CAST_PERSISTENT: u32 = 1 << 16;
+/// The most rays one invocation of a persistent cast casts. lavapipe ends all loops of an
+/// invocation after 65535 iterations in total (`LP_MAX_TGSI_LOOP_ITERATIONS`), silently: 16
+/// rays leave each up to 4000 traversal steps.
+pub const CAST_RAYS_PER_INVOCATION: u32 = 16;
 
 /// Which traversal a dispatch runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -31,9 +36,8 @@ pub enum CastKind {
 pub struct RayCaster {
     ctx: GpuContext,
     layout: wgpu::BindGroupLayout,
-    /// (closest, any, spawn) for scenes traced one node or one triangle per iteration, and
-    /// for small scenes traced with inline leaves (`SceneBuffers::inline_leaves`).
-    pipelines: [[wgpu::ComputePipeline; 3]; 2],
+    /// Closest, any, spawn.
+    pipelines: [wgpu::ComputePipeline; 3],
 }
 
 /// Rays uploaded once, with their output buffer, ready to be cast repeatedly.
@@ -59,16 +63,12 @@ impl RayCaster {
                 ],
             });
         let layouts = [&scene_layout, &layout];
-        let make = |inline: f64| -> Result<[wgpu::ComputePipeline; 3]> {
-            let c = [("INLINE_LEAVES", inline)];
-            Ok([
-                kernel_pipeline_with(ctx, "cast_closest", &layouts, &c)?,
-                kernel_pipeline_with(ctx, "cast_any", &layouts, &c)?,
-                kernel_pipeline_with(ctx, "test_spawn", &layouts, &c)?,
-            ])
-        };
         Ok(RayCaster {
-            pipelines: [make(0.0)?, make(1.0)?],
+            pipelines: [
+                kernel_pipeline_with(ctx, "cast_closest", &layouts, &[])?,
+                kernel_pipeline_with(ctx, "cast_any", &layouts, &[])?,
+                kernel_pipeline_with(ctx, "test_spawn", &layouts, &[])?,
+            ],
             layout,
             ctx: ctx.clone(),
         })
@@ -91,7 +91,9 @@ impl RayCaster {
         .max(16);
         self.ctx.check_binding("ray output", out_bytes)?;
         let invocations = match kind {
-            CastKind::Closest => count.min(CAST_PERSISTENT),
+            CastKind::Closest => {
+                count.min(CAST_PERSISTENT.max(count.div_ceil(CAST_RAYS_PER_INVOCATION)))
+            }
             _ => count,
         };
         let (gx, gy, pitch) = grid_2d(&self.ctx, invocations, CAST_WORKGROUP);
@@ -162,11 +164,10 @@ impl RayCaster {
         batch: &RayBatch,
         repeats: u32,
     ) -> Result<(f64, Option<f64>)> {
-        let variant = usize::from(scene.inline_leaves());
         let pipeline = match batch.kind {
-            CastKind::Closest => &self.pipelines[variant][0],
-            CastKind::Any => &self.pipelines[variant][1],
-            CastKind::Spawn => &self.pipelines[variant][2],
+            CastKind::Closest => &self.pipelines[0],
+            CastKind::Any => &self.pipelines[1],
+            CastKind::Spawn => &self.pipelines[2],
         };
         let mut profiler = super::profile::Profiler::new(&self.ctx, repeats.max(1));
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
@@ -221,5 +222,136 @@ impl RayCaster {
         self.run(scene, &batch, 1)?;
         let v: Vec<[GpuHit; 2]> = self.ctx.read_buffer(&batch.out)?;
         Ok(v.into_iter().take(pairs.len() / 2).collect())
+    }
+}
+
+/// The textbook traversal that `veach bench` measures [`RayCaster`] against in the same run
+/// (`shaders/kernels/bench_reference_closest.wgsl`): one ray per invocation, the BVH's nodes
+/// and triangles in storage buffers, leaf triangles intersected in a loop within the node's
+/// iteration. Closest hit only.
+pub struct ReferenceCaster {
+    ctx: GpuContext,
+    layout: wgpu::BindGroupLayout,
+    pipeline: wgpu::ComputePipeline,
+    empty_group: wgpu::BindGroup,
+    nodes: wgpu::Buffer,
+    triangles: wgpu::Buffer,
+}
+
+impl ReferenceCaster {
+    /// Uploads `bvh` as storage buffers and builds the pipeline.
+    pub fn new(ctx: &GpuContext, bvh: &crate::bvh::Bvh) -> Result<Self> {
+        let layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("reference cast"),
+                entries: &[
+                    uniform_entry(0),
+                    storage_entry(1, true),
+                    storage_entry(2, false),
+                    storage_entry(3, true),
+                    storage_entry(4, true),
+                ],
+            });
+        // The kernel reads no scene binding; group 0 is an empty layout.
+        let empty = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("empty"),
+                entries: &[],
+            });
+        let pipeline =
+            kernel_pipeline_with(ctx, "bench_reference_closest", &[&empty, &layout], &[])?;
+        let empty_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("empty"),
+            layout: &empty,
+            entries: &[],
+        });
+        Ok(ReferenceCaster {
+            empty_group,
+            nodes: storage_buffer(ctx, "reference BVH nodes", &bvh.nodes)?,
+            triangles: storage_buffer(ctx, "reference BVH triangles", &bvh.triangles)?,
+            ctx: ctx.clone(),
+            layout,
+            pipeline,
+        })
+    }
+
+    /// Casts `rays` (closest hit) `repeats` times in one submission and waits; returns the
+    /// wall time in seconds and the hits.
+    pub fn run(&self, rays: &[GpuRay], repeats: u32) -> Result<(f64, Vec<GpuHit>)> {
+        let count = u32::try_from(rays.len())
+            .map_err(|_| Error::InvalidConfig(format!("{} rays: too many", rays.len())))?;
+        let (gx, gy, pitch) = grid_2d(&self.ctx, count, CAST_WORKGROUP);
+        let params = GpuCastParams {
+            count,
+            row_pitch: pitch,
+            stride: pitch * gy,
+            pad1: 0,
+        };
+        let rays_buf = storage_buffer(&self.ctx, "rays", rays)?;
+        let out_bytes = (u64::from(count) * 16).max(16);
+        self.ctx.check_binding("ray output", out_bytes)?;
+        let (params_buf, out) = self.ctx.scoped(|| {
+            let p = self
+                .ctx
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("reference cast params"),
+                    contents: bytemuck::bytes_of(&params),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                });
+            let o = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("reference cast output"),
+                size: out_bytes,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            (p, o)
+        })?;
+        let group = self
+            .ctx
+            .device
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("reference cast"),
+                layout: &self.layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: params_buf.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: rays_buf.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: out.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: self.nodes.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 4,
+                        resource: self.triangles.as_entire_binding(),
+                    },
+                ],
+            });
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        for _ in 0..repeats.max(1) {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &self.empty_group, &[]);
+            pass.set_bind_group(1, &group, &[]);
+            pass.dispatch_workgroups(gx, gy, 1);
+        }
+        let start = std::time::Instant::now();
+        self.ctx.queue.submit([enc.finish()]);
+        self.ctx.wait()?;
+        let wall = start.elapsed().as_secs_f64();
+        let mut hits: Vec<GpuHit> = self.ctx.read_buffer(&out)?;
+        hits.truncate(rays.len());
+        Ok((wall, hits))
     }
 }

@@ -39,14 +39,6 @@ pub struct SceneBuffers {
     _memory: crate::gpu::MemoryReservation,
 }
 
-/// Scenes with at most this many triangles trace with leaves intersected inline
-/// (`INLINE_LEAVES` in `shaders/shared/scene.wgsl`); larger ones one node or one triangle per
-/// iteration. Measured on lavapipe: the Cornell box (36 triangles) costs 22% more instructions
-/// per vpl pass with one triangle per iteration (callgrind), while a 10k-triangle sphere field
-/// casts incoherent rays about 1.5× faster with it; the crossover lies between, and 1024 is
-/// an estimate, not a measured optimum.
-pub const INLINE_LEAVES_MAX_TRIANGLES: usize = 1024;
-
 /// Texels per row of the BVH textures (`TEXEL_ROW_SHIFT` in `shaders/shared/scene.wgsl`):
 /// WebGPU's least `max_texture_dimension_2d`, so rows fit every adapter; their number is
 /// bounded by the adapter's `max_texture_dimension_2d`. Rows hold whole nodes (4 texels).
@@ -164,12 +156,6 @@ fn texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
 }
 
 impl SceneBuffers {
-    /// Whether kernels for this scene use the inline-leaf traversal
-    /// ([`INLINE_LEAVES_MAX_TRIANGLES`]).
-    pub fn inline_leaves(&self) -> bool {
-        self.bvh_stats.triangles <= INLINE_LEAVES_MAX_TRIANGLES
-    }
-
     /// The layout of group 0 (the same for every scene).
     pub fn bind_group_layout(ctx: &GpuContext) -> wgpu::BindGroupLayout {
         ctx.device

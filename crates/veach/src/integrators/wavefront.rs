@@ -66,6 +66,14 @@ const COUNT_VPLS: u64 = 7;
 /// one gather dispatch (about 1-2 s on lavapipe, milliseconds on a discrete GPU).
 const VPL_CONNECTIONS_PER_SUBMISSION: u64 = 1 << 22;
 
+/// Counter index of the first virtual point light of the gather chunk (`COUNT_GATHER`).
+const COUNT_GATHER: u64 = 8;
+/// Virtual point lights per `vpl_gather` dispatch (`VPL_CHUNK` in shaders/shared/path.wgsl,
+/// which says why: lavapipe's loop iteration budget per invocation).
+const VPL_CHUNK: u32 = 128;
+/// Bytes of the counters buffer (12 u32).
+const COUNTERS_BYTES: u64 = 48;
+
 /// Which part of a method's plan a submission runs.
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Phase {
@@ -96,6 +104,7 @@ pub(crate) struct Wavefront {
     splat_shadow: wgpu::ComputePipeline,
     accumulate: wgpu::ComputePipeline,
     vpl_gather: wgpu::ComputePipeline,
+    vpl_next_chunk: wgpu::ComputePipeline,
 }
 
 /// Per-render GPU state: path slots, queues, counters.
@@ -125,6 +134,9 @@ pub(crate) struct RenderState {
 enum Dispatch {
     Direct(u32, u32),
     Indirect(u64),
+    /// `(x, y, chunks)`: `chunks` dispatches of (x, y), each followed by one of
+    /// `vpl_next_chunk`, in one compute pass.
+    Chunked(u32, u32, u32),
 }
 
 impl Wavefront {
@@ -167,14 +179,8 @@ impl Wavefront {
         };
         log::info!("splat film: {splat}");
         let aliases = [("splat", splat)];
-        let inline = (
-            "INLINE_LEAVES",
-            if scene.inline_leaves() { 1.0 } else { 0.0 },
-        );
         let k = |name: &str, layouts: &[&wgpu::BindGroupLayout], constants: &[(&str, f64)]| {
-            let mut all = constants.to_vec();
-            all.push(inline);
-            kernel_pipeline_from(ctx, name, layouts, &all, &aliases)
+            kernel_pipeline_from(ctx, name, layouts, constants, &aliases)
         };
         Ok(Wavefront {
             camera_generate: k("camera_generate", &layouts, &[])?,
@@ -193,6 +199,7 @@ impl Wavefront {
             splat_shadow: k("splat_shadow", &layouts, &[])?,
             accumulate: k("accumulate", &layouts, &[])?,
             vpl_gather: k("vpl_gather", &layouts, &constants[..1])?,
+            vpl_next_chunk: k("vpl_next_chunk", &layouts, &[])?,
             layout,
             args_layout,
         })
@@ -285,7 +292,7 @@ impl Wavefront {
                 wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             );
             let bufs: Vec<wgpu::Buffer> = sizes.iter().map(|(l, s)| make(l, *s, storage)).collect();
-            let counters = make("counters", 32, storage);
+            let counters = make("counters", COUNTERS_BYTES, storage);
             let args = make("dispatch args", 32, storage | wgpu::BufferUsages::INDIRECT);
             (frame, bufs, counters, args)
         })?;
@@ -358,7 +365,8 @@ impl Wavefront {
             .clamp(1, limit_paths)
             .min(pixels);
         let bufs = self.buffers(ctx, film, in_flight, config)?;
-        ctx.queue.write_buffer(&bufs.counters, 0, &[0u8; 32]);
+        ctx.queue
+            .write_buffer(&bufs.counters, 0, &[0u8; COUNTERS_BYTES as usize]);
         let techniques = match config.method {
             Method::Pt => {
                 technique::EMISSION
@@ -443,20 +451,29 @@ impl Wavefront {
         let bufs = &state.bufs;
         let profiler = &mut state.profiler;
         let stats = &mut state.stats;
-        let mut submit = |f: GpuFrame, phase: Phase, stats: &mut RenderStats| -> Result<()> {
-            ctx.queue
-                .write_buffer(&bufs.frame, 0, bytemuck::bytes_of(&f));
-            let t = Instant::now();
-            let count = f.path_count;
-            self.submit_sub_pass(ctx, scene, bufs, count, config, phase, profiler.as_mut());
-            ctx.wait()?;
-            if let Some(p) = profiler.as_mut() {
-                p.collect(ctx)?;
-            }
-            stats.render_s += t.elapsed().as_secs_f64();
-            Ok(())
-        };
-        let (mut light_paths, mut camera_batch) = (pixels, in_flight);
+        let mut submit =
+            |f: GpuFrame, phase: Phase, vpls: u32, stats: &mut RenderStats| -> Result<()> {
+                ctx.queue
+                    .write_buffer(&bufs.frame, 0, bytemuck::bytes_of(&f));
+                let t = Instant::now();
+                let count = f.path_count;
+                self.submit_sub_pass(
+                    ctx,
+                    scene,
+                    bufs,
+                    (count, vpls),
+                    config,
+                    phase,
+                    profiler.as_mut(),
+                );
+                ctx.wait()?;
+                if let Some(p) = profiler.as_mut() {
+                    p.collect(ctx)?;
+                }
+                stats.render_s += t.elapsed().as_secs_f64();
+                Ok(())
+            };
+        let (mut light_paths, mut camera_batch, mut vpls) = (pixels, in_flight, 0u32);
         if config.method == Method::Vpl {
             // This pass's virtual point lights: vpl.count light subpaths in batches of the
             // path slots, appending to one shared set.
@@ -470,15 +487,16 @@ impl Wavefront {
                 submit(
                     frame(offset, count, light_paths, lights),
                     Phase::VplLights,
+                    0,
                     stats,
                 )?;
                 offset += count;
             }
             let c: Vec<u32> = ctx.read_buffer(&bufs.counters)?;
-            let vpls = u64::from(c[COUNT_VPLS as usize]);
-            stats.virtual_point_lights += vpls;
+            vpls = c[COUNT_VPLS as usize];
+            stats.virtual_point_lights += u64::from(vpls);
             // Bound one submission's gather work.
-            camera_batch = (VPL_CONNECTIONS_PER_SUBMISSION / vpls.max(1))
+            camera_batch = (VPL_CONNECTIONS_PER_SUBMISSION / u64::from(vpls).max(1))
                 .clamp(64, u64::from(in_flight)) as u32;
         }
         let phase = if config.method == Method::Vpl {
@@ -492,6 +510,7 @@ impl Wavefront {
             submit(
                 frame(offset, count, light_paths, state.techniques),
                 phase,
+                vpls,
                 stats,
             )?;
             stats.paths += u64::from(count);
@@ -525,7 +544,7 @@ impl Wavefront {
         ctx: &GpuContext,
         scene: &SceneBuffers,
         bufs: &PathBuffers,
-        count: u32,
+        (count, vpls): (u32, u32),
         config: &RenderConfig,
         phase: Phase,
         mut profiler: Option<&mut Profiler>,
@@ -551,6 +570,14 @@ impl Wavefront {
                 Dispatch::Direct(x, y) => pass.dispatch_workgroups(x, y, 1),
                 Dispatch::Indirect(offset) => {
                     pass.dispatch_workgroups_indirect(&bufs.dispatch_args, offset)
+                }
+                Dispatch::Chunked(x, y, chunks) => {
+                    for _ in 0..chunks {
+                        pass.set_pipeline(pipeline);
+                        pass.dispatch_workgroups(x, y, 1);
+                        pass.set_pipeline(&self.vpl_next_chunk);
+                        pass.dispatch_workgroups(1, 1, 1);
+                    }
                 }
             }
         };
@@ -640,12 +667,14 @@ impl Wavefront {
                         ("camera_shade", &self.camera_shade),
                         ("shadow", &self.shadow),
                     );
+                    // In chunks of VPL_CHUNK lights, from the first.
+                    enc.clear_buffer(&bufs.counters, COUNT_GATHER * 4, Some(4));
                     stage(
                         &mut enc,
                         "vpl_gather",
                         &self.vpl_gather,
                         &bufs.bind_groups[0],
-                        Dispatch::Direct(gx, gy),
+                        Dispatch::Chunked(gx, gy, vpls.div_ceil(VPL_CHUNK)),
                     );
                 }
                 Method::Bpt | Method::Lt => bounces(
