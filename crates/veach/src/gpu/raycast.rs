@@ -96,57 +96,21 @@ impl RayCaster {
             }
             _ => count,
         };
-        let (gx, gy, pitch) = grid_2d(&self.ctx, invocations, CAST_WORKGROUP);
-        let params = GpuCastParams {
-            count,
-            row_pitch: pitch,
-            stride: pitch * gy,
-            pad1: 0,
-        };
-        let rays_buf = storage_buffer(&self.ctx, "rays", rays)?;
-        let (params_buf, out) = self.ctx.scoped(|| {
-            let p = self
-                .ctx
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("cast params"),
-                    contents: bytemuck::bytes_of(&params),
-                    usage: wgpu::BufferUsages::UNIFORM,
-                });
-            let o = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("cast output"),
-                size: out_bytes,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            });
-            (p, o)
-        })?;
+        let bufs = cast_buffers(&self.ctx, "cast", rays, count, invocations, out_bytes)?;
         let bind_group = self
             .ctx
             .device
             .create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("cast"),
                 layout: &self.layout,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: params_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: rays_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: out.as_entire_binding(),
-                    },
-                ],
+                entries: &bufs.entries(),
             });
+        let (out, grid) = (bufs.out, bufs.grid);
         Ok(RayBatch {
             kind,
             out,
             bind_group,
-            grid: (gx, gy),
+            grid,
         })
     }
 
@@ -282,62 +246,27 @@ impl ReferenceCaster {
     pub fn run(&self, rays: &[GpuRay], repeats: u32) -> Result<(f64, Vec<GpuHit>)> {
         let count = u32::try_from(rays.len())
             .map_err(|_| Error::InvalidConfig(format!("{} rays: too many", rays.len())))?;
-        let (gx, gy, pitch) = grid_2d(&self.ctx, count, CAST_WORKGROUP);
-        let params = GpuCastParams {
-            count,
-            row_pitch: pitch,
-            stride: pitch * gy,
-            pad1: 0,
-        };
-        let rays_buf = storage_buffer(&self.ctx, "rays", rays)?;
         let out_bytes = (u64::from(count) * 16).max(16);
         self.ctx.check_binding("ray output", out_bytes)?;
-        let (params_buf, out) = self.ctx.scoped(|| {
-            let p = self
-                .ctx
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("reference cast params"),
-                    contents: bytemuck::bytes_of(&params),
-                    usage: wgpu::BufferUsages::UNIFORM,
-                });
-            let o = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("reference cast output"),
-                size: out_bytes,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            });
-            (p, o)
-        })?;
+        let bufs = cast_buffers(&self.ctx, "reference cast", rays, count, count, out_bytes)?;
+        let mut entries = bufs.entries().to_vec();
+        entries.push(wgpu::BindGroupEntry {
+            binding: 3,
+            resource: self.nodes.as_entire_binding(),
+        });
+        entries.push(wgpu::BindGroupEntry {
+            binding: 4,
+            resource: self.triangles.as_entire_binding(),
+        });
         let group = self
             .ctx
             .device
             .create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("reference cast"),
                 layout: &self.layout,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: params_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: rays_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: out.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 3,
-                        resource: self.nodes.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 4,
-                        resource: self.triangles.as_entire_binding(),
-                    },
-                ],
+                entries: &entries,
             });
+        let (gx, gy) = bufs.grid;
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         for _ in 0..repeats.max(1) {
             let mut pass = enc.begin_compute_pass(&Default::default());
@@ -350,8 +279,77 @@ impl ReferenceCaster {
         self.ctx.queue.submit([enc.finish()]);
         self.ctx.wait()?;
         let wall = start.elapsed().as_secs_f64();
-        let mut hits: Vec<GpuHit> = self.ctx.read_buffer(&out)?;
+        let mut hits: Vec<GpuHit> = self.ctx.read_buffer(&bufs.out)?;
         hits.truncate(rays.len());
         Ok((wall, hits))
     }
+}
+
+/// The buffers of one cast dispatch (bindings 0–2 of the cast kernels): its parameters for
+/// `invocations` invocations over `count` rays, the rays, an output of `out_bytes`, and the
+/// dispatch grid.
+struct CastBuffers {
+    params: wgpu::Buffer,
+    rays: wgpu::Buffer,
+    out: wgpu::Buffer,
+    grid: (u32, u32),
+}
+
+impl CastBuffers {
+    fn entries(&self) -> [wgpu::BindGroupEntry<'_>; 3] {
+        [
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: self.params.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: self.rays.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: self.out.as_entire_binding(),
+            },
+        ]
+    }
+}
+
+fn cast_buffers(
+    ctx: &GpuContext,
+    label: &str,
+    rays: &[GpuRay],
+    count: u32,
+    invocations: u32,
+    out_bytes: u64,
+) -> Result<CastBuffers> {
+    let (gx, gy, pitch) = grid_2d(ctx, invocations, CAST_WORKGROUP);
+    let params = GpuCastParams {
+        count,
+        row_pitch: pitch,
+        stride: pitch * gy,
+        pad1: 0,
+    };
+    let rays = storage_buffer(ctx, "rays", rays)?;
+    let (params, out) = ctx.scoped(|| {
+        let p = ctx
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytemuck::bytes_of(&params),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+        let o = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: out_bytes,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        (p, o)
+    })?;
+    Ok(CastBuffers {
+        params,
+        rays,
+        out,
+        grid: (gx, gy),
+    })
 }

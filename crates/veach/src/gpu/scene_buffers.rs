@@ -39,14 +39,16 @@ pub struct SceneBuffers {
     _memory: crate::gpu::MemoryReservation,
 }
 
-/// Texels per row of the BVH textures (`TEXEL_ROW_SHIFT` in `shaders/shared/scene.wgsl`):
+/// Texels per row of the BVH texture (`TEXEL_ROW_SHIFT` in `shaders/shared/scene.wgsl`):
 /// WebGPU's least `max_texture_dimension_2d`, so rows fit every adapter; their number is
 /// bounded by the adapter's `max_texture_dimension_2d`. Rows hold whole nodes (4 texels).
 pub const TEXEL_ROW: u32 = 8192;
 
 /// The extent (width, rows) of a BVH texture of `texels` texels: one row of exactly the texels
 /// when they fit one, else full rows of [`TEXEL_ROW`]; an error naming the limit when the
-/// adapter's `max_texture_dimension_2d` cannot hold it.
+/// adapter's `max_texture_dimension_2d` cannot hold it (its `available` is the most bytes a
+/// texture of that limit holds: that many full rows, or one row of that many texels where the
+/// limit is below a row).
 fn texel_extent(ctx: &GpuContext, what: &str, texels: usize) -> Result<(u32, u32)> {
     let texels = texels.max(1) as u64;
     let row = u64::from(TEXEL_ROW);
@@ -57,16 +59,11 @@ fn texel_extent(ctx: &GpuContext, what: &str, texels: usize) -> Result<(u32, u32
     };
     let max = u64::from(ctx.limits.max_texture_dimension_2d);
     if width > max || rows > max {
-        let rows_allowed = if row <= max { max } else { 0 };
         return Err(crate::error::Error::LimitExceeded {
             what: format!("{what} ({texels} texels of 16 bytes, in rows of {TEXEL_ROW})"),
             limit: "max_texture_dimension_2d",
             needed: texels * 16,
-            available: if row <= max {
-                rows_allowed * row * 16
-            } else {
-                max * 16
-            },
+            available: if row <= max { max * row * 16 } else { max * 16 },
         });
     }
     Ok((width as u32, rows as u32))
