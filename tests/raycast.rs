@@ -239,7 +239,7 @@ fn the_benchmark_reference_kernel_matches_brute_force() {
     let rays = random_rays(&mut rng, &scene, 20_000);
     let bvh = veach::bvh::Bvh::build(&scene.positions, &scene.triangles);
     let reference = veach::gpu::ReferenceCaster::new(gpu(), &bvh).unwrap();
-    let (_, hits) = reference.run(&rays, 1).unwrap();
+    let hits = reference.closest(&rays).unwrap();
     compare_hits_with_brute_force("reference kernel", &scene, &rays, &hits);
 }
 

@@ -166,9 +166,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         // both see the same machine state.
         let plain = match &reference {
             Some(reference) => {
-                reference.run(&incoherent, 1)?; // warm-up
+                let batch = reference.upload(&incoherent)?;
+                reference.run(&batch, 1)?; // warm-up
                 let times: Vec<f64> = (0..runs)
-                    .map(|_| reference.run(&incoherent, 1).map(|r| r.0))
+                    .map(|_| reference.run(&batch, 1))
                     .collect::<Result<_, _>>()?;
                 Some(incoherent.len() as f64 / median(times) / 1e6)
             }

@@ -56,11 +56,7 @@ impl RayCaster {
             .device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("cast"),
-                entries: &[
-                    uniform_entry(0),
-                    storage_entry(1, true),
-                    storage_entry(2, false),
-                ],
+                entries: &cast_layout_entries(),
             });
         let layouts = [&scene_layout, &layout];
         Ok(RayCaster {
@@ -205,17 +201,13 @@ pub struct ReferenceCaster {
 impl ReferenceCaster {
     /// Uploads `bvh` as storage buffers and builds the pipeline.
     pub fn new(ctx: &GpuContext, bvh: &crate::bvh::Bvh) -> Result<Self> {
+        let mut entries = cast_layout_entries().to_vec();
+        entries.extend([storage_entry(3, true), storage_entry(4, true)]);
         let layout = ctx
             .device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("reference cast"),
-                entries: &[
-                    uniform_entry(0),
-                    storage_entry(1, true),
-                    storage_entry(2, false),
-                    storage_entry(3, true),
-                    storage_entry(4, true),
-                ],
+                entries: &entries,
             });
         // The kernel reads no scene binding; group 0 is an empty layout.
         let empty = ctx
@@ -241,9 +233,8 @@ impl ReferenceCaster {
         })
     }
 
-    /// Casts `rays` (closest hit) `repeats` times in one submission and waits; returns the
-    /// wall time in seconds and the hits.
-    pub fn run(&self, rays: &[GpuRay], repeats: u32) -> Result<(f64, Vec<GpuHit>)> {
+    /// Uploads `rays` for closest-hit casts with the textbook kernel.
+    pub fn upload(&self, rays: &[GpuRay]) -> Result<RayBatch> {
         let count = u32::try_from(rays.len())
             .map_err(|_| Error::InvalidConfig(format!("{} rays: too many", rays.len())))?;
         let out_bytes = (u64::from(count) * 16).max(16);
@@ -258,7 +249,7 @@ impl ReferenceCaster {
             binding: 4,
             resource: self.triangles.as_entire_binding(),
         });
-        let group = self
+        let bind_group = self
             .ctx
             .device
             .create_bind_group(&wgpu::BindGroupDescriptor {
@@ -266,23 +257,48 @@ impl ReferenceCaster {
                 layout: &self.layout,
                 entries: &entries,
             });
-        let (gx, gy) = bufs.grid;
+        Ok(RayBatch {
+            kind: CastKind::Closest,
+            out: bufs.out,
+            bind_group,
+            grid: bufs.grid,
+        })
+    }
+
+    /// Records and submits `repeats` casts of `batch` (from [`ReferenceCaster::upload`]), then
+    /// waits. Returns the wall time of the submission in seconds.
+    pub fn run(&self, batch: &RayBatch, repeats: u32) -> Result<f64> {
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         for _ in 0..repeats.max(1) {
             let mut pass = enc.begin_compute_pass(&Default::default());
             pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &self.empty_group, &[]);
-            pass.set_bind_group(1, &group, &[]);
-            pass.dispatch_workgroups(gx, gy, 1);
+            pass.set_bind_group(1, &batch.bind_group, &[]);
+            pass.dispatch_workgroups(batch.grid.0, batch.grid.1, 1);
         }
         let start = std::time::Instant::now();
         self.ctx.queue.submit([enc.finish()]);
         self.ctx.wait()?;
-        let wall = start.elapsed().as_secs_f64();
-        let mut hits: Vec<GpuHit> = self.ctx.read_buffer(&bufs.out)?;
-        hits.truncate(rays.len());
-        Ok((wall, hits))
+        Ok(start.elapsed().as_secs_f64())
     }
+
+    /// Closest hits of `rays`.
+    pub fn closest(&self, rays: &[GpuRay]) -> Result<Vec<GpuHit>> {
+        let batch = self.upload(rays)?;
+        self.run(&batch, 1)?;
+        let mut hits: Vec<GpuHit> = self.ctx.read_buffer(&batch.out)?;
+        hits.truncate(rays.len());
+        Ok(hits)
+    }
+}
+
+/// Bindings 0–2 of the cast kernels' group 1: parameters, rays, output.
+fn cast_layout_entries() -> [wgpu::BindGroupLayoutEntry; 3] {
+    [
+        uniform_entry(0),
+        storage_entry(1, true),
+        storage_entry(2, false),
+    ]
 }
 
 /// The buffers of one cast dispatch (bindings 0–2 of the cast kernels): its parameters for

@@ -103,19 +103,11 @@ pub fn bvh_texels(bvh: &Bvh) -> Vec<[u32; 4]> {
 fn texel_texture(
     ctx: &GpuContext,
     label: &str,
-    texels: &[[u32; 4]],
+    mut texels: Vec<[u32; 4]>,
     (width, rows): (u32, u32),
 ) -> Result<wgpu::Texture> {
     use wgpu::util::DeviceExt;
-    let mut data: Vec<[u32; 4]> = Vec::new();
-    let full = width as usize * rows as usize;
-    let contents: &[[u32; 4]] = if texels.len() == full {
-        texels
-    } else {
-        data.extend_from_slice(texels);
-        data.resize(full, [0; 4]);
-        &data
-    };
+    texels.resize(width as usize * rows as usize, [0; 4]);
     ctx.scoped(|| {
         ctx.device.create_texture_with_data(
             &ctx.queue,
@@ -134,7 +126,7 @@ fn texel_texture(
                 view_formats: &[],
             },
             wgpu::util::TextureDataOrder::LayerMajor,
-            bytemuck::cast_slice(contents),
+            bytemuck::cast_slice(&texels),
         )
     })
 }
@@ -216,8 +208,7 @@ impl SceneBuffers {
             + sized(table.triangle_lights.len() * 4);
         let need = texture_bytes(extent) + buffer_bytes;
         let memory = ctx.reserve_memory("the scene's buffers", need)?;
-        let bvh_texture = texel_texture(ctx, "BVH", &texels, extent)?;
-        drop(texels);
+        let bvh_texture = texel_texture(ctx, "BVH", texels, extent)?;
         let indices_buf = storage_buffer(ctx, "triangle indices", &indices)?;
         let positions_buf = storage_buffer(ctx, "vertex positions", &positions)?;
         let normals_buf = storage_buffer(ctx, "vertex normals", &normals)?;

@@ -81,8 +81,8 @@ enum Phase {
     Full,
     /// vpl: light subpaths depositing virtual point lights.
     VplLights,
-    /// vpl: camera subpaths gathering from them.
-    VplCamera,
+    /// vpl: camera subpaths gathering from the pass's virtual point lights (this many).
+    VplCamera(u32),
 }
 
 /// `Frame.techniques` bits holding the per-technique images' largest path length.
@@ -451,29 +451,20 @@ impl Wavefront {
         let bufs = &state.bufs;
         let profiler = &mut state.profiler;
         let stats = &mut state.stats;
-        let mut submit =
-            |f: GpuFrame, phase: Phase, vpls: u32, stats: &mut RenderStats| -> Result<()> {
-                ctx.queue
-                    .write_buffer(&bufs.frame, 0, bytemuck::bytes_of(&f));
-                let t = Instant::now();
-                let count = f.path_count;
-                self.submit_sub_pass(
-                    ctx,
-                    scene,
-                    bufs,
-                    (count, vpls),
-                    config,
-                    phase,
-                    profiler.as_mut(),
-                );
-                ctx.wait()?;
-                if let Some(p) = profiler.as_mut() {
-                    p.collect(ctx)?;
-                }
-                stats.render_s += t.elapsed().as_secs_f64();
-                Ok(())
-            };
-        let (mut light_paths, mut camera_batch, mut vpls) = (pixels, in_flight, 0u32);
+        let mut submit = |f: GpuFrame, phase: Phase, stats: &mut RenderStats| -> Result<()> {
+            ctx.queue
+                .write_buffer(&bufs.frame, 0, bytemuck::bytes_of(&f));
+            let t = Instant::now();
+            let count = f.path_count;
+            self.submit_sub_pass(ctx, scene, bufs, count, config, phase, profiler.as_mut());
+            ctx.wait()?;
+            if let Some(p) = profiler.as_mut() {
+                p.collect(ctx)?;
+            }
+            stats.render_s += t.elapsed().as_secs_f64();
+            Ok(())
+        };
+        let (mut light_paths, mut camera_batch, mut vpls) = (pixels, in_flight, None);
         if config.method == Method::Vpl {
             // This pass's virtual point lights: vpl.count light subpaths in batches of the
             // path slots, appending to one shared set.
@@ -487,30 +478,25 @@ impl Wavefront {
                 submit(
                     frame(offset, count, light_paths, lights),
                     Phase::VplLights,
-                    0,
                     stats,
                 )?;
                 offset += count;
             }
             let c: Vec<u32> = ctx.read_buffer(&bufs.counters)?;
-            vpls = c[COUNT_VPLS as usize];
-            stats.virtual_point_lights += u64::from(vpls);
+            let stored = c[COUNT_VPLS as usize];
+            vpls = Some(stored);
+            stats.virtual_point_lights += u64::from(stored);
             // Bound one submission's gather work.
-            camera_batch = (VPL_CONNECTIONS_PER_SUBMISSION / u64::from(vpls).max(1))
+            camera_batch = (VPL_CONNECTIONS_PER_SUBMISSION / u64::from(stored).max(1))
                 .clamp(64, u64::from(in_flight)) as u32;
         }
-        let phase = if config.method == Method::Vpl {
-            Phase::VplCamera
-        } else {
-            Phase::Full
-        };
+        let phase = vpls.map_or(Phase::Full, Phase::VplCamera);
         let mut offset = 0u32;
         while offset < pixels {
             let count = (pixels - offset).min(camera_batch);
             submit(
                 frame(offset, count, light_paths, state.techniques),
                 phase,
-                vpls,
                 stats,
             )?;
             stats.paths += u64::from(count);
@@ -544,7 +530,7 @@ impl Wavefront {
         ctx: &GpuContext,
         scene: &SceneBuffers,
         bufs: &PathBuffers,
-        (count, vpls): (u32, u32),
+        count: u32,
         config: &RenderConfig,
         phase: Phase,
         mut profiler: Option<&mut Profiler>,
@@ -618,7 +604,7 @@ impl Wavefront {
         let lights = match phase {
             Phase::Full => config.method != Method::Pt,
             Phase::VplLights => true,
-            Phase::VplCamera => false,
+            Phase::VplCamera(_) => false,
         };
         if lights {
             enc.clear_buffer(&bufs.counters, 4, Some(4));
@@ -643,7 +629,7 @@ impl Wavefront {
         let camera = match phase {
             Phase::Full => config.method != Method::Lt,
             Phase::VplLights => false,
-            Phase::VplCamera => true,
+            Phase::VplCamera(_) => true,
         };
         if camera {
             stage(
@@ -668,6 +654,10 @@ impl Wavefront {
                         ("shadow", &self.shadow),
                     );
                     // In chunks of VPL_CHUNK lights, from the first.
+                    let vpls = match phase {
+                        Phase::VplCamera(vpls) => vpls,
+                        _ => 0,
+                    };
                     enc.clear_buffer(&bufs.counters, COUNT_GATHER * 4, Some(4));
                     stage(
                         &mut enc,
