@@ -101,13 +101,16 @@ fn unclamped_vpl_converges_to_the_path_tracer_on_the_cornell_box() {
 /// each, stopped early and darkened the image silently (by 5% at 7k lights on the Cornell box,
 /// by more with more lights), so `vpl_gather` runs in chunks of lights.
 /// The clamped estimator (C = 0.1, against the 1/d² spikes) has the same expectation whatever
-/// the number of light subpaths per pass. 6 pairs of renders of 8 passes at 8×8, max depth 5:
+/// the number of light subpaths per pass. 8 pairs of renders of 8 passes at 8×8, max depth 5:
 /// 8192 light subpaths a pass (about 17k lights and connections per pixel) against 64 (about
 /// 140 lights, far within the budget), with the same seed, so that both trace the same camera
 /// paths (their directly seen light and next-event estimates cancel in the difference). The
-/// mean over the pairs of the difference of their image means must be within 4 standard
-/// errors (from the spread over the pairs) of 0. Measured: 0.00016 ± 0.00034 with the chunked
-/// gather, −0.0160 ± 0.0004 (−38σ: the many-light images 11% darker) with one dispatch.
+/// mean over the pairs of the difference of their image means, over its standard error from
+/// the spread of the 8 differences, is Student-t with 7 degrees of freedom if the gather is
+/// complete: it must be within 5.41, the two-sided α = 1e-3 quantile (a 4σ bound on 5 degrees
+/// of freedom would fail 1% of correct runs). Measured with 6 pairs: 0.00016 ± 0.00034 with the
+/// chunked gather, −0.0160 ± 0.0004 (−38σ: the many-light images 11% darker) with one
+/// dispatch; with 8: 0.00010 ± 0.00028.
 #[test]
 fn a_gather_over_tens_of_thousands_of_lights_misses_none() {
     let scene = cornell();
@@ -126,7 +129,7 @@ fn a_gather_over_tens_of_thousands_of_lights_misses_none() {
         }
         image_lum(&out.film.mean.pixels)
     };
-    let pairs: Vec<(f64, f64)> = (0..6)
+    let pairs: Vec<(f64, f64)> = (0..8)
         .map(|k| (image_mean(8192, 900 + k), image_mean(64, 900 + k)))
         .collect();
     let d: Vec<f64> = pairs.iter().map(|(a, b)| a - b).collect();
@@ -137,7 +140,7 @@ fn a_gather_over_tens_of_thousands_of_lights_misses_none() {
         "clamped vpl image means (17k lights, 140 lights): {pairs:.5?}; difference {m:.5} ± {se:.5}"
     );
     assert!(
-        m.abs() <= 4.0 * se,
+        m.abs() <= 5.41 * se,
         "the image means differ by {:.2}σ",
         m / se
     );
