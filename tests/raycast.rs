@@ -453,8 +453,14 @@ fn single_leaf_and_empty_bvhs_terminate_with_correct_hits() {
             assert_eq!(*a, inside);
         }
     }
-    // 10^5 rays against 2 triangles: far under a second even on lavapipe.
-    assert!(start.elapsed().as_secs_f64() < 5.0, "{:?}", start.elapsed());
+    // 10^5 rays against 2 triangles take well under a second on lavapipe, alone; the bound is
+    // for a traversal that loops until lavapipe's loop budget ends it (minutes), with room for
+    // the other tests sharing the 2 cores (5 s was exceeded that way).
+    assert!(
+        start.elapsed().as_secs_f64() < 60.0,
+        "{:?}",
+        start.elapsed()
+    );
     let empty = Scene::new();
     let buffers = SceneBuffers::new(ctx, &empty).unwrap();
     let hits = caster.closest(&buffers, &rays[..1000]).unwrap();

@@ -18,16 +18,19 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if i >= params.count {
         return;
     }
-    var t: ClosestTraversal;
+    var t: Traversal;
     closest_reset(&t, rays[i]);
     loop {
-        if !closest_step(&t) {
+        if !closest_step(&t) && i < params.count {
             hits[i] = t.best;
             i += params.stride;
-            if i >= params.count {
-                break;
+            if i < params.count {
+                closest_reset(&t, rays[i]);
             }
-            closest_reset(&t, rays[i]);
+        }
+        // A lane out of rays steps on in place until its subgroup is done (intersect.wgsl).
+        if all_lanes(i >= params.count) {
+            break;
         }
     }
 }

@@ -1,8 +1,9 @@
 // Ray traversal of the BVH: closest hit and any hit, with the watertight ray/triangle test of
 // Woop, Benthin & Wald, "Watertight Ray/Triangle Intersection" (JCGT 2013).
 #import scene
+#import converge
 
-const STACK_SIZE: u32 = 48u; // bvh::MAX_DEPTH
+const STACK_SIZE: u32 = 199u; // bvh::STACK_ENTRIES + 7
 
 // Per-ray constants of the watertight test. Woop et al. permute the axes so that the
 // dominant direction axis is z (kz, with kx, ky the others) and shear the triangle into ray
@@ -82,27 +83,20 @@ fn intersect_triangle(tri: Triangle, o: vec3<f32>, sh: RayShear, tmin: f32, tmax
     return vec4<f32>(tt * inv, v * s * inv, w * s * inv, 1.0);
 }
 
-// Slab test of both children of a node: returns (near_left, near_right) and sets the hit flags
-// through the far distances. The far bound is scaled by 1 + 2γ₃ (Woop et al.) so that boxes are
-// never missed by rounding.
-struct ChildHits {
-    near: vec2<f32>,
-    hit: vec2<bool>,
-}
-
-fn intersect_children(n: BvhNode, o: vec3<f32>, inv_d: vec3<f32>, tmin: f32, tmax: f32) -> ChildHits {
-    let tx = (n.xs - vec4<f32>(o.x)) * inv_d.x;
-    let ty = (n.ys - vec4<f32>(o.y)) * inv_d.y;
-    let tz = (n.zs - vec4<f32>(o.z)) * inv_d.z;
-    let t0x = min(tx.xz, tx.yw);
-    let t1x = max(tx.xz, tx.yw);
-    let t0y = min(ty.xz, ty.yw);
-    let t1y = max(ty.xz, ty.yw);
-    let t0z = min(tz.xz, tz.yw);
-    let t1z = max(tz.xz, tz.yw);
-    let near = max(max(t0x, t0y), max(t0z, vec2<f32>(tmin)));
-    let far = min(min(t1x, t1y), min(t1z, vec2<f32>(tmax))) * 1.0000004;
-    return ChildHits(near, near <= far);
+// Slab tests of a node's four children: the near distance of each child the ray enters over
+// (tmin, tmax), +inf for the others and for empty slots. The far bound is scaled by 1 + 2γ₃
+// (Woop et al.) so that boxes are never missed by rounding.
+fn intersect_children(n: WideNode, o: vec3<f32>, inv_d: vec3<f32>, tmin: f32, tmax: f32) -> vec4<f32> {
+    let x0 = (n.lo_x - vec4<f32>(o.x)) * inv_d.x;
+    let x1 = (n.hi_x - vec4<f32>(o.x)) * inv_d.x;
+    let y0 = (n.lo_y - vec4<f32>(o.y)) * inv_d.y;
+    let y1 = (n.hi_y - vec4<f32>(o.y)) * inv_d.y;
+    let z0 = (n.lo_z - vec4<f32>(o.z)) * inv_d.z;
+    let z1 = (n.hi_z - vec4<f32>(o.z)) * inv_d.z;
+    let near = max(max(min(x0, x1), min(y0, y1)), max(min(z0, z1), vec4<f32>(tmin)));
+    let far = min(min(max(x0, x1), max(y0, y1)), min(max(z0, z1), vec4<f32>(tmax))) * 1.0000004;
+    let hit = (near <= far) & (n.refs != vec4<u32>(0u));
+    return select(vec4<f32>(bitcast<f32>(0x7f800000u)), near, hit);
 }
 
 fn safe_inverse(d: vec3<f32>) -> vec3<f32> {
@@ -127,8 +121,8 @@ fn ray_frame(ray: Ray) -> RayFrame {
 }
 
 // Traversal is one loop whose every iteration does one unit of work per ray: either the slab
-// test of one node's two children, or one triangle of the current leaf. Leaves and interior
-// children go through the same stack of (ref, count, near distance) entries. One loop with
+// tests of one node's four children, or one triangle of the current leaf. Leaves and interior
+// children go through the same stack of (packed ref, near distance) entries. One loop with
 // fixed work is what SIMD execution wants: lavapipe runs both sides of every branch under a
 // lane mask and only skips nothing, so a loop body that nested a leaf loop inside the node
 // step paid for a triangle test on every node step; GPUs likewise keep lanes in step.
@@ -138,45 +132,86 @@ struct TraversalEntry {
     near: f32,
 }
 
-// The two children of a node in visiting order: `next` is the entry to continue with
-// (count = POP when neither child was hit), `push` the farther child when both were.
-struct Descent {
-    next: TraversalEntry,
-    push: TraversalEntry,
-    push_far: bool,
+fn unpack_entry(r: u32, near: f32) -> TraversalEntry {
+    return TraversalEntry(r & ADDRESS_MASK, r >> COUNT_SHIFT, near);
 }
 
-fn descend(n: BvhNode, ch: ChildHits) -> Descent {
-    let swap = ch.near.y < ch.near.x;
-    let near = TraversalEntry(select(n.refs.x, n.refs.y, swap), select(n.refs.z, n.refs.w, swap), min(ch.near.x, ch.near.y));
-    let far = TraversalEntry(select(n.refs.y, n.refs.x, swap), select(n.refs.w, n.refs.z, swap), max(ch.near.x, ch.near.y));
-    // A child slot (index 0, count 0) is empty (the root is nobody's child): never entered.
-    let go_near = select(ch.hit.x, ch.hit.y, swap) && (near.count > 0u || near.node != 0u);
-    let go_far = select(ch.hit.y, ch.hit.x, swap) && (far.count > 0u || far.node != 0u);
-    var next = TraversalEntry(0u, POP, 0.0);
-    if go_near {
-        next = near;
-    } else if go_far {
-        next = far;
+// A child in the sort of a node's children: its near distance (+inf: not entered) and ref.
+struct Child {
+    near: f32,
+    r: u32,
+}
+
+// (a, b) in order of distance.
+struct ChildPair {
+    first: Child,
+    second: Child,
+}
+
+fn order(a: Child, b: Child) -> ChildPair {
+    let swap = b.near < a.near;
+    let first = Child(select(a.near, b.near, swap), select(a.r, b.r, swap));
+    let second = Child(select(b.near, a.near, swap), select(b.r, a.r, swap));
+    return ChildPair(first, second);
+}
+
+// The descent from a node whose children the ray enters at distances `near`: the nearest
+// child entered becomes the current entry (count = POP when none is), and the other k - 1
+// entered are pushed farthest first, so that they pop nearest first. Sorting network of 5
+// exchanges, with selects rather than branches. Every lane makes the three pushes' stores,
+// at its node step or not: sorted child j goes to slot sp + k - 1 - j, or, not pushed, to
+// slot sp + 3 + j, above the new top and apart from the others' (on lavapipe a store that
+// some lanes skip is a branch per lane, and two stores to one slot in a row stall). The near
+// distances are stored only with `keep_near` (closest hit: a constant at each call, so the
+// other stores compile away).
+fn descend(n: WideNode, near: vec4<f32>, at_node: bool, keep_near: bool, t: ptr<function, Traversal>) {
+    let p = order(Child(near.x, n.refs.x), Child(near.y, n.refs.y));
+    let q = order(Child(near.z, n.refs.z), Child(near.w, n.refs.w));
+    let lo = order(p.first, q.first);
+    let hi = order(p.second, q.second);
+    let mid = order(lo.second, hi.first);
+    // Sorted: lo.first, mid.first, mid.second, hi.second; the entered ones come first.
+    let entered = (near < vec4<f32>(bitcast<f32>(0x7f800000u))) & vec4<bool>(at_node);
+    let k = dot(select(vec4<u32>(0u), vec4<u32>(1u), entered), vec4<u32>(1u));
+    let sp = (*t).sp;
+    let top = sp + max(k, 1u) - 1u;
+    let slots = select(sp + vec3<u32>(4u, 5u, 6u), vec3<u32>(top) - vec3<u32>(1u, 2u, 3u), vec3<u32>(k) > vec3<u32>(1u, 2u, 3u));
+    (*t).refs[slots.x] = mid.first.r;
+    (*t).refs[slots.y] = mid.second.r;
+    (*t).refs[slots.z] = hi.second.r;
+    if keep_near {
+        (*t).nears[slots.x] = mid.first.near;
+        (*t).nears[slots.y] = mid.second.near;
+        (*t).nears[slots.z] = hi.second.near;
     }
-    return Descent(next, far, go_near && go_far);
+    (*t).sp = min(top, STACK_SIZE - 7u);
+    if at_node {
+        (*t).cur = unpack_entry(lo.first.r, lo.first.near);
+        if k == 0u {
+            (*t).cur.count = POP;
+        }
+    }
 }
 
 const POP: u32 = 0xffffffffu;
+// The count of the current entry once the traversal is done.
+const DONE: u32 = 0xfffffffeu;
 
-// The state of one closest-hit traversal, advanced one unit of work at a time by
-// closest_step: kernels that keep their lanes busy (cast_closest) refill a finished lane with
-// a new ray instead of idling it until the slowest ray of its SIMD group is done.
-struct ClosestTraversal {
+// The state of one traversal: of a closest-hit one, advanced one unit of work at a time by
+// closest_step (kernels that keep their lanes busy (cast_closest) refill a finished lane with
+// a new ray instead of idling it until the slowest ray of its SIMD group is done), or of an
+// any-hit one (trace_any), which keeps best.t = t_max.
+struct Traversal {
     f: RayFrame,
     sp: u32,
     best: Hit,
     cur: TraversalEntry,
-    stack: array<TraversalEntry, STACK_SIZE>,
+    refs: array<u32, STACK_SIZE>,
+    nears: array<f32, STACK_SIZE>,
 }
 
 // Starts (or restarts) the traversal of `ray`; the stack is reused as it is.
-fn closest_reset(t: ptr<function, ClosestTraversal>, ray: Ray) {
+fn closest_reset(t: ptr<function, Traversal>, ray: Ray) {
     (*t).f = ray_frame(ray);
     (*t).sp = 0u;
     (*t).best = Hit(ray.direction.w, NO_HIT, 0.0, 0.0);
@@ -184,14 +219,24 @@ fn closest_reset(t: ptr<function, ClosestTraversal>, ray: Ray) {
 }
 
 // One node or one triangle, then the pops to the next entry to work on; false once the
-// traversal is done (the hit is in t.best). Children are visited near-first; a popped entry
-// farther than the closest hit so far is skipped. Popping within the step, rather than in
-// an iteration of its own, keeps a lane from idling through an iteration in which the other
-// lanes of its SIMD group fetch and test.
-fn closest_step(t: ptr<function, ClosestTraversal>) -> bool {
+// traversal is done (the hit is in t.best; the current entry's count is then DONE, and
+// further steps change nothing but junk stack slots). Children are visited near-first; a
+// popped entry farther than the closest hit so far is skipped. Popping within the step,
+// rather than in an iteration of its own, keeps a lane from idling through an iteration in
+// which the other lanes of its SIMD group fetch and test.
+//
+// Callers loop until all_lanes(done): a lane that is done keeps stepping, harmlessly, until
+// every lane of its subgroup is. On lavapipe a lane that has left a loop turns each store
+// that the others make into a read-modify-write behind a branch for that lane; stepping
+// on in place made any-hit casts 1.7 times as fast (converge.wgsl).
+fn closest_step(t: ptr<function, Traversal>) -> bool {
+    let live = (*t).cur.count != DONE;
     // One fetch serves both kinds of step (the lanes of a SIMD group mix them).
     let x = bvh_fetch((*t).cur.node);
-    if (*t).cur.count > 0u {
+    let at_node = (*t).cur.count == 0u;
+    let n = as_node(x);
+    descend(n, intersect_children(n, (*t).f.o, (*t).f.inv_d, (*t).f.tmin, (*t).best.t), at_node, true, t);
+    if live && !at_node {
         let tri = as_triangle(x);
         let r = intersect_triangle(tri, (*t).f.o, (*t).f.sh, (*t).f.tmin, (*t).best.t);
         if r.w > 0.0 {
@@ -202,35 +247,30 @@ fn closest_step(t: ptr<function, ClosestTraversal>) -> bool {
         if (*t).cur.count == 0u {
             (*t).cur.count = POP;
         }
-    } else {
-        let n = as_node(x);
-        let ch = intersect_children(n, (*t).f.o, (*t).f.inv_d, (*t).f.tmin, (*t).best.t);
-        let dn = descend(n, ch);
-        if dn.push_far {
-            (*t).stack[(*t).sp] = dn.push;
-            (*t).sp = min((*t).sp + 1u, STACK_SIZE - 1u);
-        }
-        (*t).cur = dn.next;
     }
-    loop {
-        if (*t).cur.count != POP && (*t).cur.near <= (*t).best.t {
-            break;
+    if live {
+        loop {
+            if (*t).cur.count != POP && (*t).cur.near <= (*t).best.t {
+                break;
+            }
+            if (*t).sp == 0u {
+                (*t).cur = TraversalEntry(0u, DONE, 0.0);
+                break;
+            }
+            (*t).sp -= 1u;
+            (*t).cur = unpack_entry((*t).refs[(*t).sp], (*t).nears[(*t).sp]);
         }
-        if (*t).sp == 0u {
-            return false;
-        }
-        (*t).sp -= 1u;
-        (*t).cur = (*t).stack[(*t).sp];
     }
-    return true;
+    return (*t).cur.count != DONE;
 }
 
 // Closest hit along the ray; Hit.prim = NO_HIT if none.
 fn trace_closest(ray: Ray) -> Hit {
-    var t: ClosestTraversal;
+    var t: Traversal;
     closest_reset(&t, ray);
     loop {
-        if !closest_step(&t) {
+        let more = closest_step(&t);
+        if all_lanes(!more) {
             break;
         }
     }
@@ -239,39 +279,40 @@ fn trace_closest(ray: Ray) -> Hit {
 
 // True if anything blocks the ray over (t_min, t_max).
 fn trace_any(ray: Ray) -> bool {
-    let f = ray_frame(ray);
-    var stack: array<TraversalEntry, STACK_SIZE>;
-    var sp = 0u;
-    var cur = TraversalEntry(0u, 0u, f.tmin);
+    var t: Traversal;
+    closest_reset(&t, ray);
+    let f = t.f;
     var blocked = false;
+    var done = false;
+    // Stepping on in place once done, as closest_step does.
     loop {
-        let x = bvh_fetch(cur.node);
-        if cur.count > 0u {
-            if intersect_triangle(as_triangle(x), f.o, f.sh, f.tmin, f.tmax).w > 0.0 {
-                blocked = true;
-                break;
-            }
-            cur.node += TRIANGLE_TEXELS;
-            cur.count -= 1u;
-            if cur.count == 0u {
-                cur.count = POP;
-            }
-        } else {
-            let n = as_node(x);
-            let dn = descend(n, intersect_children(n, f.o, f.inv_d, f.tmin, f.tmax));
-            if dn.push_far {
-                stack[sp] = dn.push;
-                sp = min(sp + 1u, STACK_SIZE - 1u);
-            }
-            cur = dn.next;
+        if all_lanes(done) {
+            break;
         }
-        // The next entry, popped within this iteration (as in closest_step).
-        if cur.count == POP {
-            if sp == 0u {
-                break;
+        let x = bvh_fetch(t.cur.node);
+        let at_node = t.cur.count == 0u && !done;
+        let n = as_node(x);
+        descend(n, intersect_children(n, f.o, f.inv_d, f.tmin, f.tmax), at_node, false, &t);
+        if !done {
+            if !at_node {
+                if intersect_triangle(as_triangle(x), f.o, f.sh, f.tmin, f.tmax).w > 0.0 {
+                    blocked = true;
+                    done = true;
+                }
+                t.cur.node += TRIANGLE_TEXELS;
+                t.cur.count -= 1u;
+                if t.cur.count == 0u {
+                    t.cur.count = POP;
+                }
             }
-            sp -= 1u;
-            cur = stack[sp];
+            if !done && t.cur.count == POP {
+                if t.sp == 0u {
+                    done = true;
+                } else {
+                    t.sp -= 1u;
+                    t.cur = unpack_entry(t.refs[t.sp], 0.0);
+                }
+            }
         }
     }
     return blocked;

@@ -2,10 +2,9 @@
 // Layouts mirror crates/veach/src/gpu/layout.rs; a test checks them against naga's reflection.
 #import material
 
-// Both children's boxes: xs/ys/zs = (left lo, left hi, right lo, right hi) per axis;
-// refs = (left, right, left count, right count) with texel addresses (bvh_texels below):
-// count 0 = an interior node at the address, else a leaf of `count` triangles from the
-// address on; address 0 with count 0 is an empty slot (the root is nobody's child).
+// A node of the binary tree, which only the textbook kernel of `veach bench`
+// (bench_reference_closest.wgsl) reads: xs/ys/zs = (left lo, left hi, right lo, right hi) per
+// axis; refs = (left, right, left count, right count) with node and triangle indices.
 struct BvhNode {
     xs: vec4<f32>,
     ys: vec4<f32>,
@@ -36,22 +35,39 @@ struct Hit {
 
 const NO_HIT: u32 = 0xffffffffu;
 
+// A node of the 4-wide tree that traversal walks, decoded: the four children's boxes, one
+// component per child, and their packed refs (bvh_texels below).
+struct WideNode {
+    lo_x: vec4<f32>,
+    hi_x: vec4<f32>,
+    lo_y: vec4<f32>,
+    hi_y: vec4<f32>,
+    lo_z: vec4<f32>,
+    hi_z: vec4<f32>,
+    refs: vec4<u32>,
+}
+
 // The BVH is one texture of 16-byte texels (rgba32uint), read with textureLoad: on lavapipe
 // a texel fetch is a vectorised gather, where a storage-buffer load of a varying index is a
 // loop over the SIMD lanes with a branch per lane and component; on GPUs both go through the
 // same cache. Texel i is at (i mod TEXEL_ROW, i / TEXEL_ROW); a BVH of fewer texels than a row
-// has one row of exactly its texels (plus one). Nodes come first, 4 texels each (xs, ys, zs,
-// refs), then the leaf triangles, 3 each (v0, v1, v2), and one texel of padding. The child
-// refs of a node are texel addresses: of the child node, or of the leaf's first triangle.
-// A traversal step fetches the 4 texels at its address whether it is a node or a triangle,
-// so lanes at nodes and lanes at triangles share one fetch. Mirrors
-// crates/veach/src/gpu/scene_buffers.rs.
+// has one row of exactly its texels. The 4-wide nodes come first, NODE_TEXELS each, one cache
+// line: the compressed boxes (crates/veach/src/bvh/quantize.rs: per axis a grid origin and a
+// power-of-two step, and per child and plane an 8-bit grid index) and the packed child refs;
+// then the leaf triangles, 3 texels each (v0, v1, v2), and one texel of padding. A packed
+// child ref is the texel address of the child node or of the leaf's first triangle, with the
+// leaf's triangle count in the bits from COUNT_SHIFT up (0: an interior node); a ref of 0 is
+// an empty slot (the root is nobody's child). A traversal step fetches the 4 texels at its
+// address whether it is a node or a triangle, so lanes at nodes and lanes at triangles share
+// one fetch. Mirrors crates/veach/src/gpu/scene_buffers.rs.
 @group(0) @binding(0) var bvh_texels: texture_2d<u32>;
 
 const TEXEL_ROW_SHIFT: u32 = 13u; // scene_buffers::TEXEL_ROW = 8192
 const TEXEL_ROW_MASK: u32 = 8191u;
 // Texels per triangle: a leaf's triangles follow each other TRIANGLE_TEXELS apart.
 const TRIANGLE_TEXELS: u32 = 3u;
+const COUNT_SHIFT: u32 = 28u; // scene_buffers::COUNT_SHIFT
+const ADDRESS_MASK: u32 = 0x0fffffffu;
 
 fn bvh_texel(i: u32) -> vec4<u32> {
     return textureLoad(bvh_texels, vec2<u32>(i & TEXEL_ROW_MASK, i >> TEXEL_ROW_SHIFT), 0);
@@ -69,8 +85,23 @@ fn bvh_fetch(i: u32) -> BvhTexels {
     return BvhTexels(bvh_texel(i), bvh_texel(i + 1u), bvh_texel(i + 2u), bvh_texel(i + 3u));
 }
 
-fn as_node(x: BvhTexels) -> BvhNode {
-    return BvhNode(bitcast<vec4<f32>>(x.t0), bitcast<vec4<f32>>(x.t1), bitcast<vec4<f32>>(x.t2), x.t3);
+// The four children's planes of one kind (word w, child c in bits 8c) on the grid of `origin`
+// and `step`: origin + q step, the sum rounded once (q step is exact), as bvh::quantize::decode.
+fn decode_planes(w: u32, origin: f32, step: f32) -> vec4<f32> {
+    let q = (vec4<u32>(w) >> vec4<u32>(0u, 8u, 16u, 24u)) & vec4<u32>(255u);
+    return vec4<f32>(origin) + vec4<f32>(q) * step;
+}
+
+fn as_node(x: BvhTexels) -> WideNode {
+    let o = bitcast<vec3<f32>>(x.t0.xyz);
+    let e = (vec3<u32>(x.t0.w) >> vec3<u32>(0u, 8u, 16u)) & vec3<u32>(255u);
+    let step = bitcast<vec3<f32>>(e << vec3<u32>(23u));
+    return WideNode(
+        decode_planes(x.t1.x, o.x, step.x), decode_planes(x.t1.y, o.x, step.x),
+        decode_planes(x.t1.z, o.y, step.y), decode_planes(x.t1.w, o.y, step.y),
+        decode_planes(x.t2.x, o.z, step.z), decode_planes(x.t2.y, o.z, step.z),
+        x.t3,
+    );
 }
 
 fn as_triangle(x: BvhTexels) -> Triangle {

@@ -17,6 +17,8 @@ pub const MODULES: &[(&str, &str)] = embed!(
         "scene",
         "math",
         "intersect",
+        "converge",
+        "converge_subgroup",
         "cast",
         "rng",
         "material",

@@ -1,18 +1,33 @@
-//! Bounding volume hierarchy: a binned SAH build on the host (Wald 2007), flattened into the
-//! GPU layout of [`GpuBvhNode`] (two children per node with both child boxes stored in the
-//! parent, so traversal tests both children with one node fetch).
+//! Bounding volume hierarchy: a binned SAH build on the host (Wald 2007) of a binary tree,
+//! collapsed into the 4-wide tree of [`GpuWideNode`] that the GPU traverses (all four child
+//! boxes stored in the parent, so traversal tests them with one node fetch). The binary tree
+//! is kept too, flattened into [`GpuBvhNode`], for the textbook kernel that `veach bench`
+//! compares against.
 
-use crate::gpu::layout::{GpuBvhNode, GpuTriangle};
+use crate::gpu::layout::{GpuBvhNode, GpuTriangle, GpuWideNode, WIDE};
 use glam::Vec3;
 use std::time::Instant;
+
+pub mod quantize;
 
 /// Number of SAH bins per axis.
 const BINS: usize = 16;
 /// Leaves hold at most this many triangles unless the depth cap or identical centroids force
 /// more.
 pub const MAX_LEAF: usize = 8;
-/// The tree's depth cap; the GPU traversal stack holds this many entries.
+/// The binary tree's depth cap (the 4-wide tree is no deeper but for the levels that split a
+/// capped leaf).
 pub const MAX_DEPTH: usize = 48;
+/// The most triangles in a leaf of the 4-wide tree: a child reference packs the count into 4
+/// bits (`COUNT_SHIFT` in `shaders/shared/scene.wgsl`). Larger binary leaves, which only the
+/// depth cap makes, are split into subtrees of such leaves.
+pub const MAX_WIDE_LEAF: usize = 15;
+/// Entries of the GPU traversal stack (`STACK_SIZE` in `shaders/shared/intersect.wgsl` is
+/// this plus the 7 slots that pushes not taken write above the top): a near-first traversal
+/// holds at most WIDE - 1 siblings per level of the 4-wide tree, whose depth is at most
+/// MAX_DEPTH plus the levels that split a capped leaf into wide leaves, fewer than 16 for any
+/// leaf of under 2^32 triangles (15 · 4^16 > 2^32).
+pub const STACK_ENTRIES: usize = (WIDE - 1) * (MAX_DEPTH + 16);
 /// Relative SAH cost of one node traversal (a triangle test costs 1).
 const TRAVERSAL_COST: f32 = 1.0;
 /// Subtrees with fewer primitives than this are built without forking rayon tasks.
@@ -77,12 +92,17 @@ impl Node {
 /// Statistics of a built BVH.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct BvhStats {
-    /// GPU nodes (interior nodes; leaves live in their parents' child slots).
+    /// Nodes of the 4-wide tree the GPU traverses (interior nodes; leaves live in their
+    /// parents' child slots).
     pub nodes: usize,
-    /// Leaves.
-    pub leaves: usize,
-    /// Depth of the deepest leaf (the root is depth 0).
+    /// Depth of the 4-wide tree's deepest leaf (the root is depth 0).
     pub depth: usize,
+    /// Interior nodes of the binary SAH tree.
+    pub binary_nodes: usize,
+    /// Depth of the binary tree's deepest leaf.
+    pub binary_depth: usize,
+    /// Leaves of the binary tree.
+    pub leaves: usize,
     /// SAH cost relative to the root's surface area, with a triangle test costing 1 and a node
     /// visit `TRAVERSAL_COST`.
     pub sah_cost: f32,
@@ -95,7 +115,9 @@ pub struct BvhStats {
 /// A flattened BVH ready for upload.
 #[derive(Clone, Debug)]
 pub struct Bvh {
-    /// Nodes; node 0 is the root.
+    /// The 4-wide tree that the GPU traverses; node 0 is the root.
+    pub wide: Vec<GpuWideNode>,
+    /// The binary tree it was collapsed from; node 0 is the root.
     pub nodes: Vec<GpuBvhNode>,
     /// Triangles in leaf order; each stores its original index.
     pub triangles: Vec<GpuTriangle>,
@@ -136,6 +158,7 @@ impl Bvh {
             build_node(&mut prims, 0, 0)
         };
         let mut out = Bvh {
+            wide: Vec::new(),
             nodes: Vec::new(),
             triangles: prims
                 .iter()
@@ -153,7 +176,16 @@ impl Bvh {
         let mut cost = 0.0f64;
         flatten_root(&root, &mut out, root_area, &mut cost);
         out.stats.sah_cost = cost as f32;
-        out.stats.nodes = out.nodes.len();
+        out.stats.binary_nodes = out.nodes.len();
+        let mut wide = WideBuilder {
+            prims: &prims,
+            nodes: Vec::new(),
+            depth: 0,
+        };
+        wide.node(Slot::Tree(&root), 0);
+        out.stats.nodes = wide.nodes.len();
+        out.stats.depth = wide.depth;
+        out.wide = wide.nodes;
         out.stats.build_seconds = start.elapsed().as_secs_f64();
         out
     }
@@ -299,7 +331,7 @@ fn child_ref(
             bounds,
         } => {
             out.stats.leaves += 1;
-            out.stats.depth = out.stats.depth.max(depth);
+            out.stats.binary_depth = out.stats.binary_depth.max(depth);
             *cost += f64::from(bounds.half_area() / root_area) * *count as f64;
             (*start as u32, *count as u32)
         }
@@ -345,6 +377,108 @@ fn flatten_root(root: &Node, out: &mut Bvh, root_area: f32, cost: &mut f64) {
                 );
             }
         }
+    }
+}
+
+/// A child of a 4-wide node under construction: a subtree of the binary tree, or a range of
+/// leaf-order triangles (the parts of a binary leaf too large for a wide leaf).
+#[derive(Clone, Copy)]
+enum Slot<'a> {
+    Tree(&'a Node),
+    Range { start: usize, count: usize },
+}
+
+/// Collapses the binary tree into the 4-wide one, depth-first (a node's first interior child
+/// follows it, which keeps a descent within few cache lines).
+struct WideBuilder<'a> {
+    prims: &'a [Prim],
+    nodes: Vec<GpuWideNode>,
+    depth: usize,
+}
+
+impl WideBuilder<'_> {
+    fn bounds(&self, slot: Slot) -> Aabb {
+        match slot {
+            Slot::Tree(n) => n.bounds(),
+            Slot::Range { start, count } => {
+                let mut b = Aabb::EMPTY;
+                for p in &self.prims[start..start + count] {
+                    b.grow(&p.bounds);
+                }
+                b
+            }
+        }
+    }
+
+    /// The leaf (start, count) a slot is, if it is one a wide node can hold.
+    fn leaf(slot: Slot) -> Option<(usize, usize)> {
+        let (start, count) = match slot {
+            Slot::Tree(Node::Leaf { start, count, .. }) => (*start, *count),
+            Slot::Range { start, count } => (start, count),
+            Slot::Tree(Node::Inner { .. }) => return None,
+        };
+        (count <= MAX_WIDE_LEAF).then_some((start, count))
+    }
+
+    /// Opens an interior slot into its children: a binary node's two, or up to `parts` equal
+    /// ranges of an oversized leaf.
+    fn open(slot: Slot, parts: usize) -> Vec<Slot> {
+        let (start, count) = match slot {
+            Slot::Tree(Node::Inner { children, .. }) => {
+                return vec![Slot::Tree(&children[0]), Slot::Tree(&children[1])];
+            }
+            Slot::Tree(Node::Leaf { start, count, .. }) => (*start, *count),
+            Slot::Range { start, count } => (start, count),
+        };
+        let size = count.div_ceil(parts.min(count));
+        (start..start + count)
+            .step_by(size)
+            .map(|s| Slot::Range {
+                start: s,
+                count: size.min(start + count - s),
+            })
+            .collect()
+    }
+
+    /// Emits the wide node of an interior slot: its children are the slot's binary children,
+    /// opened largest box first while fewer than four; returns the node's index.
+    fn node(&mut self, slot: Slot, depth: usize) -> u32 {
+        let index = self.nodes.len();
+        self.nodes.push(GpuWideNode::empty());
+        let mut kids = match Self::leaf(slot) {
+            // A root that is a leaf (or empty) is a node with that one leaf.
+            Some(_) => vec![slot],
+            None => Self::open(slot, WIDE),
+        };
+        while kids.len() < WIDE {
+            let open = kids
+                .iter()
+                .enumerate()
+                .filter(|(_, k)| Self::leaf(**k).is_none())
+                .max_by(|a, b| {
+                    let area = |s: Slot| self.bounds(s).half_area();
+                    area(*a.1).total_cmp(&area(*b.1))
+                })
+                .map(|(i, _)| i);
+            let Some(i) = open else { break };
+            let opened = Self::open(kids[i], WIDE - kids.len() + 1);
+            kids.splice(i..=i, opened);
+        }
+        for (c, &kid) in kids.iter().enumerate() {
+            let b = self.bounds(kid);
+            match Self::leaf(kid) {
+                Some((_, 0)) => {} // the empty scene's root: an empty slot
+                Some((start, count)) => {
+                    self.depth = self.depth.max(depth + 1);
+                    self.nodes[index].set_child(c, (b.lo, b.hi), start as u32, count as u32);
+                }
+                None => {
+                    let child = self.node(kid, depth + 1);
+                    self.nodes[index].set_child(c, (b.lo, b.hi), child, 0);
+                }
+            }
+        }
+        index as u32
     }
 }
 
@@ -400,6 +534,128 @@ mod tests {
         assert!(covered.iter().all(|&c| c));
         assert!(bvh.stats.depth <= MAX_DEPTH);
         assert!(bvh.stats.sah_cost > 1.0);
+    }
+
+    /// Checks the 4-wide tree under `node`: every slot's box contains its subtree's triangles,
+    /// leaves hold 1 to MAX_WIDE_LEAF triangles; returns the leaf ranges and the depth.
+    fn wide_leaves(bvh: &Bvh, node: u32, depth: usize, out: &mut Vec<(u32, u32)>) -> usize {
+        let n = &bvh.wide[node as usize];
+        let mut deepest = depth;
+        for c in 0..WIDE {
+            let (lo, hi) = n.child_bounds(c);
+            let (index, count) = n.child(c);
+            if (index, count) == (0, 0) {
+                continue;
+            }
+            let first = out.len();
+            if count > 0 {
+                assert!(count as usize <= MAX_WIDE_LEAF);
+                out.push((index, count));
+                deepest = deepest.max(depth + 1);
+            } else {
+                deepest = deepest.max(wide_leaves(bvh, index, depth + 1, out));
+            }
+            for &(i, k) in &out[first..] {
+                for t in &bvh.triangles[i as usize..(i + k) as usize] {
+                    for v in t.vertices() {
+                        assert!(v.cmpge(lo).all() && v.cmple(hi).all());
+                    }
+                }
+            }
+        }
+        deepest
+    }
+
+    /// The 4-wide tree holds every triangle in exactly one leaf, inside the boxes of all its
+    /// ancestors' slots, and its depth is the one the stats report.
+    #[test]
+    fn the_wide_tree_covers_every_triangle_once() {
+        let (p, t) = grid(40);
+        let bvh = Bvh::build(&p, &t);
+        let mut leaves = Vec::new();
+        let depth = wide_leaves(&bvh, 0, 0, &mut leaves);
+        let mut seen = vec![0u32; t.len()];
+        for (i, k) in leaves {
+            for s in &mut seen[i as usize..(i + k) as usize] {
+                *s += 1;
+            }
+        }
+        assert!(seen.iter().all(|&s| s == 1));
+        assert_eq!(depth, bvh.stats.depth);
+        assert!(bvh.stats.depth < bvh.stats.binary_depth);
+        assert!(bvh.stats.nodes < bvh.stats.binary_nodes);
+    }
+
+    /// A binary leaf too large for a wide leaf (the depth cap makes them) becomes a subtree of
+    /// wide leaves over the same triangles.
+    #[test]
+    fn an_oversized_leaf_splits_into_wide_leaves() {
+        let (p, t) = grid(10);
+        let prims: Vec<Prim> = t
+            .iter()
+            .enumerate()
+            .map(|(i, tri)| {
+                let mut b = Aabb::EMPTY;
+                for &v in tri {
+                    b.grow_point(p[v as usize]);
+                }
+                Prim {
+                    bounds: b,
+                    centroid: (b.lo + b.hi) * 0.5,
+                    id: i as u32,
+                }
+            })
+            .collect();
+        let (bounds, _) = centroid_bounds(&prims);
+        let leaf = Node::Leaf {
+            bounds,
+            start: 0,
+            count: prims.len(),
+        };
+        let mut wide = WideBuilder {
+            prims: &prims,
+            nodes: Vec::new(),
+            depth: 0,
+        };
+        wide.node(Slot::Tree(&leaf), 0);
+        let mut covered = vec![0u32; prims.len()];
+        let mut stack = vec![0u32];
+        while let Some(i) = stack.pop() {
+            for c in 0..WIDE {
+                match wide.nodes[i as usize].child(c) {
+                    (0, 0) => {}
+                    (child, 0) => stack.push(child),
+                    (start, count) => {
+                        assert!(count as usize <= MAX_WIDE_LEAF);
+                        for k in start..start + count {
+                            covered[k as usize] += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(covered.iter().all(|&c| c == 1));
+        // 100 triangles: 4 ranges of 25, each split into 4 of at most 7.
+        assert_eq!(wide.depth, 2);
+    }
+
+    /// The constants that the WGSL traversal repeats match these.
+    #[test]
+    fn the_shaders_agree_on_the_stack_and_the_packed_refs() {
+        let module = |name: &str| {
+            crate::shader::MODULES
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, s)| *s)
+                .unwrap()
+        };
+        let stack = format!("const STACK_SIZE: u32 = {}u;", STACK_ENTRIES + 7);
+        assert!(module("intersect").contains(&stack), "{stack}");
+        let shift = format!(
+            "const COUNT_SHIFT: u32 = {}u;",
+            crate::gpu::scene_buffers::COUNT_SHIFT
+        );
+        assert!(module("scene").contains(&shift), "{shift}");
     }
 
     #[test]

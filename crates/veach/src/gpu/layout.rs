@@ -55,6 +55,72 @@ impl GpuBvhNode {
     }
 }
 
+/// Children per node of the GPU tree ([`GpuWideNode`]).
+pub const WIDE: usize = 4;
+
+/// A node of the 4-wide tree that the GPU traverses (WGSL `WideNode` in
+/// `shaders/shared/scene.wgsl`), collapsed from the binary SAH tree: the boxes of up to four
+/// children, one component per child, and each child's reference. A count of 0 means the
+/// child is the interior node at that index, otherwise a leaf of `count` triangles starting at
+/// that index; index 0 with count 0 is an empty slot (the root is nobody's child), and its box
+/// is empty.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuWideNode {
+    /// Minimum x of each child.
+    pub lo_x: [f32; 4],
+    /// Maximum x of each child.
+    pub hi_x: [f32; 4],
+    /// Minimum y of each child.
+    pub lo_y: [f32; 4],
+    /// Maximum y of each child.
+    pub hi_y: [f32; 4],
+    /// Minimum z of each child.
+    pub lo_z: [f32; 4],
+    /// Maximum z of each child.
+    pub hi_z: [f32; 4],
+    /// Child node index, or first triangle of a leaf.
+    pub index: [u32; 4],
+    /// Leaf triangle counts (0: interior child).
+    pub count: [u32; 4],
+}
+
+impl GpuWideNode {
+    /// A node of empty slots.
+    pub fn empty() -> Self {
+        GpuWideNode {
+            lo_x: [f32::INFINITY; 4],
+            hi_x: [f32::NEG_INFINITY; 4],
+            lo_y: [f32::INFINITY; 4],
+            hi_y: [f32::NEG_INFINITY; 4],
+            lo_z: [f32::INFINITY; 4],
+            hi_z: [f32::NEG_INFINITY; 4],
+            index: [0; 4],
+            count: [0; 4],
+        }
+    }
+
+    /// Sets child slot `c`: its box (lo, hi), index and leaf count.
+    pub fn set_child(&mut self, c: usize, (lo, hi): (Vec3, Vec3), index: u32, count: u32) {
+        (self.lo_x[c], self.lo_y[c], self.lo_z[c]) = (lo.x, lo.y, lo.z);
+        (self.hi_x[c], self.hi_y[c], self.hi_z[c]) = (hi.x, hi.y, hi.z);
+        (self.index[c], self.count[c]) = (index, count);
+    }
+
+    /// Child `c`'s box (lo, hi).
+    pub fn child_bounds(&self, c: usize) -> (Vec3, Vec3) {
+        (
+            Vec3::new(self.lo_x[c], self.lo_y[c], self.lo_z[c]),
+            Vec3::new(self.hi_x[c], self.hi_y[c], self.hi_z[c]),
+        )
+    }
+
+    /// Child `c`'s (index, count); (0, 0) for an empty slot.
+    pub fn child(&self, c: usize) -> (u32, u32) {
+        (self.index[c], self.count[c])
+    }
+}
+
 /// A triangle's three vertices, in BVH leaf order (WGSL `Triangle`); `v0[3]` holds the
 /// triangle's original index as `u32` bits.
 #[repr(C)]

@@ -92,7 +92,12 @@ pub(crate) fn kernel_pipeline_from(
     constants: &[(&str, f64)],
     aliases: &[(&str, &str)],
 ) -> Result<wgpu::ComputePipeline> {
-    let source = crate::shader::kernel_source_with(name, aliases)?;
+    // Traversal loops converge by subgroup where the adapter has subgroups (converge.wgsl).
+    let mut aliases = aliases.to_vec();
+    if ctx.features.contains(wgpu::Features::SUBGROUP) {
+        aliases.push(("converge", "converge_subgroup"));
+    }
+    let source = crate::shader::kernel_source_with(name, &aliases)?;
     crate::shader::validate(name, &source)?;
     ctx.scoped(|| {
         let module = ctx

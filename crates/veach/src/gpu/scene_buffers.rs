@@ -41,14 +41,15 @@ pub struct SceneBuffers {
 
 /// Texels per row of the BVH texture (`TEXEL_ROW_SHIFT` in `shaders/shared/scene.wgsl`):
 /// WebGPU's least `max_texture_dimension_2d`, so rows fit every adapter; their number is
-/// bounded by the adapter's `max_texture_dimension_2d`. Rows hold whole nodes (4 texels).
+/// bounded by the adapter's `max_texture_dimension_2d`. Rows hold whole nodes ([`NODE_TEXELS`]).
 pub const TEXEL_ROW: u32 = 8192;
 
 /// The extent (width, rows) of a BVH texture of `texels` texels: one row of exactly the texels
 /// when they fit one, else full rows of [`TEXEL_ROW`]; an error naming the limit when the
 /// adapter's `max_texture_dimension_2d` cannot hold it (its `available` is the most bytes a
 /// texture of that limit holds: that many full rows, or one row of that many texels where the
-/// limit is below a row).
+/// limit is below a row). Packed child refs address 2^[`COUNT_SHIFT`] texels, so at most
+/// 32768 rows are used even where the adapter allows more.
 fn texel_extent(ctx: &GpuContext, what: &str, texels: usize) -> Result<(u32, u32)> {
     let texels = texels.max(1) as u64;
     let row = u64::from(TEXEL_ROW);
@@ -57,7 +58,7 @@ fn texel_extent(ctx: &GpuContext, what: &str, texels: usize) -> Result<(u32, u32
     } else {
         (row, texels.div_ceil(row))
     };
-    let max = u64::from(ctx.limits.max_texture_dimension_2d);
+    let max = u64::from(ctx.limits.max_texture_dimension_2d).min((1 << COUNT_SHIFT) / row);
     if width > max || rows > max {
         return Err(crate::error::Error::LimitExceeded {
             what: format!("{what} ({texels} texels of 16 bytes, in rows of {TEXEL_ROW})"),
@@ -69,32 +70,39 @@ fn texel_extent(ctx: &GpuContext, what: &str, texels: usize) -> Result<(u32, u32
     Ok((width as u32, rows as u32))
 }
 
-/// The BVH as the texels of `bvh_texels` in `shaders/shared/scene.wgsl`: the nodes (4 texels
-/// each: xs, ys, zs, refs), then the leaf triangles (3 each), then one texel of padding (a
-/// traversal step fetches 4 texels, also at the last triangle). Child refs become texel
-/// addresses: 4 × the node index for interior children, the first triangle's texel for leaves.
+/// Texels per node of the 4-wide tree: the compressed boxes of [`crate::bvh::quantize`] and
+/// the packed child refs, one 64-byte cache line (`bvh_fetch` in `shaders/shared/scene.wgsl`
+/// fetches this many).
+pub const NODE_TEXELS: u32 = 4;
+/// Where a packed child reference keeps its leaf count (`COUNT_SHIFT` in
+/// `shaders/shared/scene.wgsl`); the texel address takes the bits below.
+pub const COUNT_SHIFT: u32 = 28;
+
+/// The BVH as the texels of `bvh_texels` in `shaders/shared/scene.wgsl`: the 4-wide nodes
+/// ([`NODE_TEXELS`] each: the 3 texels of [`crate::bvh::quantize::quantize`] and the packed
+/// refs), then the leaf triangles (3 each), then one texel of padding (a traversal step
+/// fetches 4 texels, also at the last triangle). A packed ref is the child's texel address (of
+/// the node, or of the leaf's first triangle) with the leaf count shifted by [`COUNT_SHIFT`]
+/// (0: interior node); 0 is an empty slot.
 pub fn bvh_texels(bvh: &Bvh) -> Vec<[u32; 4]> {
-    let tri_base = 4 * bvh.nodes.len() as u32;
-    let mut texels = Vec::with_capacity(4 * bvh.nodes.len() + 3 * bvh.triangles.len() + 1);
-    for n in &bvh.nodes {
-        let mut refs = n.refs;
-        for c in 0..2 {
-            let (index, count) = (refs[c], refs[2 + c]);
-            refs[c] = if count > 0 {
-                tri_base + 3 * index
-            } else {
-                4 * index
-            };
-        }
-        texels.push(n.xs.map(f32::to_bits));
-        texels.push(n.ys.map(f32::to_bits));
-        texels.push(n.zs.map(f32::to_bits));
+    let tri_base = NODE_TEXELS * bvh.wide.len() as u32;
+    let n = NODE_TEXELS as usize * bvh.wide.len() + 3 * bvh.triangles.len() + 1;
+    let mut texels = Vec::with_capacity(n);
+    for node in &bvh.wide {
+        let refs = std::array::from_fn(|c| {
+            let (index, count) = node.child(c);
+            match count {
+                0 => NODE_TEXELS * index,
+                _ => (tri_base + 3 * index) | (count << COUNT_SHIFT),
+            }
+        });
+        texels.extend(crate::bvh::quantize::quantize(node));
         texels.push(refs);
     }
     for t in &bvh.triangles {
         texels.extend_from_slice(bytemuck::cast_slice::<_, [u32; 4]>(std::slice::from_ref(t)));
     }
-    texels.push([0; 4]);
+    texels.resize(n, [0; 4]);
     texels
 }
 
