@@ -466,3 +466,43 @@ fn single_leaf_and_empty_bvhs_terminate_with_correct_hits() {
     let hits = caster.closest(&buffers, &rays[..1000]).unwrap();
     assert!(hits.iter().all(|h| h.prim == NO_HIT));
 }
+
+/// Traversal loops end by subgroup where the adapter has subgroups (lanes that are done step
+/// on in place) and lane by lane where it has not (converge.wgsl): both give the same hits,
+/// bit for bit, for closest and any hit, on lavapipe, which has subgroups.
+#[test]
+fn traversal_with_and_without_subgroups_gives_the_same_hits() {
+    let ctx = gpu();
+    if !ctx.features.contains(wgpu::Features::SUBGROUP) {
+        eprintln!("the adapter has no subgroups: only the lane-by-lane variant runs");
+        return;
+    }
+    let mut plain = ctx.clone();
+    plain.features.remove(wgpu::Features::SUBGROUP);
+    let mut rng = Pcg::new(21);
+    let mesh = soup(&mut rng, 3000, Vec3::ZERO, 1.0);
+    let scene = scene_of(&[mesh]);
+    let buffers = SceneBuffers::new(ctx, &scene).unwrap();
+    let rays = random_rays(&mut rng, &scene, 50_000);
+    let (a, b) = (
+        RayCaster::new(ctx).unwrap(),
+        RayCaster::new(&plain).unwrap(),
+    );
+    let (ha, hb) = (
+        a.closest(&buffers, &rays).unwrap(),
+        b.closest(&buffers, &rays).unwrap(),
+    );
+    let bits = |h: &GpuHit| (h.t.to_bits(), h.prim, h.b1.to_bits(), h.b2.to_bits());
+    let differ = ha
+        .iter()
+        .zip(&hb)
+        .filter(|(x, y)| bits(x) != bits(y))
+        .count();
+    assert_eq!(differ, 0, "{differ} of {} closest hits differ", rays.len());
+    assert!(ha.iter().filter(|h| h.prim != NO_HIT).count() > rays.len() / 10);
+    let (oa, ob) = (
+        a.any(&buffers, &rays).unwrap(),
+        b.any(&buffers, &rays).unwrap(),
+    );
+    assert_eq!(oa, ob);
+}

@@ -46,6 +46,7 @@ pub fn run(scene: Option<&Path>) -> Result<()> {
             "TIMESTAMP_QUERY_INSIDE_ENCODERS",
             wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS,
         ),
+        ("SUBGROUP", wgpu::Features::SUBGROUP),
     ] {
         println!(
             "  {name:<32}  {}",
