@@ -51,9 +51,10 @@ struct WideNode {
 // a texel fetch is a vectorised gather, where a storage-buffer load of a varying index is a
 // loop over the SIMD lanes with a branch per lane and component; on GPUs both go through the
 // same cache. Texel i is at (i mod TEXEL_ROW, i / TEXEL_ROW); a BVH of fewer texels than a row
-// has one row of exactly its texels. The 4-wide nodes come first, NODE_TEXELS each, one cache
-// line: the compressed boxes (crates/veach/src/bvh/quantize.rs: per axis a grid origin and a
-// power-of-two step, and per child and plane an 8-bit grid index) and the packed child refs;
+// has one row of exactly its texels. The 4-wide nodes come first, 4 texels each (one cache
+// line: scene_buffers::NODE_TEXELS): the compressed boxes (crates/veach/src/bvh/quantize.rs:
+// per axis a grid origin and a power-of-two step, and per child and plane an 8-bit grid
+// index) and the packed child refs;
 // then the leaf triangles, 3 texels each (v0, v1, v2), and one texel of padding. A packed
 // child ref is the texel address of the child node or of the leaf's first triangle, with the
 // leaf's triangle count in the bits from COUNT_SHIFT up (0: an interior node); a ref of 0 is

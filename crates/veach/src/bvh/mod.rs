@@ -69,6 +69,21 @@ struct Prim {
     id: u32,
 }
 
+impl Prim {
+    /// Triangle `i` with vertex indices `t` into `positions`.
+    fn of(i: usize, t: &[u32; 3], positions: &[Vec3]) -> Prim {
+        let mut bounds = Aabb::EMPTY;
+        for &v in t {
+            bounds.grow_point(positions[v as usize]);
+        }
+        Prim {
+            bounds,
+            centroid: (bounds.lo + bounds.hi) * 0.5,
+            id: i as u32,
+        }
+    }
+}
+
 enum Node {
     Leaf {
         bounds: Aabb,
@@ -135,17 +150,7 @@ impl Bvh {
             triangles
                 .par_iter()
                 .enumerate()
-                .map(|(i, t)| {
-                    let mut b = Aabb::EMPTY;
-                    for &v in t {
-                        b.grow_point(positions[v as usize]);
-                    }
-                    Prim {
-                        bounds: b,
-                        centroid: (b.lo + b.hi) * 0.5,
-                        id: i as u32,
-                    }
-                })
+                .map(|(i, t)| Prim::of(i, t, positions))
                 .collect()
         };
         let root = if prims.is_empty() {
@@ -594,17 +599,7 @@ mod tests {
         let prims: Vec<Prim> = t
             .iter()
             .enumerate()
-            .map(|(i, tri)| {
-                let mut b = Aabb::EMPTY;
-                for &v in tri {
-                    b.grow_point(p[v as usize]);
-                }
-                Prim {
-                    bounds: b,
-                    centroid: (b.lo + b.hi) * 0.5,
-                    id: i as u32,
-                }
-            })
+            .map(|(i, tri)| Prim::of(i, tri, &p))
             .collect();
         let (bounds, _) = centroid_bounds(&prims);
         let leaf = Node::Leaf {
