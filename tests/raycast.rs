@@ -237,7 +237,7 @@ fn the_benchmark_reference_kernel_matches_brute_force() {
     let mesh = soup(&mut rng, 3000, Vec3::ZERO, 1.0);
     let scene = scene_of(&[mesh]);
     let rays = random_rays(&mut rng, &scene, 20_000);
-    let bvh = veach::bvh::Bvh::build(&scene.positions, &scene.triangles);
+    let bvh = veach::bvh::Bvh::build_with_binary_tree(&scene.positions, &scene.triangles);
     let reference = veach::gpu::ReferenceCaster::new(gpu(), &bvh).unwrap();
     let hits = reference.closest(&rays).unwrap();
     compare_hits_with_brute_force("reference kernel", &scene, &rays, &hits);

@@ -126,7 +126,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         let mut builds = Vec::new();
         let mut bvh = None;
         for _ in 0..runs.min(3) {
-            let b = Bvh::build(&scene.positions, &scene.triangles);
+            let b = Bvh::build_with_binary_tree(&scene.positions, &scene.triangles);
             builds.push(b.stats.build_seconds);
             bvh = Some(b);
         }

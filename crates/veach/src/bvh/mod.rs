@@ -132,7 +132,8 @@ pub struct BvhStats {
 pub struct Bvh {
     /// The 4-wide tree that the GPU traverses; node 0 is the root.
     pub wide: Vec<GpuWideNode>,
-    /// The binary tree it was collapsed from; node 0 is the root.
+    /// The binary tree it was collapsed from, node 0 the root; empty unless built with
+    /// [`Bvh::build_with_binary_tree`].
     pub nodes: Vec<GpuBvhNode>,
     /// Triangles in leaf order; each stores its original index.
     pub triangles: Vec<GpuTriangle>,
@@ -142,8 +143,19 @@ pub struct Bvh {
 
 impl Bvh {
     /// Builds a BVH over triangles given as vertex positions and index triples. Uses all cores
-    /// of the current rayon pool.
+    /// of the current rayon pool. The binary tree's nodes are not kept ([`Bvh::nodes`] is
+    /// empty; its statistics are); [`Bvh::build_with_binary_tree`] keeps them.
     pub fn build(positions: &[Vec3], triangles: &[[u32; 3]]) -> Bvh {
+        Self::build_impl(positions, triangles, false)
+    }
+
+    /// [`Bvh::build`], keeping the binary tree's nodes in [`Bvh::nodes`] too, for the textbook
+    /// kernel that `veach bench` measures against ([`crate::gpu::ReferenceCaster`]).
+    pub fn build_with_binary_tree(positions: &[Vec3], triangles: &[[u32; 3]]) -> Bvh {
+        Self::build_impl(positions, triangles, true)
+    }
+
+    fn build_impl(positions: &[Vec3], triangles: &[[u32; 3]], keep_binary: bool) -> Bvh {
         let start = Instant::now();
         let mut prims: Vec<Prim> = {
             use rayon::prelude::*;
@@ -179,9 +191,8 @@ impl Bvh {
         };
         let root_area = root.bounds().half_area().max(f32::MIN_POSITIVE);
         let mut cost = 0.0f64;
-        flatten_root(&root, &mut out, root_area, &mut cost);
+        flatten_root(&root, &mut out, root_area, &mut cost, keep_binary);
         out.stats.sah_cost = cost as f32;
-        out.stats.binary_nodes = out.nodes.len();
         let mut wide = WideBuilder {
             prims: &prims,
             nodes: Vec::new(),
@@ -328,6 +339,7 @@ fn child_ref(
     root_area: f32,
     cost: &mut f64,
     depth: usize,
+    keep: bool,
 ) -> (u32, u32) {
     match node {
         Node::Leaf {
@@ -340,33 +352,50 @@ fn child_ref(
             *cost += f64::from(bounds.half_area() / root_area) * *count as f64;
             (*start as u32, *count as u32)
         }
-        Node::Inner { .. } => (flatten(node, out, root_area, cost, depth), 0),
+        Node::Inner { .. } => (flatten(node, out, root_area, cost, depth, keep), 0),
     }
 }
 
-fn flatten(node: &Node, out: &mut Bvh, root_area: f32, cost: &mut f64, depth: usize) -> u32 {
+/// Flattens an interior node into `out.nodes` (only counting it in the stats unless `keep`).
+fn flatten(
+    node: &Node,
+    out: &mut Bvh,
+    root_area: f32,
+    cost: &mut f64,
+    depth: usize,
+    keep: bool,
+) -> u32 {
     let Node::Inner { bounds, children } = node else {
         unreachable!("flatten is called on interior nodes only")
     };
-    let index = out.nodes.len();
-    out.nodes.push(GpuBvhNode::zeroed());
+    let index = out.stats.binary_nodes;
+    out.stats.binary_nodes += 1;
+    if keep {
+        out.nodes.push(GpuBvhNode::zeroed());
+    }
     *cost += f64::from(bounds.half_area() / root_area) * f64::from(TRAVERSAL_COST);
-    let (l, lc) = child_ref(&children[0], out, root_area, cost, depth + 1);
-    let (r, rc) = child_ref(&children[1], out, root_area, cost, depth + 1);
+    let (l, lc) = child_ref(&children[0], out, root_area, cost, depth + 1, keep);
+    let (r, rc) = child_ref(&children[1], out, root_area, cost, depth + 1, keep);
     let (lb, rb) = (children[0].bounds(), children[1].bounds());
-    out.nodes[index] = GpuBvhNode::new([lb.lo, lb.hi], [rb.lo, rb.hi], [l, r], [lc, rc]);
+    if keep {
+        out.nodes[index] = GpuBvhNode::new([lb.lo, lb.hi], [rb.lo, rb.hi], [l, r], [lc, rc]);
+    }
     index as u32
 }
 
-fn flatten_root(root: &Node, out: &mut Bvh, root_area: f32, cost: &mut f64) {
+fn flatten_root(root: &Node, out: &mut Bvh, root_area: f32, cost: &mut f64, keep: bool) {
     match root {
         Node::Inner { .. } => {
-            flatten(root, out, root_area, cost, 0);
+            flatten(root, out, root_area, cost, 0, keep);
         }
         Node::Leaf { bounds, count, .. } => {
             // A single leaf: one node whose right child is an empty box that no ray hits.
             out.stats.leaves += 1;
+            out.stats.binary_nodes = 1;
             *cost += f64::from(TRAVERSAL_COST) + *count as f64;
+            if !keep {
+                return;
+            }
             out.nodes.push(GpuBvhNode::new(
                 [bounds.lo, bounds.hi],
                 [Aabb::EMPTY.lo, Aabb::EMPTY.hi],
@@ -513,7 +542,7 @@ mod tests {
     #[test]
     fn every_triangle_in_exactly_one_leaf_inside_its_box() {
         let (p, t) = grid(40);
-        let bvh = Bvh::build(&p, &t);
+        let bvh = Bvh::build_with_binary_tree(&p, &t);
         let mut seen = vec![0u32; t.len()];
         for tri in &bvh.triangles {
             seen[tri.id() as usize] += 1;
@@ -656,10 +685,10 @@ mod tests {
     #[test]
     fn single_triangle_and_empty_scenes_build() {
         let (p, t) = grid(1);
-        let bvh = Bvh::build(&p, &t);
+        let bvh = Bvh::build_with_binary_tree(&p, &t);
         assert_eq!(bvh.nodes.len(), 1);
         assert_eq!(bvh.nodes[0].child(0), (0, 1));
-        let empty = Bvh::build(&[], &[]);
+        let empty = Bvh::build_with_binary_tree(&[], &[]);
         assert_eq!(empty.nodes.len(), 1);
         assert_eq!(empty.triangles.len(), 0);
     }

@@ -106,8 +106,9 @@ fn plane_above(origin: f32, e: u32, v: f32) -> u32 {
     q
 }
 
-/// The boxes a compressed node decodes to, child by child (for tests and host-side checks).
-pub fn decoded_bounds(texels: &[[u32; 4]; 3], c: usize) -> (Vec3, Vec3) {
+/// The boxes a compressed node decodes to, child by child.
+#[cfg(test)]
+fn decoded_bounds(texels: &[[u32; 4]; 3], c: usize) -> (Vec3, Vec3) {
     let plane = |axis: usize, hi: bool| {
         let word = 2 * axis + usize::from(hi);
         let q = (texels[1 + word / 4][word % 4] >> (8 * c)) & 0xff;

@@ -199,8 +199,15 @@ pub struct ReferenceCaster {
 }
 
 impl ReferenceCaster {
-    /// Uploads `bvh` as storage buffers and builds the pipeline.
+    /// Uploads `bvh`'s binary tree as storage buffers and builds the pipeline; `bvh` must come
+    /// from [`crate::bvh::Bvh::build_with_binary_tree`].
     pub fn new(ctx: &GpuContext, bvh: &crate::bvh::Bvh) -> Result<Self> {
+        if bvh.nodes.is_empty() {
+            return Err(Error::InvalidConfig(
+                "the textbook kernel needs the binary tree: build with Bvh::build_with_binary_tree"
+                    .into(),
+            ));
+        }
         let mut entries = cast_layout_entries().to_vec();
         entries.extend([storage_entry(3, true), storage_entry(4, true)]);
         let layout = ctx
