@@ -47,10 +47,12 @@ struct WideNode {
     refs: vec4<u32>,
 }
 
-// The BVH is one texture of 16-byte texels (rgba32uint), read with textureLoad: on lavapipe
-// a texel fetch is a vectorised gather, where a storage-buffer load of a varying index is a
-// loop over the SIMD lanes with a branch per lane and component; on GPUs both go through the
-// same cache. Texel i is at (i mod TEXEL_ROW, i / TEXEL_ROW); a BVH of fewer texels than a row
+// The BVH is one read-only storage texture of 16-byte texels (rgba32uint), read with
+// textureLoad: on lavapipe a texel fetch is a vectorised gather, where a storage-buffer load
+// of a varying index is a loop over the SIMD lanes with a branch per lane and component; on
+// GPUs both go through the same cache. A storage texture rather than a sampled one because
+// lavapipe's sampled fetch takes a mip level per lane and loads each lane's level offset and
+// row stride (a call and 16 scalar loads per fetch); an image load has no levels. Texel i is at (i mod TEXEL_ROW, i / TEXEL_ROW); a BVH of fewer texels than a row
 // has one row of exactly its texels. The 4-wide nodes come first, 4 texels each (one cache
 // line: scene_buffers::NODE_TEXELS): the compressed boxes (crates/veach/src/bvh/quantize.rs:
 // per axis a grid origin and a power-of-two step, and per child and plane an 8-bit grid
@@ -61,7 +63,7 @@ struct WideNode {
 // an empty slot (the root is nobody's child). A traversal step fetches the 4 texels at its
 // address whether it is a node or a triangle, so lanes at nodes and lanes at triangles share
 // one fetch. Mirrors crates/veach/src/gpu/scene_buffers.rs.
-@group(0) @binding(0) var bvh_texels: texture_2d<u32>;
+@group(0) @binding(0) var bvh_texels: texture_storage_2d<rgba32uint, read>;
 
 const TEXEL_ROW_SHIFT: u32 = 13u; // scene_buffers::TEXEL_ROW = 8192
 const TEXEL_ROW_MASK: u32 = 8191u;
@@ -71,7 +73,7 @@ const COUNT_SHIFT: u32 = 28u; // scene_buffers::COUNT_SHIFT
 const ADDRESS_MASK: u32 = 0x0fffffffu;
 
 fn bvh_texel(i: u32) -> vec4<u32> {
-    return textureLoad(bvh_texels, vec2<u32>(i & TEXEL_ROW_MASK, i >> TEXEL_ROW_SHIFT), 0);
+    return textureLoad(bvh_texels, vec2<u32>(i & TEXEL_ROW_MASK, i >> TEXEL_ROW_SHIFT));
 }
 
 // The 4 texels at address i: a node, or a triangle and the next one's first vertex.

@@ -8,7 +8,7 @@ use crate::scene::PunctualLight;
 use crate::scene::Scene;
 
 /// GPU buffers of a scene's geometry and BVH, and the bind group (group 0) over them:
-/// binding 0 the BVH (one texture of 16-byte texels, [`TEXEL_ROW`] per row: [`bvh_texels`]),
+/// binding 0 the BVH (one read-only storage texture of 16-byte texels, [`TEXEL_ROW`] per row: [`bvh_texels`]),
 /// 2 per-triangle (i0, i1, i2, material), 3 vertex positions, 4 vertex normals, 5 materials,
 /// 6 lights, 7 the lights' pick CDF, 8 per-triangle light index (binding 1 is unused).
 pub struct SceneBuffers {
@@ -130,7 +130,7 @@ fn texel_texture(
                 sample_count: 1,
                 dimension: wgpu::TextureDimension::D2,
                 format: wgpu::TextureFormat::Rgba32Uint,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING,
+                usage: wgpu::TextureUsages::STORAGE_BINDING,
                 view_formats: &[],
             },
             wgpu::util::TextureDataOrder::LayerMajor,
@@ -139,14 +139,14 @@ fn texel_texture(
     })
 }
 
-fn texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+fn storage_texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Texture {
-            sample_type: wgpu::TextureSampleType::Uint,
+        ty: wgpu::BindingType::StorageTexture {
+            access: wgpu::StorageTextureAccess::ReadOnly,
+            format: wgpu::TextureFormat::Rgba32Uint,
             view_dimension: wgpu::TextureViewDimension::D2,
-            multisampled: false,
         },
         count: None,
     }
@@ -159,7 +159,7 @@ impl SceneBuffers {
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("scene"),
                 entries: &[
-                    texture_entry(0),
+                    storage_texture_entry(0),
                     storage_entry(2, true),
                     storage_entry(3, true),
                     storage_entry(4, true),
