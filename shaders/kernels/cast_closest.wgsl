@@ -4,12 +4,12 @@
 // lavapipe's lanes idled on incoherent rays).
 // Dispatch: min(count, CAST_PERSISTENT) invocations (params.stride of them, rounded up to
 // whole rows) in a 2D grid of 64-wide workgroups.
-// Reads: scene (group 0), params, rays. Writes: hits.
+// Reads: scene (group 0), params, rays (cast_rays.wgsl). Writes: hits.
 #import intersect
 #import cast
+#import cast_rays
 
 @group(1) @binding(0) var<uniform> params: CastParams;
-@group(1) @binding(1) var<storage, read> rays: array<Ray>;
 @group(1) @binding(2) var<storage, read_write> hits: array<Hit>;
 
 @compute @workgroup_size(64)
@@ -19,13 +19,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     var t: Traversal;
-    closest_reset(&t, rays[i]);
+    closest_reset(&t, cast_ray(i));
     loop {
         if !closest_step(&t) && i < params.count {
             hits[i] = t.best;
             i += params.stride;
             if i < params.count {
-                closest_reset(&t, rays[i]);
+                closest_reset(&t, cast_ray(i));
             }
         }
         // A lane out of rays steps on in place until its subgroup is done (intersect.wgsl).

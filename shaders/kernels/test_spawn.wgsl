@@ -7,10 +7,10 @@
 // Writes: results (first hit, spawned hit).
 #import intersect
 #import cast
+#import cast_rays
 #import math
 
 @group(1) @binding(0) var<uniform> params: CastParams;
-@group(1) @binding(1) var<storage, read> rays: array<Ray>;
 @group(1) @binding(2) var<storage, read_write> hits: array<Hit>;
 
 @compute @workgroup_size(64)
@@ -19,8 +19,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if i >= params.count {
         return;
     }
-    let primary = rays[2u * i];
-    let spawn_dir = rays[2u * i + 1u].direction.xyz;
+    let primary = cast_ray(2u * i);
+    let spawn_dir = cast_ray(2u * i + 1u).direction.xyz;
     let h = trace_closest(primary);
     hits[2u * i] = h;
     if h.prim == NO_HIT {

@@ -20,6 +20,7 @@ pub const MODULES: &[(&str, &str)] = embed!(
         "converge",
         "converge_subgroup",
         "cast",
+        "cast_rays",
         "rng",
         "material",
         "sampling",

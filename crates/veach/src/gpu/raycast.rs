@@ -3,8 +3,8 @@
 
 use super::layout::{GpuCastParams, GpuHit, GpuRay};
 use super::{
-    GpuContext, SceneBuffers, grid_2d, kernel_pipeline_with, storage_buffer, storage_entry,
-    uniform_entry,
+    GpuContext, SceneBuffers, grid_2d, kernel_pipeline_with, scene_buffers, storage_buffer,
+    storage_entry, uniform_entry,
 };
 use crate::error::{Error, Result};
 use wgpu::util::DeviceExt;
@@ -56,7 +56,11 @@ impl RayCaster {
             .device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("cast"),
-                entries: &cast_layout_entries(),
+                entries: &[
+                    uniform_entry(0),
+                    scene_buffers::storage_texture_entry(1),
+                    storage_entry(2, false),
+                ],
             });
         let layouts = [&scene_layout, &layout];
         Ok(RayCaster {
@@ -92,14 +96,19 @@ impl RayCaster {
             }
             _ => count,
         };
-        let bufs = cast_buffers(&self.ctx, "cast", rays, count, invocations, out_bytes)?;
+        let bufs = cast_buffers(&self.ctx, "cast", count, invocations, out_bytes)?;
+        // Two texels per ray (shaders/shared/cast_rays.wgsl).
+        let texels: Vec<[u32; 4]> = bytemuck::cast_slice(rays).to_vec();
+        let extent = scene_buffers::texel_extent(&self.ctx, "the rays", texels.len())?;
+        let ray_texture = scene_buffers::texel_texture(&self.ctx, "rays", texels, extent)?;
+        let view = ray_texture.create_view(&Default::default());
         let bind_group = self
             .ctx
             .device
             .create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("cast"),
                 layout: &self.layout,
-                entries: &bufs.entries(),
+                entries: &bufs.entries(wgpu::BindingResource::TextureView(&view)),
             });
         let (out, grid) = (bufs.out, bufs.grid);
         Ok(RayBatch {
@@ -208,8 +217,13 @@ impl ReferenceCaster {
                     .into(),
             ));
         }
-        let mut entries = cast_layout_entries().to_vec();
-        entries.extend([storage_entry(3, true), storage_entry(4, true)]);
+        let entries = [
+            uniform_entry(0),
+            storage_entry(1, true),
+            storage_entry(2, false),
+            storage_entry(3, true),
+            storage_entry(4, true),
+        ];
         let layout = ctx
             .device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -246,8 +260,9 @@ impl ReferenceCaster {
             .map_err(|_| Error::InvalidConfig(format!("{} rays: too many", rays.len())))?;
         let out_bytes = (u64::from(count) * 16).max(16);
         self.ctx.check_binding("ray output", out_bytes)?;
-        let bufs = cast_buffers(&self.ctx, "reference cast", rays, count, count, out_bytes)?;
-        let mut entries = bufs.entries().to_vec();
+        let bufs = cast_buffers(&self.ctx, "reference cast", count, count, out_bytes)?;
+        let rays = storage_buffer(&self.ctx, "rays", rays)?;
+        let mut entries = bufs.entries(rays.as_entire_binding()).to_vec();
         entries.push(wgpu::BindGroupEntry {
             binding: 3,
             resource: self.nodes.as_entire_binding(),
@@ -299,27 +314,18 @@ impl ReferenceCaster {
     }
 }
 
-/// Bindings 0–2 of the cast kernels' group 1: parameters, rays, output.
-fn cast_layout_entries() -> [wgpu::BindGroupLayoutEntry; 3] {
-    [
-        uniform_entry(0),
-        storage_entry(1, true),
-        storage_entry(2, false),
-    ]
-}
-
-/// The buffers of one cast dispatch (bindings 0–2 of the cast kernels): its parameters for
-/// `invocations` invocations over `count` rays, the rays, an output of `out_bytes`, and the
-/// dispatch grid.
+/// The buffers of one cast dispatch (bindings 0 and 2 of the cast kernels; the rays, binding 1,
+/// are a texture for [`RayCaster`] and a buffer for [`ReferenceCaster`]): its parameters for
+/// `invocations` invocations over `count` rays, an output of `out_bytes`, and the dispatch
+/// grid.
 struct CastBuffers {
     params: wgpu::Buffer,
-    rays: wgpu::Buffer,
     out: wgpu::Buffer,
     grid: (u32, u32),
 }
 
 impl CastBuffers {
-    fn entries(&self) -> [wgpu::BindGroupEntry<'_>; 3] {
+    fn entries<'a>(&'a self, rays: wgpu::BindingResource<'a>) -> [wgpu::BindGroupEntry<'a>; 3] {
         [
             wgpu::BindGroupEntry {
                 binding: 0,
@@ -327,7 +333,7 @@ impl CastBuffers {
             },
             wgpu::BindGroupEntry {
                 binding: 1,
-                resource: self.rays.as_entire_binding(),
+                resource: rays,
             },
             wgpu::BindGroupEntry {
                 binding: 2,
@@ -340,7 +346,6 @@ impl CastBuffers {
 fn cast_buffers(
     ctx: &GpuContext,
     label: &str,
-    rays: &[GpuRay],
     count: u32,
     invocations: u32,
     out_bytes: u64,
@@ -352,7 +357,6 @@ fn cast_buffers(
         stride: pitch * gy,
         pad1: 0,
     };
-    let rays = storage_buffer(ctx, "rays", rays)?;
     let (params, out) = ctx.scoped(|| {
         let p = ctx
             .device
@@ -371,7 +375,6 @@ fn cast_buffers(
     })?;
     Ok(CastBuffers {
         params,
-        rays,
         out,
         grid: (gx, gy),
     })

@@ -50,7 +50,7 @@ pub const TEXEL_ROW: u32 = 8192;
 /// texture of that limit holds: that many full rows, or one row of that many texels where the
 /// limit is below a row). Packed child refs address 2^[`COUNT_SHIFT`] texels, so at most
 /// 32768 rows are used even where the adapter allows more.
-fn texel_extent(ctx: &GpuContext, what: &str, texels: usize) -> Result<(u32, u32)> {
+pub(crate) fn texel_extent(ctx: &GpuContext, what: &str, texels: usize) -> Result<(u32, u32)> {
     let texels = texels.max(1) as u64;
     let row = u64::from(TEXEL_ROW);
     let (width, rows) = if texels <= row {
@@ -108,7 +108,7 @@ pub fn bvh_texels(bvh: &Bvh) -> Vec<[u32; 4]> {
 
 /// Uploads `texels` as an rgba32uint texture of extent `(width, rows)` (from [`texel_extent`]),
 /// zero-padding the last row.
-fn texel_texture(
+pub(crate) fn texel_texture(
     ctx: &GpuContext,
     label: &str,
     mut texels: Vec<[u32; 4]>,
@@ -139,7 +139,7 @@ fn texel_texture(
     })
 }
 
-fn storage_texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+pub(crate) fn storage_texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::COMPUTE,
