@@ -8,9 +8,10 @@ use crate::scene::PunctualLight;
 use crate::scene::Scene;
 
 /// GPU buffers of a scene's geometry and BVH, and the bind group (group 0) over them:
-/// binding 0 the BVH (one read-only storage texture of 16-byte texels, [`TEXEL_ROW`] per row: [`bvh_texels`]),
-/// 2 per-triangle (i0, i1, i2, material), 3 vertex positions, 4 vertex normals, 5 materials,
-/// 6 lights, 7 the lights' pick CDF, 8 per-triangle light index (binding 1 is unused).
+/// binding 0 the BVH (one read-only storage texture of 16-byte texels, [`TEXEL_ROW`] per row:
+/// [`bvh_texels`]), 2 per-triangle (i0, i1, i2, material), 3 vertex positions, 4 vertex
+/// normals, 5 materials, 6 lights, 7 the lights' pick CDF, 8 per-triangle light index (binding
+/// 1 is unused).
 pub struct SceneBuffers {
     /// The BVH's nodes and leaf triangles ([`bvh_texels`]).
     pub bvh: wgpu::Texture,
@@ -39,17 +40,19 @@ pub struct SceneBuffers {
     _memory: crate::gpu::MemoryReservation,
 }
 
-/// Texels per row of the BVH texture (`TEXEL_ROW_SHIFT` in `shaders/shared/scene.wgsl`):
-/// WebGPU's least `max_texture_dimension_2d`, so rows fit every adapter; their number is
-/// bounded by the adapter's `max_texture_dimension_2d`. Rows hold whole nodes ([`NODE_TEXELS`]).
+/// Texels per row of the BVH texture and of a batch cast's ray texture (`TEXEL_ROW_SHIFT` in
+/// `shaders/shared/scene.wgsl`): WebGPU's least `max_texture_dimension_2d`, so rows fit every
+/// adapter; their number is bounded by the adapter's `max_texture_dimension_2d`. Rows hold
+/// whole nodes ([`NODE_TEXELS`]) and whole rays (2 texels).
 pub const TEXEL_ROW: u32 = 8192;
 
-/// The extent (width, rows) of a BVH texture of `texels` texels: one row of exactly the texels
-/// when they fit one, else full rows of [`TEXEL_ROW`]; an error naming the limit when the
-/// adapter's `max_texture_dimension_2d` cannot hold it (its `available` is the most bytes a
-/// texture of that limit holds: that many full rows, or one row of that many texels where the
-/// limit is below a row). Packed child refs address 2^[`COUNT_SHIFT`] texels, so at most
-/// 32768 rows are used even where the adapter allows more.
+/// The extent (width, rows) of a texel texture (the BVH's, or a batch cast's rays) of `texels`
+/// texels, named `what` in errors: one row of exactly the texels when they fit one, else full
+/// rows of [`TEXEL_ROW`]; an error naming the limit when the adapter's
+/// `max_texture_dimension_2d` cannot hold it (its `available` is the most bytes a texture of
+/// that limit holds: that many full rows, or one row of that many texels where the limit is
+/// below a row). Packed child refs address 2^[`COUNT_SHIFT`] texels, so at most 32768 rows are
+/// used even where the adapter allows more.
 pub(crate) fn texel_extent(ctx: &GpuContext, what: &str, texels: usize) -> Result<(u32, u32)> {
     let texels = texels.max(1) as u64;
     let row = u64::from(TEXEL_ROW);
@@ -107,7 +110,8 @@ pub fn bvh_texels(bvh: &Bvh) -> Vec<[u32; 4]> {
 }
 
 /// Uploads `texels` as an rgba32uint texture of extent `(width, rows)` (from [`texel_extent`]),
-/// zero-padding the last row.
+/// zero-padding the last row, for binding as a read-only storage texture
+/// ([`storage_texture_entry`]).
 pub(crate) fn texel_texture(
     ctx: &GpuContext,
     label: &str,
@@ -139,6 +143,8 @@ pub(crate) fn texel_texture(
     })
 }
 
+/// A compute binding of a read-only rgba32uint storage texture (read with `textureLoad`, which
+/// on lavapipe, unlike a sampled texture's, takes no mip level: `shaders/shared/scene.wgsl`).
 pub(crate) fn storage_texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
