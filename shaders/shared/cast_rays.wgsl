@@ -9,7 +9,7 @@
 @group(1) @binding(1) var ray_texels: texture_storage_2d<rgba32uint, read>;
 
 fn ray_texel(i: u32) -> vec4<f32> {
-    return bitcast<vec4<f32>>(textureLoad(ray_texels, vec2<u32>(i & TEXEL_ROW_MASK, i >> TEXEL_ROW_SHIFT)));
+    return bitcast<vec4<f32>>(textureLoad(ray_texels, texel_coords(i)));
 }
 
 fn cast_ray(i: u32) -> Ray {

@@ -72,8 +72,13 @@ const TRIANGLE_TEXELS: u32 = 3u;
 const COUNT_SHIFT: u32 = 28u; // scene_buffers::COUNT_SHIFT
 const ADDRESS_MASK: u32 = 0x0fffffffu;
 
+// The coordinates of texel i of a texture in rows of TEXEL_ROW (the BVH's, cast_rays.wgsl's).
+fn texel_coords(i: u32) -> vec2<u32> {
+    return vec2<u32>(i & TEXEL_ROW_MASK, i >> TEXEL_ROW_SHIFT);
+}
+
 fn bvh_texel(i: u32) -> vec4<u32> {
-    return textureLoad(bvh_texels, vec2<u32>(i & TEXEL_ROW_MASK, i >> TEXEL_ROW_SHIFT));
+    return textureLoad(bvh_texels, texel_coords(i));
 }
 
 // The 4 texels at address i: a node, or a triangle and the next one's first vertex.

@@ -189,9 +189,14 @@ impl Bvh {
                 ..Default::default()
             },
         };
-        let root_area = root.bounds().half_area().max(f32::MIN_POSITIVE);
-        let mut cost = 0.0f64;
-        flatten_root(&root, &mut out, root_area, &mut cost, keep_binary);
+        let mut flat = Flattener {
+            out: &mut out,
+            root_area: root.bounds().half_area().max(f32::MIN_POSITIVE),
+            cost: 0.0,
+            keep: keep_binary,
+        };
+        flat.flatten_root(&root);
+        let cost = flat.cost;
         out.stats.sah_cost = cost as f32;
         let mut wide = WideBuilder {
             prims: &prims,
@@ -332,83 +337,81 @@ fn partition(prims: &mut [Prim], pred: impl Fn(&Prim) -> bool) -> usize {
     i
 }
 
-/// A child slot: interior node index, or a leaf range.
-fn child_ref(
-    node: &Node,
-    out: &mut Bvh,
+/// The flattening of the binary tree into [`Bvh::nodes`] (only counted in the stats and the
+/// SAH cost unless `keep`).
+struct Flattener<'a> {
+    out: &'a mut Bvh,
     root_area: f32,
-    cost: &mut f64,
-    depth: usize,
+    cost: f64,
     keep: bool,
-) -> (u32, u32) {
-    match node {
-        Node::Leaf {
-            start,
-            count,
-            bounds,
-        } => {
-            out.stats.leaves += 1;
-            out.stats.binary_depth = out.stats.binary_depth.max(depth);
-            *cost += f64::from(bounds.half_area() / root_area) * *count as f64;
-            (*start as u32, *count as u32)
-        }
-        Node::Inner { .. } => (flatten(node, out, root_area, cost, depth, keep), 0),
-    }
 }
 
-/// Flattens an interior node into `out.nodes` (only counting it in the stats unless `keep`).
-fn flatten(
-    node: &Node,
-    out: &mut Bvh,
-    root_area: f32,
-    cost: &mut f64,
-    depth: usize,
-    keep: bool,
-) -> u32 {
-    let Node::Inner { bounds, children } = node else {
-        unreachable!("flatten is called on interior nodes only")
-    };
-    let index = out.stats.binary_nodes;
-    out.stats.binary_nodes += 1;
-    if keep {
-        out.nodes.push(GpuBvhNode::zeroed());
-    }
-    *cost += f64::from(bounds.half_area() / root_area) * f64::from(TRAVERSAL_COST);
-    let (l, lc) = child_ref(&children[0], out, root_area, cost, depth + 1, keep);
-    let (r, rc) = child_ref(&children[1], out, root_area, cost, depth + 1, keep);
-    let (lb, rb) = (children[0].bounds(), children[1].bounds());
-    if keep {
-        out.nodes[index] = GpuBvhNode::new([lb.lo, lb.hi], [rb.lo, rb.hi], [l, r], [lc, rc]);
-    }
-    index as u32
-}
-
-fn flatten_root(root: &Node, out: &mut Bvh, root_area: f32, cost: &mut f64, keep: bool) {
-    match root {
-        Node::Inner { .. } => {
-            flatten(root, out, root_area, cost, 0, keep);
-        }
-        Node::Leaf { bounds, count, .. } => {
-            // A single leaf: one node whose right child is an empty box that no ray hits.
-            out.stats.leaves += 1;
-            out.stats.binary_nodes = 1;
-            *cost += f64::from(TRAVERSAL_COST) + *count as f64;
-            if !keep {
-                return;
+impl Flattener<'_> {
+    /// A child slot: interior node index, or a leaf range.
+    fn child_ref(&mut self, node: &Node, depth: usize) -> (u32, u32) {
+        match node {
+            Node::Leaf {
+                start,
+                count,
+                bounds,
+            } => {
+                self.out.stats.leaves += 1;
+                self.out.stats.binary_depth = self.out.stats.binary_depth.max(depth);
+                self.cost += f64::from(bounds.half_area() / self.root_area) * *count as f64;
+                (*start as u32, *count as u32)
             }
-            out.nodes.push(GpuBvhNode::new(
-                [bounds.lo, bounds.hi],
-                [Aabb::EMPTY.lo, Aabb::EMPTY.hi],
-                [0, 0],
-                [*count as u32, 0],
-            ));
-            if *count == 0 {
-                out.nodes[0] = GpuBvhNode::new(
-                    [Aabb::EMPTY.lo, Aabb::EMPTY.hi],
+            Node::Inner { .. } => (self.flatten(node, depth), 0),
+        }
+    }
+
+    /// Flattens an interior node.
+    fn flatten(&mut self, node: &Node, depth: usize) -> u32 {
+        let Node::Inner { bounds, children } = node else {
+            unreachable!("flatten is called on interior nodes only")
+        };
+        let index = self.out.stats.binary_nodes;
+        self.out.stats.binary_nodes += 1;
+        if self.keep {
+            self.out.nodes.push(GpuBvhNode::zeroed());
+        }
+        self.cost += f64::from(bounds.half_area() / self.root_area) * f64::from(TRAVERSAL_COST);
+        let (l, lc) = self.child_ref(&children[0], depth + 1);
+        let (r, rc) = self.child_ref(&children[1], depth + 1);
+        let (lb, rb) = (children[0].bounds(), children[1].bounds());
+        if self.keep {
+            self.out.nodes[index] =
+                GpuBvhNode::new([lb.lo, lb.hi], [rb.lo, rb.hi], [l, r], [lc, rc]);
+        }
+        index as u32
+    }
+
+    fn flatten_root(&mut self, root: &Node) {
+        match root {
+            Node::Inner { .. } => {
+                self.flatten(root, 0);
+            }
+            Node::Leaf { bounds, count, .. } => {
+                // A single leaf: one node whose right child is an empty box that no ray hits.
+                self.out.stats.leaves += 1;
+                self.out.stats.binary_nodes = 1;
+                self.cost += f64::from(TRAVERSAL_COST) + *count as f64;
+                if !self.keep {
+                    return;
+                }
+                self.out.nodes.push(GpuBvhNode::new(
+                    [bounds.lo, bounds.hi],
                     [Aabb::EMPTY.lo, Aabb::EMPTY.hi],
                     [0, 0],
-                    [0, 0],
-                );
+                    [*count as u32, 0],
+                ));
+                if *count == 0 {
+                    self.out.nodes[0] = GpuBvhNode::new(
+                        [Aabb::EMPTY.lo, Aabb::EMPTY.hi],
+                        [Aabb::EMPTY.lo, Aabb::EMPTY.hi],
+                        [0, 0],
+                        [0, 0],
+                    );
+                }
             }
         }
     }

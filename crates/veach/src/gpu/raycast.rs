@@ -4,7 +4,7 @@
 use super::layout::{GpuCastParams, GpuHit, GpuRay};
 use super::{
     GpuContext, SceneBuffers, grid_2d, kernel_pipeline_with, scene_buffers, storage_buffer,
-    storage_entry, uniform_entry,
+    storage_entry, storage_texture_entry, uniform_entry,
 };
 use crate::error::{Error, Result};
 use wgpu::util::DeviceExt;
@@ -56,11 +56,7 @@ impl RayCaster {
             .device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("cast"),
-                entries: &[
-                    uniform_entry(0),
-                    scene_buffers::storage_texture_entry(1),
-                    storage_entry(2, false),
-                ],
+                entries: &cast_layout_entries(storage_texture_entry(1)),
             });
         let layouts = [&scene_layout, &layout];
         Ok(RayCaster {
@@ -217,13 +213,8 @@ impl ReferenceCaster {
                     .into(),
             ));
         }
-        let entries = [
-            uniform_entry(0),
-            storage_entry(1, true),
-            storage_entry(2, false),
-            storage_entry(3, true),
-            storage_entry(4, true),
-        ];
+        let mut entries = cast_layout_entries(storage_entry(1, true)).to_vec();
+        entries.extend([storage_entry(3, true), storage_entry(4, true)]);
         let layout = ctx
             .device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -312,6 +303,12 @@ impl ReferenceCaster {
         hits.truncate(rays.len());
         Ok(hits)
     }
+}
+
+/// Bindings 0–2 of the cast kernels' group 1: parameters, `rays` (a texture for [`RayCaster`],
+/// a buffer for [`ReferenceCaster`]), output.
+fn cast_layout_entries(rays: wgpu::BindGroupLayoutEntry) -> [wgpu::BindGroupLayoutEntry; 3] {
+    [uniform_entry(0), rays, storage_entry(2, false)]
 }
 
 /// The buffers of one cast dispatch (bindings 0 and 2 of the cast kernels; the rays, binding 1,

@@ -111,7 +111,7 @@ pub fn bvh_texels(bvh: &Bvh) -> Vec<[u32; 4]> {
 
 /// Uploads `texels` as an rgba32uint texture of extent `(width, rows)` (from [`texel_extent`]),
 /// zero-padding the last row, for binding as a read-only storage texture
-/// ([`storage_texture_entry`]).
+/// ([`super::storage_texture_entry`]).
 pub(crate) fn texel_texture(
     ctx: &GpuContext,
     label: &str,
@@ -143,21 +143,6 @@ pub(crate) fn texel_texture(
     })
 }
 
-/// A compute binding of a read-only rgba32uint storage texture (read with `textureLoad`, which
-/// on lavapipe, unlike a sampled texture's, takes no mip level: `shaders/shared/scene.wgsl`).
-pub(crate) fn storage_texture_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::StorageTexture {
-            access: wgpu::StorageTextureAccess::ReadOnly,
-            format: wgpu::TextureFormat::Rgba32Uint,
-            view_dimension: wgpu::TextureViewDimension::D2,
-        },
-        count: None,
-    }
-}
-
 impl SceneBuffers {
     /// The layout of group 0 (the same for every scene).
     pub fn bind_group_layout(ctx: &GpuContext) -> wgpu::BindGroupLayout {
@@ -165,7 +150,7 @@ impl SceneBuffers {
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("scene"),
                 entries: &[
-                    storage_texture_entry(0),
+                    super::storage_texture_entry(0),
                     storage_entry(2, true),
                     storage_entry(3, true),
                     storage_entry(4, true),
