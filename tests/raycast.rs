@@ -269,8 +269,11 @@ fn any_hit_agrees_with_closest_hit() {
     ]);
     let buffers = SceneBuffers::new(ctx, &scene).unwrap();
     let caster = RayCaster::new(ctx).unwrap();
-    // Finite t_max so that some rays stop short of their hit.
-    let rays: Vec<GpuRay> = random_rays(&mut rng, &scene, 20_000)
+    // Finite t_max so that some rays stop short of their hit. More rays than
+    // CAST_PERSISTENT, so that both persistent casts refill their invocations: a lane's state
+    // left over from one ray (a blocked flag, a stack) would change the next ray's answer.
+    let n = 2 * veach::gpu::raycast::CAST_PERSISTENT as usize + 20_000;
+    let rays: Vec<GpuRay> = random_rays(&mut rng, &scene, n)
         .into_iter()
         .map(|mut r| {
             r.direction[3] = rng.range(0.0, 3.0);
@@ -288,7 +291,11 @@ fn any_hit_agrees_with_closest_hit() {
         disagree, 0,
         "any-hit and closest-hit disagree on {disagree} rays"
     );
-    assert!(any.iter().filter(|&&a| a).count() > 1000);
+    let blocked = any.iter().filter(|&&a| a).count();
+    assert!(
+        blocked > n / 20 && blocked < n - n / 20,
+        "{blocked} of {n} blocked"
+    );
 }
 
 /// Rays from random points inside a closed sphere aimed exactly at its vertices and at points

@@ -1,5 +1,7 @@
-// Any-hit (occlusion) ray casting.
-// Dispatch: one invocation per ray, 2D grid of 64-wide workgroups (index = y * row_pitch + x).
+// Any-hit (occlusion) ray casting with persistent invocations, as cast_closest.wgsl: invocation
+// k casts rays k, k + stride, k + 2 stride, ..., starting the next as soon as one is done.
+// Dispatch: min(count, CAST_PERSISTENT) invocations (params.stride of them, rounded up to
+// whole rows) in a 2D grid of 64-wide workgroups.
 // Reads: scene (group 0), params, rays (cast_rays.wgsl). Writes: occluded (1 if blocked, else 0).
 #import intersect
 #import cast
@@ -10,9 +12,23 @@
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = dispatch_index(gid, params.row_pitch);
+    var i = dispatch_index(gid, params.row_pitch);
     if i >= params.count {
         return;
     }
-    occluded[i] = select(0u, 1u, trace_any(cast_ray(i)));
+    var t: Traversal;
+    closest_reset(&t, cast_ray(i));
+    loop {
+        if !any_step(&t) && i < params.count {
+            occluded[i] = select(0u, 1u, t.best.prim != NO_HIT);
+            i += params.stride;
+            if i < params.count {
+                closest_reset(&t, cast_ray(i));
+            }
+        }
+        // A lane out of rays steps on in place until its subgroup is done (intersect.wgsl).
+        if all_lanes(i >= params.count) {
+            break;
+        }
+    }
 }

@@ -197,10 +197,10 @@ const POP: u32 = 0xffffffffu;
 // The count of the current entry once the traversal is done.
 const DONE: u32 = 0xfffffffeu;
 
-// The state of one traversal: of a closest-hit one, advanced one unit of work at a time by
-// closest_step (kernels that keep their lanes busy (cast_closest) refill a finished lane with
-// a new ray instead of idling it until the slowest ray of its SIMD group is done), or of an
-// any-hit one (trace_any), which keeps best.t = t_max.
+// The state of one traversal, advanced one unit of work at a time by closest_step or by
+// any_step (which leaves best.t = t_max and sets best.prim on a hit). Kernels that keep their
+// lanes busy (cast_closest, cast_any) refill a finished lane with a new ray instead of idling
+// it until the slowest ray of its SIMD group is done.
 struct Traversal {
     f: RayFrame,
     sp: u32,
@@ -277,43 +277,52 @@ fn trace_closest(ray: Ray) -> Hit {
     return t.best;
 }
 
+// One node or one triangle of an any-hit traversal (started by closest_reset), then the pop
+// to the next entry; false once the traversal is done: blocked (t.best.prim is then the
+// blocker's index) or out of entries. As closest_step, but the first hit ends it and the
+// entries carry no near distances (every entry entered is within (t_min, t_max), and none
+// is skipped). Callers loop until all_lanes(done), as for closest_step.
+fn any_step(t: ptr<function, Traversal>) -> bool {
+    let x = bvh_fetch((*t).cur.node);
+    // DONE != 0: a lane that is done makes no node step.
+    let at_node = (*t).cur.count == 0u;
+    let n = as_node(x);
+    descend(n, intersect_children(n, (*t).f.o, (*t).f.inv_d, (*t).f.tmin, (*t).f.tmax), at_node, false, t);
+    if (*t).cur.count != DONE {
+        if !at_node {
+            let tri = as_triangle(x);
+            if intersect_triangle(tri, (*t).f.o, (*t).f.sh, (*t).f.tmin, (*t).f.tmax).w > 0.0 {
+                (*t).best.prim = bitcast<u32>(tri.v0.w);
+                (*t).cur.count = DONE;
+            } else {
+                (*t).cur.node += TRIANGLE_TEXELS;
+                (*t).cur.count -= 1u;
+                if (*t).cur.count == 0u {
+                    (*t).cur.count = POP;
+                }
+            }
+        }
+        if (*t).cur.count == POP {
+            if (*t).sp == 0u {
+                (*t).cur.count = DONE;
+            } else {
+                (*t).sp -= 1u;
+                (*t).cur = unpack_entry((*t).refs[(*t).sp], 0.0);
+            }
+        }
+    }
+    return (*t).cur.count != DONE;
+}
+
 // True if anything blocks the ray over (t_min, t_max).
 fn trace_any(ray: Ray) -> bool {
     var t: Traversal;
     closest_reset(&t, ray);
-    let f = t.f;
-    var blocked = false;
-    var done = false;
-    // Stepping on in place once done, as closest_step does.
     loop {
-        if all_lanes(done) {
+        let more = any_step(&t);
+        if all_lanes(!more) {
             break;
         }
-        let x = bvh_fetch(t.cur.node);
-        let at_node = t.cur.count == 0u && !done;
-        let n = as_node(x);
-        descend(n, intersect_children(n, f.o, f.inv_d, f.tmin, f.tmax), at_node, false, &t);
-        if !done {
-            if !at_node {
-                if intersect_triangle(as_triangle(x), f.o, f.sh, f.tmin, f.tmax).w > 0.0 {
-                    blocked = true;
-                    done = true;
-                }
-                t.cur.node += TRIANGLE_TEXELS;
-                t.cur.count -= 1u;
-                if t.cur.count == 0u {
-                    t.cur.count = POP;
-                }
-            }
-            if !done && t.cur.count == POP {
-                if t.sp == 0u {
-                    done = true;
-                } else {
-                    t.sp -= 1u;
-                    t.cur = unpack_entry(t.refs[t.sp], 0.0);
-                }
-            }
-        }
     }
-    return blocked;
+    return t.best.prim != NO_HIT;
 }

@@ -87,7 +87,7 @@ impl RayCaster {
         .max(16);
         self.ctx.check_binding("ray output", out_bytes)?;
         let invocations = match kind {
-            CastKind::Closest => {
+            CastKind::Closest | CastKind::Any => {
                 count.min(CAST_PERSISTENT.max(count.div_ceil(CAST_RAYS_PER_INVOCATION)))
             }
             _ => count,
