@@ -19,13 +19,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     var t: Traversal;
-    closest_reset(&t, cast_ray(i));
+    traversal_reset(&t, cast_ray(i));
     loop {
-        if !closest_step(&t) && i < params.count {
+        if !traversal_step(&t, false) && i < params.count {
             hits[i] = t.best;
             i += params.stride;
             if i < params.count {
-                closest_reset(&t, cast_ray(i));
+                traversal_reset(&t, cast_ray(i));
             }
         }
         // A lane out of rays steps on in place until its subgroup is done (intersect.wgsl).

@@ -197,10 +197,10 @@ const POP: u32 = 0xffffffffu;
 // The count of the current entry once the traversal is done.
 const DONE: u32 = 0xfffffffeu;
 
-// The state of one traversal, advanced one unit of work at a time by closest_step or by
-// any_step (which leaves best.t = t_max and sets best.prim on a hit). Kernels that keep their
-// lanes busy (cast_closest, cast_any) refill a finished lane with a new ray instead of idling
-// it until the slowest ray of its SIMD group is done.
+// The state of one traversal, closest hit or any hit, advanced one unit of work at a time by
+// traversal_step. Kernels that keep their lanes busy (cast_closest, cast_any) refill a
+// finished lane with a new ray instead of idling it until the slowest ray of its SIMD group
+// is done.
 struct Traversal {
     f: RayFrame,
     sp: u32,
@@ -211,7 +211,7 @@ struct Traversal {
 }
 
 // Starts (or restarts) the traversal of `ray`; the stack is reused as it is.
-fn closest_reset(t: ptr<function, Traversal>, ray: Ray) {
+fn traversal_reset(t: ptr<function, Traversal>, ray: Ray) {
     (*t).f = ray_frame(ray);
     (*t).sp = 0u;
     (*t).best = Hit(ray.direction.w, NO_HIT, 0.0, 0.0);
@@ -220,37 +220,48 @@ fn closest_reset(t: ptr<function, Traversal>, ray: Ray) {
 
 // One node or one triangle, then the pops to the next entry to work on; false once the
 // traversal is done (the hit is in t.best; the current entry's count is then DONE, and
-// further steps change nothing but junk stack slots). Children are visited near-first; a
-// popped entry farther than the closest hit so far is skipped. Popping within the step,
-// rather than in an iteration of its own, keeps a lane from idling through an iteration in
-// which the other lanes of its SIMD group fetch and test.
+// further steps change nothing but junk stack slots). Children are visited near-first.
+// Closest hit (`any_hit` false) skips a popped entry farther than the closest hit so far. Any
+// hit (`any_hit` true) ends at the first hit, whose t.best.prim then tells the ray blocked; its
+// entries carry no near distances and none is skipped (every entry entered is within
+// (t_min, t_max)). `any_hit` is a constant at each call, so the other kind's work compiles away.
+// Popping within the step, rather than in an iteration of its own, keeps a lane from idling
+// through an iteration in which the other lanes of its SIMD group fetch and test.
 //
 // Callers loop until all_lanes(done): a lane that is done keeps stepping, harmlessly, until
 // every lane of its subgroup is. On lavapipe a lane that has left a loop turns each store
 // that the others make into a read-modify-write behind a branch for that lane; stepping
 // on in place made any-hit casts 1.7 times as fast (converge.wgsl).
-fn closest_step(t: ptr<function, Traversal>) -> bool {
+fn traversal_step(t: ptr<function, Traversal>, any_hit: bool) -> bool {
     let live = (*t).cur.count != DONE;
     // One fetch serves both kinds of step (the lanes of a SIMD group mix them).
     let x = bvh_fetch((*t).cur.node);
     let at_node = (*t).cur.count == 0u;
     let n = as_node(x);
-    descend(n, intersect_children(n, (*t).f.o, (*t).f.inv_d, (*t).f.tmin, (*t).best.t), at_node, true, t);
+    // Any hit keeps t_max (and best.t = t_max) throughout.
+    let tmax = select((*t).best.t, (*t).f.tmax, any_hit);
+    descend(n, intersect_children(n, (*t).f.o, (*t).f.inv_d, (*t).f.tmin, tmax), at_node, !any_hit, t);
     if live && !at_node {
         let tri = as_triangle(x);
-        let r = intersect_triangle(tri, (*t).f.o, (*t).f.sh, (*t).f.tmin, (*t).best.t);
-        if r.w > 0.0 {
-            (*t).best = Hit(r.x, bitcast<u32>(tri.v0.w), r.y, r.z);
-        }
-        (*t).cur.node += TRIANGLE_TEXELS;
-        (*t).cur.count -= 1u;
-        if (*t).cur.count == 0u {
-            (*t).cur.count = POP;
+        let r = intersect_triangle(tri, (*t).f.o, (*t).f.sh, (*t).f.tmin, tmax);
+        if any_hit && r.w > 0.0 {
+            (*t).best.prim = bitcast<u32>(tri.v0.w);
+            (*t).cur.count = DONE;
+        } else {
+            if r.w > 0.0 {
+                (*t).best = Hit(r.x, bitcast<u32>(tri.v0.w), r.y, r.z);
+            }
+            (*t).cur.node += TRIANGLE_TEXELS;
+            (*t).cur.count -= 1u;
+            if (*t).cur.count == 0u {
+                (*t).cur.count = POP;
+            }
         }
     }
     if live {
         loop {
-            if (*t).cur.count != POP && (*t).cur.near <= (*t).best.t {
+            // Any hit skips nothing, so it pops at most once.
+            if (*t).cur.count != POP && (any_hit || (*t).cur.near <= (*t).best.t) {
                 break;
             }
             if (*t).sp == 0u {
@@ -258,18 +269,26 @@ fn closest_step(t: ptr<function, Traversal>) -> bool {
                 break;
             }
             (*t).sp -= 1u;
-            (*t).cur = unpack_entry((*t).refs[(*t).sp], (*t).nears[(*t).sp]);
+            var near = 0.0;
+            if !any_hit {
+                near = (*t).nears[(*t).sp];
+            }
+            (*t).cur = unpack_entry((*t).refs[(*t).sp], near);
+            if any_hit {
+                break;
+            }
         }
     }
     return (*t).cur.count != DONE;
 }
 
-// Closest hit along the ray; Hit.prim = NO_HIT if none.
-fn trace_closest(ray: Ray) -> Hit {
+// The hit of `ray` by a closest-hit or (`any_hit`) any-hit traversal (traversal_step),
+// stepped until every lane of the subgroup is done.
+fn trace(ray: Ray, any_hit: bool) -> Hit {
     var t: Traversal;
-    closest_reset(&t, ray);
+    traversal_reset(&t, ray);
     loop {
-        let more = closest_step(&t);
+        let more = traversal_step(&t, any_hit);
         if all_lanes(!more) {
             break;
         }
@@ -277,52 +296,12 @@ fn trace_closest(ray: Ray) -> Hit {
     return t.best;
 }
 
-// One node or one triangle of an any-hit traversal (started by closest_reset), then the pop
-// to the next entry; false once the traversal is done: blocked (t.best.prim is then the
-// blocker's index) or out of entries. As closest_step, but the first hit ends it and the
-// entries carry no near distances (every entry entered is within (t_min, t_max), and none
-// is skipped). Callers loop until all_lanes(done), as for closest_step.
-fn any_step(t: ptr<function, Traversal>) -> bool {
-    let x = bvh_fetch((*t).cur.node);
-    // DONE != 0: a lane that is done makes no node step.
-    let at_node = (*t).cur.count == 0u;
-    let n = as_node(x);
-    descend(n, intersect_children(n, (*t).f.o, (*t).f.inv_d, (*t).f.tmin, (*t).f.tmax), at_node, false, t);
-    if (*t).cur.count != DONE {
-        if !at_node {
-            let tri = as_triangle(x);
-            if intersect_triangle(tri, (*t).f.o, (*t).f.sh, (*t).f.tmin, (*t).f.tmax).w > 0.0 {
-                (*t).best.prim = bitcast<u32>(tri.v0.w);
-                (*t).cur.count = DONE;
-            } else {
-                (*t).cur.node += TRIANGLE_TEXELS;
-                (*t).cur.count -= 1u;
-                if (*t).cur.count == 0u {
-                    (*t).cur.count = POP;
-                }
-            }
-        }
-        if (*t).cur.count == POP {
-            if (*t).sp == 0u {
-                (*t).cur.count = DONE;
-            } else {
-                (*t).sp -= 1u;
-                (*t).cur = unpack_entry((*t).refs[(*t).sp], 0.0);
-            }
-        }
-    }
-    return (*t).cur.count != DONE;
+// Closest hit along the ray; Hit.prim = NO_HIT if none.
+fn trace_closest(ray: Ray) -> Hit {
+    return trace(ray, false);
 }
 
 // True if anything blocks the ray over (t_min, t_max).
 fn trace_any(ray: Ray) -> bool {
-    var t: Traversal;
-    closest_reset(&t, ray);
-    loop {
-        let more = any_step(&t);
-        if all_lanes(!more) {
-            break;
-        }
-    }
-    return t.best.prim != NO_HIT;
+    return trace(ray, true).prim != NO_HIT;
 }
