@@ -209,6 +209,52 @@ fn closest_hit_matches_brute_force_on_a_random_triangle_soup() {
     compare_with_brute_force("soup", &scene, &rays);
 }
 
+/// Triangles spiralling in to the x axis at geometrically shrinking distances (0.9^k, no
+/// smaller than f32 resolves at the rays' distances), so that splits peel them off a few at a
+/// time: a 4-wide tree of depth 8 over 60 triangles. A third of the rays run along the axis
+/// through the whole spiral, entering boxes at every level and missing most triangles, so
+/// the traversal stack fills up. Its size is set per scene from the tree's depth
+/// (`bvh::shader_stack_size`; the bound itself is checked on the tree's worst case in
+/// `bvh`); with a third of the levels, 35 of these rays came back wrong.
+#[test]
+fn closest_hit_matches_brute_force_on_a_deep_tree() {
+    let mut rng = Pcg::new(13);
+    let (mut p, mut t) = (Vec::new(), Vec::new());
+    for k in 0..60u32 {
+        let s = 0.9f32.powi(k as i32);
+        let ang = k as f32 * 2.4;
+        let c = Vec3::new(s, 0.5 * s * ang.cos(), 0.5 * s * ang.sin());
+        let normal = rng.sphere();
+        let e1 = normal.any_orthonormal_vector();
+        let e2 = normal.cross(e1);
+        for j in 0..3 {
+            let a = j as f32 * std::f32::consts::TAU / 3.0;
+            p.push(c + (e1 * a.cos() + e2 * a.sin()) * (0.2 * s));
+        }
+        t.push([3 * k, 3 * k + 1, 3 * k + 2]);
+    }
+    let scene = scene_of(&[(p, t)]);
+    let depth = veach::bvh::Bvh::build(&scene.positions, &scene.triangles)
+        .stats
+        .depth;
+    let size = veach::bvh::shader_stack_size(depth) as usize;
+    assert!(
+        depth >= 6 && size < veach::bvh::STACK_ENTRIES + 7,
+        "depth {depth}, stack {size}"
+    );
+    let mut rays = random_rays(&mut rng, &scene, 20_000);
+    for i in 0..10_000 {
+        let off = Vec3::new(0.0, rng.range(-0.02, 0.02), rng.range(-0.02, 0.02));
+        let (o, d) = if i % 2 == 0 {
+            (Vec3::new(2.0, 0.0, 0.0) + off, Vec3::NEG_X)
+        } else {
+            (Vec3::new(-1.0, 0.0, 0.0) + off, Vec3::X)
+        };
+        rays.push(GpuRay::new(o, (d + off * 0.1).normalize(), 0.0, f32::MAX));
+    }
+    compare_with_brute_force("deep tree", &scene, &rays);
+}
+
 /// A BVH of fewer texels than one texture row (8192): a single row of exactly its texels.
 #[test]
 fn closest_hit_matches_brute_force_on_a_small_soup_in_one_texture_row() {

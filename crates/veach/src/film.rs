@@ -219,7 +219,7 @@ struct ResolveParams {
 
 impl Resolver {
     pub(crate) fn new(ctx: &GpuContext) -> Result<Self> {
-        use crate::gpu::{kernel_pipeline_from, storage_entry, uniform_entry};
+        use crate::gpu::{kernel_pipeline_with, storage_entry, uniform_entry};
         let layout = |out: wgpu::BindGroupLayoutEntry| {
             ctx.device
                 .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -233,8 +233,7 @@ impl Resolver {
                 })
         };
         let buffer_layout = layout(storage_entry(3, false));
-        let buffer_pipeline =
-            kernel_pipeline_from(ctx, "resolve_buffer", &[&buffer_layout], &[], &[])?;
+        let buffer_pipeline = kernel_pipeline_with(ctx, "resolve_buffer", &[&buffer_layout], &[])?;
         let mut textures = Vec::new();
         for (format, kernel) in [
             (
@@ -256,7 +255,7 @@ impl Resolver {
                 },
                 count: None,
             });
-            let p = kernel_pipeline_from(ctx, kernel, &[&l], &[], &[])?;
+            let p = kernel_pipeline_with(ctx, kernel, &[&l], &[])?;
             textures.push((format, l, p));
         }
         Ok(Resolver {

@@ -87,6 +87,23 @@ pub fn kernel_source_with(name: &str, aliases: &[(&str, &str)]) -> Result<String
     Ok(out)
 }
 
+/// `source` with the declaration `const NAME: u32 = ...;` of each `(NAME, value)` of `sizes`
+/// set to `value`: the sizes of function-scope arrays, which WGSL pipeline overrides cannot
+/// set (the traversal stack's `STACK_SIZE`). A kernel that declares no such constant is
+/// returned as it is, so a set of kernels can all be given the same sizes.
+pub fn with_sizes(source: String, sizes: &[(&str, u32)]) -> String {
+    sizes.iter().fold(source, |src, (name, value)| {
+        let decl = format!("const {name}: u32 = ");
+        match src.find(&decl) {
+            Some(at) => {
+                let end = at + src[at..].find(';').unwrap_or(src.len() - at);
+                format!("{}{decl}{value}u{}", &src[..at], &src[end..])
+            }
+            None => src,
+        }
+    })
+}
+
 fn expand(
     name: &str,
     src: &str,
@@ -149,4 +166,25 @@ pub fn validate(name: &str, source: &str) -> Result<naga::Module> {
         message: e.emit_to_string(source),
     })?;
     Ok(module)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A size replaces the value of its constant's declaration and nothing else; a kernel
+    /// without the constant is unchanged.
+    #[test]
+    fn sizes_rewrite_their_constants() {
+        let src = kernel_source("cast_closest").unwrap();
+        let out = with_sizes(src.clone(), &[("STACK_SIZE", 31)]);
+        assert!(out.contains("const STACK_SIZE: u32 = 31u;"));
+        assert_eq!(
+            out.replace("= 31u;", "").len(),
+            src.replace("= 199u;", "").len()
+        );
+        validate("cast_closest", &out).unwrap();
+        let film = kernel_source("accumulate").unwrap();
+        assert_eq!(with_sizes(film.clone(), &[("STACK_SIZE", 31)]), film);
+    }
 }

@@ -28,6 +28,19 @@ pub const MAX_WIDE_LEAF: usize = 15;
 /// MAX_DEPTH plus the levels that split a capped leaf into wide leaves, fewer than 16 for any
 /// leaf of under 2^32 triangles (15 · 4^16 > 2^32).
 pub const STACK_ENTRIES: usize = (WIDE - 1) * (MAX_DEPTH + 16);
+
+/// `STACK_SIZE` of `shaders/shared/intersect.wgsl` for a 4-wide tree whose deepest leaf is at
+/// `depth` (the root at 0): WIDE - 1 entries per interior level above it, the depth rounded up
+/// to a multiple of 4 so that scenes of similar depth share their pipelines, plus the 7 slots
+/// above the top. The shader's default is that of the deepest tree ([`STACK_ENTRIES`] + 7).
+///
+/// Sized per scene because the stack is a function-scope array, which WGSL zero-initialises
+/// for every traversal: on lavapipe that is a masked store per lane and entry, and at the
+/// default size it took more time than the traversal of a one-ray-per-invocation stage.
+pub fn shader_stack_size(depth: usize) -> u32 {
+    let levels = depth.clamp(1, MAX_DEPTH + 16).next_multiple_of(4);
+    ((WIDE - 1) * levels + 7) as u32
+}
 /// Relative SAH cost of one node traversal (a triangle test costs 1).
 const TRAVERSAL_COST: f32 = 1.0;
 /// Subtrees with fewer primitives than this are built without forking rayon tasks.
@@ -664,6 +677,62 @@ mod tests {
         assert!(covered.iter().all(|&c| c == 1));
         // 100 triangles: 4 ranges of 25, each split into 4 of at most 7.
         assert_eq!(wide.depth, 2);
+    }
+
+    /// The most entries a near-first traversal's stack holds below `node` (at `depth`, with
+    /// `held` entries already on it), if the ray entered every child: all but one child of
+    /// each node on the way down are pushed. Returns (entries, deepest leaf).
+    fn worst_stack(bvh: &Bvh, node: u32, depth: usize, held: usize) -> (usize, usize) {
+        let n = &bvh.wide[node as usize];
+        let kids: Vec<(u32, u32)> = (0..WIDE)
+            .map(|c| n.child(c))
+            .filter(|&k| k != (0, 0))
+            .collect();
+        let held = held + kids.len().saturating_sub(1);
+        kids.iter()
+            .fold((held, depth + 1), |(e, d), &(index, count)| match count {
+                0 => {
+                    let (e2, d2) = worst_stack(bvh, index, depth + 1, held);
+                    (e.max(e2), d.max(d2))
+                }
+                _ => (e, d),
+            })
+    }
+
+    /// The stack size the shaders are specialised with (`shader_stack_size`, from the tree's
+    /// depth) holds the worst case of every tree: a ray that enters every child everywhere,
+    /// on balanced trees and on the deepest ones the builder makes (triangles at geometrically
+    /// shrinking distances, and identical ones that only the depth cap stops).
+    #[test]
+    fn the_specialised_stack_holds_the_worst_case() {
+        let spiral: (Vec<Vec3>, Vec<[u32; 3]>) = {
+            let mut p = Vec::new();
+            for k in 0..200 {
+                let s = 0.8f32.powi(k);
+                let c = Vec3::new(s, 0.5 * s * (k as f32 * 2.4).cos(), 0.5 * s);
+                p.extend([
+                    c,
+                    c + Vec3::new(0.1 * s, 0.0, 0.0),
+                    c + Vec3::new(0.0, 0.1 * s, 0.0),
+                ]);
+            }
+            let t = (0..200u32).map(|k| [3 * k, 3 * k + 1, 3 * k + 2]).collect();
+            (p, t)
+        };
+        let same = (vec![Vec3::ZERO, Vec3::X, Vec3::Y], vec![[0u32, 1, 2]; 3000]);
+        for (name, (p, t)) in [("grid", grid(100)), ("spiral", spiral), ("identical", same)] {
+            let bvh = Bvh::build(&p, &t);
+            let (entries, depth) = worst_stack(&bvh, 0, 0, 0);
+            assert_eq!(depth, bvh.stats.depth, "{name}");
+            let size = shader_stack_size(depth) as usize;
+            assert!(
+                entries + 7 <= size,
+                "{name}: {entries} entries, stack {size}"
+            );
+            assert!(size <= STACK_ENTRIES + 7, "{name}");
+            // The spiral's tree is 28 deep, its worst case 84 entries: the bound is tight.
+            assert!(name != "spiral" || depth > 20, "{name}: depth {depth}");
+        }
     }
 
     /// The constants that the WGSL traversal repeats match these.

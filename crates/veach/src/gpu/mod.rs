@@ -95,24 +95,44 @@ pub(crate) fn kernel_pipeline_with(
     layouts: &[&wgpu::BindGroupLayout],
     constants: &[(&str, f64)],
 ) -> Result<wgpu::ComputePipeline> {
-    kernel_pipeline_from(ctx, name, layouts, constants, &[])
+    kernel_pipeline_from(ctx, name, layouts, constants, Variant::default())
 }
 
-/// [`kernel_pipeline_with`] with module aliases: `#import A` includes module B for each
-/// `(A, B)` (variants of a module, e.g. the splat film with or without f32 atomics).
+/// How a kernel's WGSL is assembled, beyond the values of its pipeline-overridable constants.
+#[derive(Clone, Copy, Default)]
+pub(crate) struct Variant<'a> {
+    /// Module aliases: `#import A` includes module B for each `(A, B)` (variants of a module,
+    /// e.g. the splat film with or without f32 atomics).
+    pub aliases: &'a [(&'a str, &'a str)],
+    /// Array sizes set in the source ([`crate::shader::with_sizes`]): the traversal stack's.
+    pub sizes: &'a [(&'a str, u32)],
+}
+
+/// The `STACK_SIZE` of the traversal kernels for `scene` ([`crate::bvh::shader_stack_size`]).
+pub(crate) fn stack_size(scene: &SceneBuffers) -> (&'static str, u32) {
+    (
+        "STACK_SIZE",
+        crate::bvh::shader_stack_size(scene.bvh_stats.depth),
+    )
+}
+
+/// [`kernel_pipeline_with`] for a [`Variant`] of the kernel.
 pub(crate) fn kernel_pipeline_from(
     ctx: &GpuContext,
     name: &str,
     layouts: &[&wgpu::BindGroupLayout],
     constants: &[(&str, f64)],
-    aliases: &[(&str, &str)],
+    variant: Variant,
 ) -> Result<wgpu::ComputePipeline> {
     // Traversal loops converge by subgroup where the adapter has subgroups (converge.wgsl).
-    let mut aliases = aliases.to_vec();
+    let mut aliases = variant.aliases.to_vec();
     if ctx.features.contains(wgpu::Features::SUBGROUP) {
         aliases.push(("converge", "converge_subgroup"));
     }
-    let source = crate::shader::kernel_source_with(name, &aliases)?;
+    let source = crate::shader::with_sizes(
+        crate::shader::kernel_source_with(name, &aliases)?,
+        variant.sizes,
+    );
     crate::shader::validate(name, &source)?;
     ctx.scoped(|| {
         let module = ctx

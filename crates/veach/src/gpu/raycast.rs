@@ -3,8 +3,8 @@
 
 use super::layout::{GpuCastParams, GpuHit, GpuRay};
 use super::{
-    GpuContext, SceneBuffers, grid_2d, kernel_pipeline_with, scene_buffers, storage_buffer,
-    storage_entry, storage_texture_entry, uniform_entry,
+    GpuContext, SceneBuffers, Variant, grid_2d, kernel_pipeline_from, kernel_pipeline_with,
+    scene_buffers, stack_size, storage_buffer, storage_entry, storage_texture_entry, uniform_entry,
 };
 use crate::error::{Error, Result};
 use wgpu::util::DeviceExt;
@@ -36,8 +36,10 @@ pub enum CastKind {
 pub struct RayCaster {
     ctx: GpuContext,
     layout: wgpu::BindGroupLayout,
-    /// Closest, any, spawn.
-    pipelines: [wgpu::ComputePipeline; 3],
+    /// The pipelines built so far, by kind and traversal stack size (kernels are specialised
+    /// on the depth of the scene's tree, [`crate::bvh::shader_stack_size`], and built on first
+    /// use).
+    pipelines: std::sync::Mutex<Vec<((CastKind, u32), wgpu::ComputePipeline)>>,
 }
 
 /// Rays uploaded once, with their output buffer, ready to be cast repeatedly.
@@ -49,25 +51,42 @@ pub struct RayBatch {
 }
 
 impl RayCaster {
-    /// Creates the pipelines.
+    /// Creates the caster. Its pipelines are built on first use, for each kind of cast and
+    /// each scene depth ([`crate::bvh::shader_stack_size`]).
     pub fn new(ctx: &GpuContext) -> Result<Self> {
-        let scene_layout = SceneBuffers::bind_group_layout(ctx);
         let layout = ctx
             .device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("cast"),
                 entries: &cast_layout_entries(storage_texture_entry(1)),
             });
-        let layouts = [&scene_layout, &layout];
         Ok(RayCaster {
-            pipelines: [
-                kernel_pipeline_with(ctx, "cast_closest", &layouts, &[])?,
-                kernel_pipeline_with(ctx, "cast_any", &layouts, &[])?,
-                kernel_pipeline_with(ctx, "test_spawn", &layouts, &[])?,
-            ],
+            pipelines: Default::default(),
             layout,
             ctx: ctx.clone(),
         })
+    }
+
+    /// The pipeline of `kind` for `scene`, built on first use.
+    fn pipeline(&self, kind: CastKind, scene: &SceneBuffers) -> Result<wgpu::ComputePipeline> {
+        let size = stack_size(scene);
+        let mut built = self.pipelines.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((_, p)) = built.iter().find(|(k, _)| *k == (kind, size.1)) {
+            return Ok(p.clone());
+        }
+        let name = match kind {
+            CastKind::Closest => "cast_closest",
+            CastKind::Any => "cast_any",
+            CastKind::Spawn => "test_spawn",
+        };
+        let layouts = [&scene.layout, &self.layout];
+        let variant = Variant {
+            aliases: &[],
+            sizes: &[size],
+        };
+        let p = kernel_pipeline_from(&self.ctx, name, &layouts, &[], variant)?;
+        built.push(((kind, size.1), p.clone()));
+        Ok(p)
     }
 
     /// Uploads `rays` for casts of `kind` (for [`CastKind::Spawn`], rays come in pairs: the
@@ -129,11 +148,7 @@ impl RayCaster {
         batch: &RayBatch,
         repeats: u32,
     ) -> Result<(f64, Option<f64>)> {
-        let pipeline = match batch.kind {
-            CastKind::Closest => &self.pipelines[0],
-            CastKind::Any => &self.pipelines[1],
-            CastKind::Spawn => &self.pipelines[2],
-        };
+        let pipeline = self.pipeline(batch.kind, scene)?;
         let mut profiler = super::profile::Profiler::new(&self.ctx, repeats.max(1));
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         for _ in 0..repeats {
@@ -141,7 +156,7 @@ impl RayCaster {
                 label: Some("cast"),
                 timestamp_writes: profiler.as_mut().and_then(|p| p.writes("cast")),
             });
-            pass.set_pipeline(pipeline);
+            pass.set_pipeline(&pipeline);
             pass.set_bind_group(0, &scene.bind_group, &[]);
             pass.set_bind_group(1, &batch.bind_group, &[]);
             pass.dispatch_workgroups(batch.grid.0, batch.grid.1, 1);

@@ -35,7 +35,8 @@ use crate::film::Film;
 use crate::gpu::layout::{GpuFrame, GpuHit, GpuLightVertex, GpuPathState, GpuRay, GpuShadowRay};
 use crate::gpu::profile::Profiler;
 use crate::gpu::{
-    GpuContext, SceneBuffers, grid_2d, kernel_pipeline_from, storage_entry, uniform_entry,
+    GpuContext, SceneBuffers, Variant, grid_2d, kernel_pipeline_from, stack_size, storage_entry,
+    uniform_entry,
 };
 use crate::scene::Camera;
 use std::time::Instant;
@@ -179,8 +180,12 @@ impl Wavefront {
         };
         log::info!("splat film: {splat}");
         let aliases = [("splat", splat)];
+        let variant = Variant {
+            aliases: &aliases,
+            sizes: &[stack_size(scene)],
+        };
         let k = |name: &str, layouts: &[&wgpu::BindGroupLayout], constants: &[(&str, f64)]| {
-            kernel_pipeline_from(ctx, name, layouts, constants, &aliases)
+            kernel_pipeline_from(ctx, name, layouts, constants, variant)
         };
         Ok(Wavefront {
             camera_generate: k("camera_generate", &layouts, &[])?,
