@@ -30,9 +30,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let s = sample_light(li, p, rng_next_2d(&rng));
     var pdf_again = s.pdf_w;
     if !s.is_delta {
-        let idx = scene_indices[lights[li].triangle];
-        let p0 = scene_positions[idx.x].xyz;
-        let ng = normalize(cross(scene_positions[idx.y].xyz - p0, scene_positions[idx.z].xyz - p0));
+        let v = triangle_positions(lights[li].triangle);
+        let ng = normalize(cross(v.p1 - v.p0, v.p2 - v.p0));
         pdf_again = light_pdf_w(li, p, s.point, ng);
     }
     out[2u * i] = vec4<f32>(s.point, bitcast<f32>(li));

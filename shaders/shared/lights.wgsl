@@ -89,10 +89,10 @@ fn sample_light(index: u32, p: vec3<f32>, u: vec2<f32>) -> LightSample {
     s.is_delta = true;
     s.pdf_w = l.pick_pdf;
     if l.kind == LIGHT_TRIANGLE {
-        let idx = scene_indices[l.triangle];
-        let p0 = scene_positions[idx.x].xyz;
-        let p1 = scene_positions[idx.y].xyz;
-        let p2 = scene_positions[idx.z].xyz;
+        let v = triangle_positions(l.triangle);
+        let p0 = v.p0;
+        let p1 = v.p1;
+        let p2 = v.p2;
         let b = sample_uniform_triangle(u);
         let q = b.x * p0 + b.y * p1 + b.z * p2;
         let ng = normalize(cross(p1 - p0, p2 - p0));
@@ -204,10 +204,10 @@ fn sample_emission(index: u32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32) 
     e.cos_light = 1.0;
     e.direct_pdf_a = l.pick_pdf;
     if l.kind == LIGHT_TRIANGLE {
-        let idx = scene_indices[l.triangle];
-        let p0 = scene_positions[idx.x].xyz;
-        let p1 = scene_positions[idx.y].xyz;
-        let p2 = scene_positions[idx.z].xyz;
+        let v = triangle_positions(l.triangle);
+        let p0 = v.p0;
+        let p1 = v.p1;
+        let p2 = v.p2;
         let b = sample_uniform_triangle(u_pos);
         e.origin = b.x * p0 + b.y * p1 + b.z * p2;
         var ng = normalize(cross(p1 - p0, p2 - p0));

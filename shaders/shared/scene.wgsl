@@ -116,12 +116,45 @@ fn as_triangle(x: BvhTexels) -> Triangle {
     return Triangle(bitcast<vec4<f32>>(x.t0), bitcast<vec4<f32>>(x.t1), bitcast<vec4<f32>>(x.t2));
 }
 
-// Original-order geometry for shading: per triangle (i0, i1, i2, material), per vertex
-// position (w unused) and shading normal (w unused).
-@group(0) @binding(2) var<storage, read> scene_indices: array<vec4<u32>>;
-@group(0) @binding(3) var<storage, read> scene_positions: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read> scene_normals: array<vec4<f32>>;
+// Original-order geometry for shading, as the texels of a read-only storage texture laid out
+// like the BVH's (TEXEL_ROW per row): vertex v's position at texel 2v and its shading normal
+// at 2v + 1 (f32 bits, w unused), then triangle t's (i0, i1, i2, material) at texel
+// shading_info.x + t. A texture rather than storage buffers because on lavapipe a
+// storage-buffer load at an index that differs between lanes is a loop over the lanes with a
+// branch per lane, where a texel fetch is a gather; the shading kernels make a dozen such
+// loads per hit. Mirrors crates/veach/src/gpu/scene_buffers.rs (shading_texels).
+@group(0) @binding(1) var<uniform> shading_info: vec4<u32>;
+@group(0) @binding(2) var shading_texels: texture_storage_2d<rgba32uint, read>;
 @group(0) @binding(5) var<storage, read> materials: array<Material>;
+
+fn shading_texel(i: u32) -> vec4<u32> {
+    return textureLoad(shading_texels, texel_coords(i));
+}
+
+// Triangle t's vertex indices and material.
+fn scene_triangle(t: u32) -> vec4<u32> {
+    return shading_texel(shading_info.x + t);
+}
+
+fn scene_position(v: u32) -> vec3<f32> {
+    return bitcast<vec3<f32>>(shading_texel(2u * v).xyz);
+}
+
+fn scene_normal(v: u32) -> vec3<f32> {
+    return bitcast<vec3<f32>>(shading_texel(2u * v + 1u).xyz);
+}
+
+// The positions of triangle t's vertices, in its winding order.
+struct TrianglePositions {
+    p0: vec3<f32>,
+    p1: vec3<f32>,
+    p2: vec3<f32>,
+}
+
+fn triangle_positions(t: u32) -> TrianglePositions {
+    let idx = scene_triangle(t);
+    return TrianglePositions(scene_position(idx.x), scene_position(idx.y), scene_position(idx.z));
+}
 
 // A hit point reconstructed from its barycentrics: position, unit geometric normal (by the
 // counter-clockwise winding), interpolated unit shading normal, material index.
@@ -133,14 +166,14 @@ struct SurfacePoint {
 }
 
 fn surface_point(h: Hit) -> SurfacePoint {
-    let idx = scene_indices[h.prim];
-    let p0 = scene_positions[idx.x].xyz;
-    let p1 = scene_positions[idx.y].xyz;
-    let p2 = scene_positions[idx.z].xyz;
+    let idx = scene_triangle(h.prim);
+    let p0 = scene_position(idx.x);
+    let p1 = scene_position(idx.y);
+    let p2 = scene_position(idx.z);
     let b0 = 1.0 - h.b1 - h.b2;
     let p = b0 * p0 + h.b1 * p1 + h.b2 * p2;
     let ng = normalize(cross(p1 - p0, p2 - p0));
-    let n = b0 * scene_normals[idx.x].xyz + h.b1 * scene_normals[idx.y].xyz + h.b2 * scene_normals[idx.z].xyz;
+    let n = b0 * scene_normal(idx.x) + h.b1 * scene_normal(idx.y) + h.b2 * scene_normal(idx.z);
     let len = length(n);
     let ns = select(ng, n / len, len > 0.0);
     return SurfacePoint(p, ng, ns, idx.w);

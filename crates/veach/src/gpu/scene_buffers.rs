@@ -9,18 +9,17 @@ use crate::scene::Scene;
 
 /// GPU buffers of a scene's geometry and BVH, and the bind group (group 0) over them:
 /// binding 0 the BVH (one read-only storage texture of 16-byte texels, [`TEXEL_ROW`] per row:
-/// [`bvh_texels`]), 2 per-triangle (i0, i1, i2, material), 3 vertex positions, 4 vertex
-/// normals, 5 materials, 6 lights, 7 the lights' pick CDF, 8 per-triangle light index (binding
-/// 1 is unused).
+/// [`bvh_texels`]), 1 the first triangle's texel in binding 2 (a uniform vec4), 2 the shading
+/// geometry (a texture laid out the same way: [`shading_texels`]), 5 materials, 6 lights, 7
+/// the lights' pick CDF, 8 per-triangle light index (bindings 3 and 4 are unused).
 pub struct SceneBuffers {
     /// The BVH's nodes and leaf triangles ([`bvh_texels`]).
     pub bvh: wgpu::Texture,
-    /// Per-triangle indices and material.
-    pub indices: wgpu::Buffer,
-    /// Vertex positions (vec4).
-    pub positions: wgpu::Buffer,
-    /// Vertex normals (vec4).
-    pub normals: wgpu::Buffer,
+    /// Vertex positions and normals, then per-triangle indices and material
+    /// ([`shading_texels`]).
+    pub shading: wgpu::Texture,
+    /// The texel of the first triangle in `shading`, as a uniform (x of a vec4).
+    pub shading_info: wgpu::Buffer,
     /// Materials.
     pub materials: wgpu::Buffer,
     /// Lights.
@@ -109,6 +108,29 @@ pub fn bvh_texels(bvh: &Bvh) -> Vec<[u32; 4]> {
     texels
 }
 
+/// The shading geometry as the texels of `shading_texels` in `shaders/shared/scene.wgsl`:
+/// vertex v's position at texel 2v and its shading normal at 2v + 1 (f32 bits, w 0), then
+/// triangle t's original-order (i0, i1, i2, material) at the returned first triangle's texel
+/// plus t. 16 bytes per triangle and 32 per vertex, as the three storage buffers were.
+pub fn shading_texels(scene: &Scene) -> (Vec<[u32; 4]>, u32) {
+    let bits = |v: glam::Vec3| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits(), 0];
+    // A vertex without a normal (a hand-built Scene's shorter `normals`) gets 0, which the
+    // shader replaces by the geometric normal.
+    let normal = |v: usize| scene.normals.get(v).copied().unwrap_or(glam::Vec3::ZERO);
+    let mut texels: Vec<[u32; 4]> = (0..scene.positions.len())
+        .flat_map(|v| [bits(scene.positions[v]), bits(normal(v))])
+        .collect();
+    let first_triangle = texels.len() as u32;
+    texels.extend(
+        scene
+            .triangles
+            .iter()
+            .zip(&scene.triangle_materials)
+            .map(|(t, &m)| [t[0], t[1], t[2], m]),
+    );
+    (texels, first_triangle)
+}
+
 /// Uploads `texels` as an rgba32uint texture of extent `(width, rows)` (from [`texel_extent`]),
 /// zero-padding the last row, for binding as a read-only storage texture
 /// ([`super::storage_texture_entry`]).
@@ -151,9 +173,8 @@ impl SceneBuffers {
                 label: Some("scene"),
                 entries: &[
                     super::storage_texture_entry(0),
-                    storage_entry(2, true),
-                    storage_entry(3, true),
-                    storage_entry(4, true),
+                    super::uniform_entry(1),
+                    super::storage_texture_entry(2),
                     storage_entry(5, true),
                     storage_entry(6, true),
                     storage_entry(7, true),
@@ -179,66 +200,63 @@ impl SceneBuffers {
 
     /// Uploads `scene` with an already built BVH.
     pub fn from_bvh(ctx: &GpuContext, scene: &Scene, bvh: Bvh) -> Result<Self> {
-        let indices: Vec<[u32; 4]> = scene
-            .triangles
-            .iter()
-            .zip(&scene.triangle_materials)
-            .map(|(t, &m)| [t[0], t[1], t[2], m])
-            .collect();
-        let positions: Vec<[f32; 4]> = scene
-            .positions
-            .iter()
-            .map(|p| [p.x, p.y, p.z, 1.0])
-            .collect();
-        let normals: Vec<[f32; 4]> = scene.normals.iter().map(|n| [n.x, n.y, n.z, 0.0]).collect();
+        let (shading, first_triangle) = shading_texels(scene);
         let table = LightTable::new(scene);
         let texels = bvh_texels(&bvh);
         let extent = texel_extent(ctx, "the BVH", texels.len())?;
+        let shading_extent = texel_extent(ctx, "the shading geometry", shading.len())?;
         let texture_bytes = |(w, h): (u32, u32)| u64::from(w) * u64::from(h) * 16;
         // Everything below, reserved before any of it is allocated (storage_buffer makes
         // buffers of at least 256 bytes, otherwise of their contents' size).
         let sized = |bytes: usize| (bytes as u64).max(256);
-        let buffer_bytes = sized(indices.len() * 16)
-            + sized(positions.len() * 16)
-            + sized(normals.len() * 16)
-            + sized(scene.materials.len() * std::mem::size_of::<GpuMaterial>())
+        let buffer_bytes = sized(scene.materials.len() * std::mem::size_of::<GpuMaterial>())
             + sized(std::mem::size_of_val(&table.lights[..]))
             + sized(table.cdf.len() * 4)
             + sized(table.triangle_lights.len() * 4);
-        let need = texture_bytes(extent) + buffer_bytes;
+        let need = texture_bytes(extent) + texture_bytes(shading_extent) + 16 + buffer_bytes;
         let memory = ctx.reserve_memory("the scene's buffers", need)?;
         let bvh_texture = texel_texture(ctx, "BVH", texels, extent)?;
-        let indices_buf = storage_buffer(ctx, "triangle indices", &indices)?;
-        let positions_buf = storage_buffer(ctx, "vertex positions", &positions)?;
-        let normals_buf = storage_buffer(ctx, "vertex normals", &normals)?;
+        let shading_texture = texel_texture(ctx, "shading geometry", shading, shading_extent)?;
+        let shading_info = ctx.scoped(|| {
+            use wgpu::util::DeviceExt;
+            ctx.device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("shading info"),
+                    contents: bytemuck::cast_slice(&[first_triangle, 0, 0, 0]),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                })
+        })?;
         let gpu_materials: Vec<GpuMaterial> =
             scene.materials.iter().map(GpuMaterial::from).collect();
         let materials = storage_buffer(ctx, "materials", &gpu_materials)?;
         let lights = storage_buffer(ctx, "lights", &table.lights)?;
         let light_cdf = storage_buffer(ctx, "light CDF", &table.cdf)?;
         let triangle_lights = storage_buffer(ctx, "triangle lights", &table.triangle_lights)?;
-        let buffers = [
-            &indices_buf,
-            &positions_buf,
-            &normals_buf,
-            &materials,
-            &lights,
-            &light_cdf,
-            &triangle_lights,
-        ];
+        let buffers = [&materials, &lights, &light_cdf, &triangle_lights];
         debug_assert_eq!(buffers.iter().map(|b| b.size()).sum::<u64>(), buffer_bytes);
         let layout = Self::bind_group_layout(ctx);
         let view = bvh_texture.create_view(&Default::default());
-        let mut entries = vec![wgpu::BindGroupEntry {
-            binding: 0,
-            resource: wgpu::BindingResource::TextureView(&view),
-        }];
+        let shading_view = shading_texture.create_view(&Default::default());
+        let mut entries = vec![
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::TextureView(&view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: shading_info.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: wgpu::BindingResource::TextureView(&shading_view),
+            },
+        ];
         entries.extend(
             buffers
                 .iter()
                 .enumerate()
                 .map(|(i, b)| wgpu::BindGroupEntry {
-                    binding: i as u32 + 2,
+                    binding: i as u32 + 5,
                     resource: b.as_entire_binding(),
                 }),
         );
@@ -251,9 +269,8 @@ impl SceneBuffers {
         })?;
         Ok(SceneBuffers {
             bvh: bvh_texture,
-            indices: indices_buf,
-            positions: positions_buf,
-            normals: normals_buf,
+            shading: shading_texture,
+            shading_info,
             materials,
             lights,
             light_count: table.lights.len() as u32,
