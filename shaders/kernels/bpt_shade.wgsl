@@ -93,7 +93,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let pm = path_mis[pi];
 
     let sp = surface_point(h);
-    var m = materials[sp.material];
+    var m = scene_material(sp.material);
     if !HAS_TRANSMISSION {
         m.params.z = 0.0;
     }
@@ -106,7 +106,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let front = dot(sp.ng, wo) > 0.0;
     if (frame.techniques & TECHNIQUE_EMISSION) != 0u && max3(m.emission.xyz) > 0.0 && (front || m.emission.w > 0.5) {
         var w = 1.0;
-        let li = triangle_lights[h.prim];
+        let li = triangle_light(h.prim);
         if bounce > 0u && li != NO_LIGHT {
             let pdfs = triangle_emission_pdfs(li, sp.ng, wo);
             w = weight_emission(mq, pdfs.x, pdfs.y);

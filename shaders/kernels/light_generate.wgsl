@@ -58,7 +58,7 @@ fn connect_light_to_camera(li: u32, e: EmissionSample) {
     if !cc.valid {
         return;
     }
-    let le = triangle_emission(lights[li], e.n, cc.wc);
+    let le = triangle_emission(scene_light(li), e.n, cc.wc);
     if max(le.x, max(le.y, le.z)) <= 0.0 {
         return;
     }

@@ -42,7 +42,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     var stored = bitcast<u32>(pm.z);
 
     let sp = surface_point(h);
-    var m = materials[sp.material];
+    var m = scene_material(sp.material);
     if !HAS_TRANSMISSION {
         m.params.z = 0.0;
     }

@@ -30,7 +30,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let s = sample_light(li, p, rng_next_2d(&rng));
     var pdf_again = s.pdf_w;
     if !s.is_delta {
-        let v = triangle_positions(lights[li].triangle);
+        let v = triangle_positions(scene_light(li).triangle);
         let ng = normalize(cross(v.p1 - v.p0, v.p2 - v.p0));
         pdf_again = light_pdf_w(li, p, s.point, ng);
     }

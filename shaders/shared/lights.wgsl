@@ -25,11 +25,30 @@ struct Light {
     emission: vec4<f32>,
 }
 
-@group(0) @binding(6) var<storage, read> lights: array<Light>;
-// Inclusive prefix sums of pick_pdf (the last entry is 1).
-@group(0) @binding(7) var<storage, read> light_cdf: array<f32>;
-// Per triangle: its index in `lights`, or NO_LIGHT.
-@group(0) @binding(8) var<storage, read> triangle_lights: array<u32>;
+// Light l (scene.wgsl, shading_texels).
+fn scene_light(l: u32) -> Light {
+    let b = shading_info.lights + 4u * l;
+    let t = shading_texel(b);
+    return Light(
+        t.x,
+        t.y,
+        bitcast<f32>(t.z),
+        bitcast<f32>(t.w),
+        bitcast<vec4<f32>>(shading_texel(b + 1u)),
+        bitcast<vec4<f32>>(shading_texel(b + 2u)),
+        bitcast<vec4<f32>>(shading_texel(b + 3u)),
+    );
+}
+
+// Entry i of the inclusive prefix sums of pick_pdf (the last entry is 1).
+fn light_cdf(i: u32) -> f32 {
+    return bitcast<f32>(shading_word(shading_info.light_cdf, i));
+}
+
+// Triangle t's index among the lights, or NO_LIGHT.
+fn triangle_light(t: u32) -> u32 {
+    return shading_word(shading_info.triangle_lights, t);
+}
 
 // The light whose CDF interval contains u (binary search for the first cdf > u).
 fn pick_light(u: f32, count: u32) -> u32 {
@@ -37,7 +56,7 @@ fn pick_light(u: f32, count: u32) -> u32 {
     var hi = count - 1u;
     while lo < hi {
         let mid = (lo + hi) / 2u;
-        if light_cdf[mid] > u {
+        if light_cdf(mid) > u {
             hi = mid;
         } else {
             lo = mid + 1u;
@@ -83,7 +102,7 @@ fn triangle_emission(l: Light, ng: vec3<f32>, w: vec3<f32>) -> vec3<f32> {
 }
 
 fn sample_light(index: u32, p: vec3<f32>, u: vec2<f32>) -> LightSample {
-    let l = lights[index];
+    let l = scene_light(index);
     var s: LightSample;
     s.valid = false;
     s.is_delta = true;
@@ -158,7 +177,7 @@ fn sample_light(index: u32, p: vec3<f32>, u: vec2<f32>) -> LightSample {
 // Solid-angle pdf (with the pick probability) with which sample_light would have produced the
 // point `q` with geometric normal `ng` on triangle light `index`, seen from `p`.
 fn light_pdf_w(index: u32, p: vec3<f32>, q: vec3<f32>, ng: vec3<f32>) -> f32 {
-    let l = lights[index];
+    let l = scene_light(index);
     let d = q - p;
     let dist2 = dot(d, d);
     let cos_l = abs(dot(ng, d)) / sqrt(max(dist2, 1e-30));
@@ -170,7 +189,7 @@ fn light_pdf_w(index: u32, p: vec3<f32>, q: vec3<f32>, ng: vec3<f32>) -> f32 {
 // probability — the pdfs of light sampling (area measure) and of starting a light subpath
 // there in that direction (area · solid angle), for bidirectional MIS at emission hits.
 fn triangle_emission_pdfs(index: u32, ng: vec3<f32>, w: vec3<f32>) -> vec2<f32> {
-    let l = lights[index];
+    let l = scene_light(index);
     let a = l.pick_pdf / l.area;
     return vec2<f32>(a, a * abs(dot(ng, w)) * INV_PI * select(1.0, 0.5, l.emission.w > 0.5));
 }
@@ -196,7 +215,7 @@ struct EmissionSample {
 }
 
 fn sample_emission(index: u32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32) -> EmissionSample {
-    let l = lights[index];
+    let l = scene_light(index);
     var e: EmissionSample;
     e.valid = false;
     e.is_delta = l.kind != LIGHT_TRIANGLE;

@@ -116,24 +116,44 @@ fn as_triangle(x: BvhTexels) -> Triangle {
     return Triangle(bitcast<vec4<f32>>(x.t0), bitcast<vec4<f32>>(x.t1), bitcast<vec4<f32>>(x.t2));
 }
 
-// Original-order geometry for shading, as the texels of a read-only storage texture laid out
-// like the BVH's (TEXEL_ROW per row): vertex v's position at texel 2v and its shading normal
-// at 2v + 1 (f32 bits, w unused), then triangle t's (i0, i1, i2, material) at texel
-// shading_info.x + t. A texture rather than storage buffers because on lavapipe a
-// storage-buffer load at an index that differs between lanes is a loop over the lanes with a
-// branch per lane, where a texel fetch is a gather; the shading kernels make a dozen such
-// loads per hit. Mirrors crates/veach/src/gpu/scene_buffers.rs (shading_texels).
-@group(0) @binding(1) var<uniform> shading_info: vec4<u32>;
+// What shading reads of the scene, as the texels of a read-only storage texture laid out like
+// the BVH's (TEXEL_ROW per row), in sections that start at the texels in shading_info: vertex
+// v's position at texel 2v and its shading normal at 2v + 1 (f32 bits, w unused); triangle t's
+// original-order (i0, i1, i2, material) at triangles + t; material m's 4 texels (Material) at
+// materials + 4m; light l's 4 texels (Light, lights.wgsl) at lights + 4l; then the lights' pick
+// CDF and each triangle's light index, 4 per texel. A texture rather than storage buffers
+// because on lavapipe a storage-buffer load at an index that differs between lanes is a loop
+// over the lanes with a branch per lane, where a texel fetch is a gather; shading makes a
+// dozen such loads per hit and bpt four more per connection. Mirrors
+// crates/veach/src/gpu/scene_buffers.rs (shading_texels).
+struct ShadingInfo {
+    triangles: u32,
+    materials: u32,
+    lights: u32,
+    light_cdf: u32,
+    triangle_lights: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
+}
+
+@group(0) @binding(1) var<uniform> shading_info: ShadingInfo;
 @group(0) @binding(2) var shading_texels: texture_storage_2d<rgba32uint, read>;
-@group(0) @binding(5) var<storage, read> materials: array<Material>;
 
 fn shading_texel(i: u32) -> vec4<u32> {
     return textureLoad(shading_texels, texel_coords(i));
 }
 
+// Word i of the section of 4 words per texel that starts at texel `base`.
+fn shading_word(base: u32, i: u32) -> u32 {
+    let t = shading_texel(base + i / 4u);
+    let k = i % 4u;
+    return select(select(t.x, t.y, k == 1u), select(t.z, t.w, k == 3u), k >= 2u);
+}
+
 // Triangle t's vertex indices and material.
 fn scene_triangle(t: u32) -> vec4<u32> {
-    return shading_texel(shading_info.x + t);
+    return shading_texel(shading_info.triangles + t);
 }
 
 fn scene_position(v: u32) -> vec3<f32> {
@@ -142,6 +162,16 @@ fn scene_position(v: u32) -> vec3<f32> {
 
 fn scene_normal(v: u32) -> vec3<f32> {
     return bitcast<vec3<f32>>(shading_texel(2u * v + 1u).xyz);
+}
+
+fn scene_material(m: u32) -> Material {
+    let b = shading_info.materials + 4u * m;
+    return Material(
+        bitcast<vec4<f32>>(shading_texel(b)),
+        bitcast<vec4<f32>>(shading_texel(b + 1u)),
+        bitcast<vec4<f32>>(shading_texel(b + 2u)),
+        bitcast<vec4<f32>>(shading_texel(b + 3u)),
+    );
 }
 
 // The positions of triangle t's vertices, in its winding order.

@@ -208,6 +208,25 @@ pub struct GpuCastParams {
     pub pad1: u32,
 }
 
+/// Where the sections of the scene's shading texture start, in texels (`ShadingInfo` in
+/// `shaders/shared/scene.wgsl`; [`crate::gpu::scene_buffers::shading_texels`]).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct GpuShadingInfo {
+    /// Triangle 0's (i0, i1, i2, material).
+    pub triangles: u32,
+    /// Material 0.
+    pub materials: u32,
+    /// Light 0.
+    pub lights: u32,
+    /// The lights' pick CDF, 4 per texel.
+    pub light_cdf: u32,
+    /// Each triangle's light index, 4 per texel.
+    pub triangle_lights: u32,
+    /// Padding to 32 bytes.
+    pub pad: [u32; 3],
+}
+
 /// A material (WGSL `Material` in `shaders/shared/material.wgsl`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]

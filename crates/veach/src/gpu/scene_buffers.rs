@@ -1,7 +1,7 @@
 //! The scene on the GPU: one upload, one bind group (group 0) shared by all kernels.
 
-use super::layout::{GpuLight, GpuMaterial, light_kind};
-use super::{GpuContext, storage_buffer, storage_entry};
+use super::GpuContext;
+use super::layout::{GpuLight, GpuMaterial, GpuShadingInfo, light_kind};
 use crate::bvh::{Bvh, BvhStats};
 use crate::error::Result;
 use crate::scene::PunctualLight;
@@ -9,21 +9,15 @@ use crate::scene::Scene;
 
 /// GPU buffers of a scene's geometry and BVH, and the bind group (group 0) over them:
 /// binding 0 the BVH (one read-only storage texture of 16-byte texels, [`TEXEL_ROW`] per row:
-/// [`bvh_texels`]), 1 the first triangle's texel in binding 2 (a uniform vec4), 2 the shading
-/// geometry (a texture laid out the same way: [`shading_texels`]), 5 materials, 6 lights, 7
-/// the lights' pick CDF, 8 per-triangle light index (bindings 3 and 4 are unused).
+/// [`bvh_texels`]), 1 where the sections of binding 2 start (a uniform [`GpuShadingInfo`]),
+/// 2 what shading reads (a texture laid out the same way: [`shading_texels`]).
 pub struct SceneBuffers {
     /// The BVH's nodes and leaf triangles ([`bvh_texels`]).
     pub bvh: wgpu::Texture,
-    /// Vertex positions and normals, then per-triangle indices and material
-    /// ([`shading_texels`]).
+    /// Vertex positions and normals, triangles, materials and lights ([`shading_texels`]).
     pub shading: wgpu::Texture,
-    /// The texel of the first triangle in `shading`, as a uniform (x of a vec4).
+    /// Where the sections of `shading` start ([`GpuShadingInfo`], a uniform).
     pub shading_info: wgpu::Buffer,
-    /// Materials.
-    pub materials: wgpu::Buffer,
-    /// Lights.
-    pub lights: wgpu::Buffer,
     /// Number of lights.
     pub light_count: u32,
     /// What the scene holds, for kernel specialisation.
@@ -108,11 +102,14 @@ pub fn bvh_texels(bvh: &Bvh) -> Vec<[u32; 4]> {
     texels
 }
 
-/// The shading geometry as the texels of `shading_texels` in `shaders/shared/scene.wgsl`:
-/// vertex v's position at texel 2v and its shading normal at 2v + 1 (f32 bits, w 0), then
-/// triangle t's original-order (i0, i1, i2, material) at the returned first triangle's texel
-/// plus t. 16 bytes per triangle and 32 per vertex, as the three storage buffers were.
-pub fn shading_texels(scene: &Scene) -> (Vec<[u32; 4]>, u32) {
+/// What shading reads of `scene` as the texels of `shading_texels` in
+/// `shaders/shared/scene.wgsl`, and where its sections start: vertex v's position at texel 2v
+/// and its shading normal at 2v + 1 (f32 bits, w 0); triangle t's original-order (i0, i1, i2,
+/// material) at `triangles` + t; material m ([`GpuMaterial`]) at `materials` + 4m; light l
+/// ([`GpuLight`] of `table`) at `lights` + 4l; then the lights' pick CDF and each triangle's
+/// light index, 4 words per texel. The same bytes as storage buffers of them, but for the
+/// padding of the last texel of each section.
+pub fn shading_texels(scene: &Scene, table: &LightTable) -> (Vec<[u32; 4]>, GpuShadingInfo) {
     let bits = |v: glam::Vec3| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits(), 0];
     // A vertex without a normal (a hand-built Scene's shorter `normals`) gets 0, which the
     // shader replaces by the geometric normal.
@@ -120,7 +117,7 @@ pub fn shading_texels(scene: &Scene) -> (Vec<[u32; 4]>, u32) {
     let mut texels: Vec<[u32; 4]> = (0..scene.positions.len())
         .flat_map(|v| [bits(scene.positions[v]), bits(normal(v))])
         .collect();
-    let first_triangle = texels.len() as u32;
+    let triangles = texels.len() as u32;
     texels.extend(
         scene
             .triangles
@@ -128,7 +125,31 @@ pub fn shading_texels(scene: &Scene) -> (Vec<[u32; 4]>, u32) {
             .zip(&scene.triangle_materials)
             .map(|(t, &m)| [t[0], t[1], t[2], m]),
     );
-    (texels, first_triangle)
+    let materials = texels.len() as u32;
+    for m in &scene.materials {
+        texels.extend_from_slice(bytemuck::cast_slice(&[GpuMaterial::from(m)]));
+    }
+    let lights = texels.len() as u32;
+    texels.extend_from_slice(bytemuck::cast_slice(&table.lights));
+    let mut words = |w: &[u32]| {
+        let start = texels.len() as u32;
+        texels.extend(
+            w.chunks(4)
+                .map(|c| std::array::from_fn(|k| c.get(k).copied().unwrap_or(0))),
+        );
+        start
+    };
+    let light_cdf = words(bytemuck::cast_slice(&table.cdf));
+    let triangle_lights = words(&table.triangle_lights);
+    let info = GpuShadingInfo {
+        triangles,
+        materials,
+        lights,
+        light_cdf,
+        triangle_lights,
+        pad: [0; 3],
+    };
+    (texels, info)
 }
 
 /// Uploads `texels` as an rgba32uint texture of extent `(width, rows)` (from [`texel_extent`]),
@@ -175,10 +196,6 @@ impl SceneBuffers {
                     super::storage_texture_entry(0),
                     super::uniform_entry(1),
                     super::storage_texture_entry(2),
-                    storage_entry(5, true),
-                    storage_entry(6, true),
-                    storage_entry(7, true),
-                    storage_entry(8, true),
                 ],
             })
     }
@@ -200,44 +217,31 @@ impl SceneBuffers {
 
     /// Uploads `scene` with an already built BVH.
     pub fn from_bvh(ctx: &GpuContext, scene: &Scene, bvh: Bvh) -> Result<Self> {
-        let (shading, first_triangle) = shading_texels(scene);
         let table = LightTable::new(scene);
+        let (shading, info) = shading_texels(scene, &table);
         let texels = bvh_texels(&bvh);
         let extent = texel_extent(ctx, "the BVH", texels.len())?;
-        let shading_extent = texel_extent(ctx, "the shading geometry", shading.len())?;
+        let shading_extent = texel_extent(ctx, "the shading data", shading.len())?;
         let texture_bytes = |(w, h): (u32, u32)| u64::from(w) * u64::from(h) * 16;
-        // Everything below, reserved before any of it is allocated (storage_buffer makes
-        // buffers of at least 256 bytes, otherwise of their contents' size).
-        let sized = |bytes: usize| (bytes as u64).max(256);
-        let buffer_bytes = sized(scene.materials.len() * std::mem::size_of::<GpuMaterial>())
-            + sized(std::mem::size_of_val(&table.lights[..]))
-            + sized(table.cdf.len() * 4)
-            + sized(table.triangle_lights.len() * 4);
-        let need = texture_bytes(extent) + texture_bytes(shading_extent) + 16 + buffer_bytes;
+        // Everything below, reserved before any of it is allocated.
+        let info_bytes = std::mem::size_of::<GpuShadingInfo>() as u64;
+        let need = texture_bytes(extent) + texture_bytes(shading_extent) + info_bytes;
         let memory = ctx.reserve_memory("the scene's buffers", need)?;
         let bvh_texture = texel_texture(ctx, "BVH", texels, extent)?;
-        let shading_texture = texel_texture(ctx, "shading geometry", shading, shading_extent)?;
+        let shading_texture = texel_texture(ctx, "shading data", shading, shading_extent)?;
         let shading_info = ctx.scoped(|| {
             use wgpu::util::DeviceExt;
             ctx.device
                 .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                     label: Some("shading info"),
-                    contents: bytemuck::cast_slice(&[first_triangle, 0, 0, 0]),
+                    contents: bytemuck::bytes_of(&info),
                     usage: wgpu::BufferUsages::UNIFORM,
                 })
         })?;
-        let gpu_materials: Vec<GpuMaterial> =
-            scene.materials.iter().map(GpuMaterial::from).collect();
-        let materials = storage_buffer(ctx, "materials", &gpu_materials)?;
-        let lights = storage_buffer(ctx, "lights", &table.lights)?;
-        let light_cdf = storage_buffer(ctx, "light CDF", &table.cdf)?;
-        let triangle_lights = storage_buffer(ctx, "triangle lights", &table.triangle_lights)?;
-        let buffers = [&materials, &lights, &light_cdf, &triangle_lights];
-        debug_assert_eq!(buffers.iter().map(|b| b.size()).sum::<u64>(), buffer_bytes);
         let layout = Self::bind_group_layout(ctx);
         let view = bvh_texture.create_view(&Default::default());
         let shading_view = shading_texture.create_view(&Default::default());
-        let mut entries = vec![
+        let entries = [
             wgpu::BindGroupEntry {
                 binding: 0,
                 resource: wgpu::BindingResource::TextureView(&view),
@@ -251,15 +255,6 @@ impl SceneBuffers {
                 resource: wgpu::BindingResource::TextureView(&shading_view),
             },
         ];
-        entries.extend(
-            buffers
-                .iter()
-                .enumerate()
-                .map(|(i, b)| wgpu::BindGroupEntry {
-                    binding: i as u32 + 5,
-                    resource: b.as_entire_binding(),
-                }),
-        );
         let bind_group = ctx.scoped(|| {
             ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("scene"),
@@ -271,8 +266,6 @@ impl SceneBuffers {
             bvh: bvh_texture,
             shading: shading_texture,
             shading_info,
-            materials,
-            lights,
             light_count: table.lights.len() as u32,
             features: SceneFeatures::of(scene),
             layout,
@@ -512,4 +505,59 @@ fn validate_shading_inputs(scene: &Scene) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{Material, procedural::quad};
+    use glam::Vec3;
+
+    /// Every section of the shading texture holds what the shaders read there: the vertices'
+    /// positions and normals, the triangles, the materials, the lights, the CDF and each
+    /// triangle's light, at the texels `GpuShadingInfo` says.
+    #[test]
+    fn the_shading_texels_hold_each_section_where_the_info_says() {
+        let mut scene = Scene::new();
+        let wall = scene.add_material(Material::diffuse(Vec3::splat(0.5)));
+        let lamp = scene.add_material(Material::emissive(Vec3::ZERO, Vec3::new(1.0, 2.0, 3.0)));
+        let (p, t) = quad(Vec3::ZERO, Vec3::X, Vec3::Y);
+        scene.add_mesh(&p, &[], &t, wall).unwrap();
+        let (p, t) = quad(Vec3::Z, Vec3::X * 0.1, Vec3::Y * 0.1);
+        scene.add_mesh(&p, &[], &t, lamp).unwrap();
+        let table = LightTable::new(&scene);
+        let (texels, info) = shading_texels(&scene, &table);
+        let f = |t: [u32; 4]| t.map(f32::from_bits);
+        for (v, (p, n)) in scene.positions.iter().zip(&scene.normals).enumerate() {
+            assert_eq!(f(texels[2 * v]), [p.x, p.y, p.z, 0.0]);
+            assert_eq!(f(texels[2 * v + 1]), [n.x, n.y, n.z, 0.0]);
+        }
+        for (i, (t, &m)) in scene
+            .triangles
+            .iter()
+            .zip(&scene.triangle_materials)
+            .enumerate()
+        {
+            assert_eq!(texels[info.triangles as usize + i], [t[0], t[1], t[2], m]);
+        }
+        for (i, m) in scene.materials.iter().enumerate() {
+            let at = info.materials as usize + 4 * i;
+            let gpu: [[u32; 4]; 4] = bytemuck::cast(GpuMaterial::from(m));
+            assert_eq!(texels[at..at + 4], gpu);
+        }
+        assert_eq!(table.lights.len(), 2);
+        for (i, l) in table.lights.iter().enumerate() {
+            let at = info.lights as usize + 4 * i;
+            let gpu: [[u32; 4]; 4] = bytemuck::cast(*l);
+            assert_eq!(texels[at..at + 4], gpu);
+        }
+        let word = |base: u32, i: usize| texels[base as usize + i / 4][i % 4];
+        for (i, c) in table.cdf.iter().enumerate() {
+            assert_eq!(word(info.light_cdf, i), c.to_bits());
+        }
+        for (i, l) in table.triangle_lights.iter().enumerate() {
+            assert_eq!(word(info.triangle_lights, i), *l);
+        }
+        assert_eq!(texels.len() as u32, info.triangle_lights + 1);
+    }
 }
