@@ -239,7 +239,7 @@ fn closest_hit_matches_brute_force_on_a_deep_tree() {
         .depth;
     let size = veach::bvh::shader_stack_size(depth) as usize;
     assert!(
-        depth >= 6 && size < veach::bvh::STACK_ENTRIES + 7,
+        depth >= 8 && size < veach::bvh::STACK_ENTRIES + 7,
         "depth {depth}, stack {size}"
     );
     let mut rays = random_rays(&mut rng, &scene, 20_000);

@@ -3,7 +3,9 @@
 #import scene
 #import converge
 
-const STACK_SIZE: u32 = 199u; // bvh::STACK_ENTRIES + 7
+// The default, for the deepest tree (bvh::STACK_ENTRIES + 7); pipelines get their scene's
+// size (bvh::shader_stack_size) written in by shader::with_sizes.
+const STACK_SIZE: u32 = 199u;
 
 // Per-ray constants of the watertight test. Woop et al. permute the axes so that the
 // dominant direction axis is z (kz, with kx, ky the others) and shear the triangle into ray

@@ -1,4 +1,4 @@
-// Lights (bind group 0, bindings 6-8): emissive triangles and KHR_lights_punctual lights in one
+// Lights (in the shading texture of scene.wgsl): emissive triangles and KHR_lights_punctual lights in one
 // table, chosen by power through a CDF; a triangle light's point is uniform by area.
 // Mirrors GpuLight in crates/veach/src/gpu/layout.rs.
 #import scene
@@ -27,17 +27,8 @@ struct Light {
 
 // Light l (scene.wgsl, shading_texels).
 fn scene_light(l: u32) -> Light {
-    let b = shading_info.lights + 4u * l;
-    let t = shading_texel(b);
-    return Light(
-        t.x,
-        t.y,
-        bitcast<f32>(t.z),
-        bitcast<f32>(t.w),
-        bitcast<vec4<f32>>(shading_texel(b + 1u)),
-        bitcast<vec4<f32>>(shading_texel(b + 2u)),
-        bitcast<vec4<f32>>(shading_texel(b + 3u)),
-    );
+    let t = shading_texels4(shading_info.lights + 4u * l);
+    return Light(t.t0.x, t.t0.y, bitcast<f32>(t.t0.z), bitcast<f32>(t.t0.w), t.t1, t.t2, t.t3);
 }
 
 // Entry i of the inclusive prefix sums of pick_pdf (the last entry is 1).

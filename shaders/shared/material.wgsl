@@ -1,4 +1,4 @@
-// Materials (bind group 0, binding 5): the glTF metallic-roughness model with the extensions
+// Materials (in the shading texture of scene.wgsl): the glTF metallic-roughness model with the extensions
 // Veach implements (DESIGN.md §5). Mirrors GpuMaterial in crates/veach/src/gpu/layout.rs.
 struct Material {
     // rgb = baseColorFactor, w = metallicFactor.

@@ -1,4 +1,5 @@
-// Scene data shared by every kernel: the BVH and its triangles (bind group 0).
+// Scene data shared by every kernel (bind group 0): the BVH and its triangles, and what shading
+// reads (shading_texels).
 // Layouts mirror crates/veach/src/gpu/layout.rs; a test checks them against naga's reflection.
 #import material
 
@@ -72,7 +73,8 @@ const TRIANGLE_TEXELS: u32 = 3u;
 const COUNT_SHIFT: u32 = 28u; // scene_buffers::COUNT_SHIFT
 const ADDRESS_MASK: u32 = 0x0fffffffu;
 
-// The coordinates of texel i of a texture in rows of TEXEL_ROW (the BVH's, cast_rays.wgsl's).
+// The coordinates of texel i of a texture in rows of TEXEL_ROW (the BVH's, the shading data's,
+// cast_rays.wgsl's).
 fn texel_coords(i: u32) -> vec2<u32> {
     return vec2<u32>(i & TEXEL_ROW_MASK, i >> TEXEL_ROW_SHIFT);
 }
@@ -144,6 +146,23 @@ fn shading_texel(i: u32) -> vec4<u32> {
     return textureLoad(shading_texels, texel_coords(i));
 }
 
+// The 4 texels from texel b (a material, a light), as f32 bits.
+struct ShadingTexels4 {
+    t0: vec4<u32>,
+    t1: vec4<f32>,
+    t2: vec4<f32>,
+    t3: vec4<f32>,
+}
+
+fn shading_texels4(b: u32) -> ShadingTexels4 {
+    return ShadingTexels4(
+        shading_texel(b),
+        bitcast<vec4<f32>>(shading_texel(b + 1u)),
+        bitcast<vec4<f32>>(shading_texel(b + 2u)),
+        bitcast<vec4<f32>>(shading_texel(b + 3u)),
+    );
+}
+
 // Word i of the section of 4 words per texel that starts at texel `base`.
 fn shading_word(base: u32, i: u32) -> u32 {
     let t = shading_texel(base + i / 4u);
@@ -156,6 +175,7 @@ fn scene_triangle(t: u32) -> vec4<u32> {
     return shading_texel(shading_info.triangles + t);
 }
 
+// Vertex v's position and shading normal.
 fn scene_position(v: u32) -> vec3<f32> {
     return bitcast<vec3<f32>>(shading_texel(2u * v).xyz);
 }
@@ -164,14 +184,10 @@ fn scene_normal(v: u32) -> vec3<f32> {
     return bitcast<vec3<f32>>(shading_texel(2u * v + 1u).xyz);
 }
 
+// Material m.
 fn scene_material(m: u32) -> Material {
-    let b = shading_info.materials + 4u * m;
-    return Material(
-        bitcast<vec4<f32>>(shading_texel(b)),
-        bitcast<vec4<f32>>(shading_texel(b + 1u)),
-        bitcast<vec4<f32>>(shading_texel(b + 2u)),
-        bitcast<vec4<f32>>(shading_texel(b + 3u)),
-    );
+    let t = shading_texels4(shading_info.materials + 4u * m);
+    return Material(bitcast<vec4<f32>>(t.t0), t.t1, t.t2, t.t3);
 }
 
 // The positions of triangle t's vertices, in its winding order.

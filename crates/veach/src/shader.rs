@@ -177,7 +177,8 @@ mod tests {
     #[test]
     fn sizes_rewrite_their_constants() {
         let src = kernel_source("cast_closest").unwrap();
-        let out = with_sizes(src.clone(), &[("STACK_SIZE", 31)]);
+        // The name the pipelines are given (gpu::STACK_SIZE) is the shader's.
+        let out = with_sizes(src.clone(), &[(crate::gpu::STACK_SIZE, 31)]);
         assert!(out.contains("const STACK_SIZE: u32 = 31u;"));
         assert_eq!(
             out.replace("= 31u;", "").len(),
@@ -185,6 +186,9 @@ mod tests {
         );
         validate("cast_closest", &out).unwrap();
         let film = kernel_source("accumulate").unwrap();
-        assert_eq!(with_sizes(film.clone(), &[("STACK_SIZE", 31)]), film);
+        assert_eq!(
+            with_sizes(film.clone(), &[(crate::gpu::STACK_SIZE, 31)]),
+            film
+        );
     }
 }

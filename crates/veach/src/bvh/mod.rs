@@ -155,6 +155,25 @@ pub struct Bvh {
 }
 
 impl Bvh {
+    /// The depth of the 4-wide tree's deepest leaf (the root at 0), measured by walking it.
+    pub fn wide_depth(&self) -> usize {
+        let mut deepest = 0;
+        let mut stack = vec![(0u32, 0usize)];
+        while let Some((node, depth)) = stack.pop() {
+            let Some(n) = self.wide.get(node as usize) else {
+                continue;
+            };
+            for c in 0..WIDE {
+                match n.child(c) {
+                    (0, 0) => {}
+                    (child, 0) => stack.push((child, depth + 1)),
+                    _ => deepest = deepest.max(depth + 1),
+                }
+            }
+        }
+        deepest
+    }
+
     /// Builds a BVH over triangles given as vertex positions and index triples. Uses all cores
     /// of the current rayon pool. The binary tree's nodes are not kept ([`Bvh::nodes`] is
     /// empty; its statistics are); [`Bvh::build_with_binary_tree`] keeps them.
@@ -730,8 +749,13 @@ mod tests {
                 "{name}: {entries} entries, stack {size}"
             );
             assert!(size <= STACK_ENTRIES + 7, "{name}");
-            // The spiral's tree is 28 deep, its worst case 84 entries: the bound is tight.
-            assert!(name != "spiral" || depth > 20, "{name}: depth {depth}");
+            assert_eq!(bvh.wide_depth(), depth, "{name}");
+            // The spiral's tree is 28 deep and its worst case fills all 3 entries per level:
+            // the bound is tight.
+            if name == "spiral" {
+                assert!(depth > 20, "{name}: depth {depth}");
+                assert_eq!(entries, (WIDE - 1) * depth, "{name}");
+            }
         }
     }
 

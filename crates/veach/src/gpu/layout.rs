@@ -224,7 +224,11 @@ pub struct GpuShadingInfo {
     /// Each triangle's light index, 4 per texel.
     pub triangle_lights: u32,
     /// Padding to 32 bytes.
-    pub pad: [u32; 3],
+    pub pad0: u32,
+    /// Padding.
+    pub pad1: u32,
+    /// Padding.
+    pub pad2: u32,
 }
 
 /// A material (WGSL `Material` in `shaders/shared/material.wgsl`).
@@ -412,6 +416,20 @@ pub fn all_layouts() -> Vec<StructLayout> {
             GpuCastParams,
             "CastParams",
             [count, row_pitch, stride, pad1]
+        ),
+        layout!(
+            GpuShadingInfo,
+            "ShadingInfo",
+            [
+                triangles,
+                materials,
+                lights,
+                light_cdf,
+                triangle_lights,
+                pad0,
+                pad1,
+                pad2
+            ]
         ),
         layout!(
             GpuMaterial,

@@ -108,12 +108,13 @@ pub(crate) struct Variant<'a> {
     pub sizes: &'a [(&'a str, u32)],
 }
 
-/// The `STACK_SIZE` of the traversal kernels for `scene` ([`crate::bvh::shader_stack_size`]).
+/// The name of the traversal stack's size in `shaders/shared/intersect.wgsl`.
+pub(crate) const STACK_SIZE: &str = "STACK_SIZE";
+
+/// The `STACK_SIZE` of the traversal kernels for `scene` ([`crate::bvh::shader_stack_size`] of
+/// the depth of the tree it uploaded).
 pub(crate) fn stack_size(scene: &SceneBuffers) -> (&'static str, u32) {
-    (
-        "STACK_SIZE",
-        crate::bvh::shader_stack_size(scene.bvh_stats.depth),
-    )
+    (STACK_SIZE, crate::bvh::shader_stack_size(scene.tree_depth))
 }
 
 /// [`kernel_pipeline_with`] for a [`Variant`] of the kernel.

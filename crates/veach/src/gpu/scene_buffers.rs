@@ -28,18 +28,21 @@ pub struct SceneBuffers {
     pub bind_group: wgpu::BindGroup,
     /// The BVH's statistics.
     pub bvh_stats: BvhStats,
+    /// The depth of the 4-wide tree as uploaded, measured (the traversal kernels' stack is
+    /// sized on it), not taken from a caller's `bvh_stats`.
+    pub(crate) tree_depth: usize,
     /// Bytes uploaded.
     pub bytes: u64,
     _memory: crate::gpu::MemoryReservation,
 }
 
-/// Texels per row of the BVH texture and of a batch cast's ray texture (`TEXEL_ROW_SHIFT` in
+/// Texels per row of the BVH texture, the shading texture and a batch cast's ray texture (`TEXEL_ROW_SHIFT` in
 /// `shaders/shared/scene.wgsl`): WebGPU's least `max_texture_dimension_2d`, so rows fit every
 /// adapter; their number is bounded by the adapter's `max_texture_dimension_2d`. Rows hold
 /// whole nodes ([`NODE_TEXELS`]) and whole rays (2 texels).
 pub const TEXEL_ROW: u32 = 8192;
 
-/// The extent (width, rows) of a texel texture (the BVH's, or a batch cast's rays) of `texels`
+/// The extent (width, rows) of a texel texture (the BVH's, the shading data's, a batch cast's rays) of `texels`
 /// texels, named `what` in errors: one row of exactly the texels when they fit one, else full
 /// rows of [`TEXEL_ROW`]; an error naming the limit when the adapter's
 /// `max_texture_dimension_2d` cannot hold it (its `available` is the most bytes a texture of
@@ -107,8 +110,7 @@ pub fn bvh_texels(bvh: &Bvh) -> Vec<[u32; 4]> {
 /// and its shading normal at 2v + 1 (f32 bits, w 0); triangle t's original-order (i0, i1, i2,
 /// material) at `triangles` + t; material m ([`GpuMaterial`]) at `materials` + 4m; light l
 /// ([`GpuLight`] of `table`) at `lights` + 4l; then the lights' pick CDF and each triangle's
-/// light index, 4 words per texel. The same bytes as storage buffers of them, but for the
-/// padding of the last texel of each section.
+/// light index, 4 words per texel.
 pub fn shading_texels(scene: &Scene, table: &LightTable) -> (Vec<[u32; 4]>, GpuShadingInfo) {
     let bits = |v: glam::Vec3| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits(), 0];
     // A vertex without a normal (a hand-built Scene's shorter `normals`) gets 0, which the
@@ -147,7 +149,7 @@ pub fn shading_texels(scene: &Scene, table: &LightTable) -> (Vec<[u32; 4]>, GpuS
         lights,
         light_cdf,
         triangle_lights,
-        pad: [0; 3],
+        ..Default::default()
     };
     (texels, info)
 }
@@ -270,6 +272,7 @@ impl SceneBuffers {
             features: SceneFeatures::of(scene),
             layout,
             bind_group,
+            tree_depth: bvh.wide_depth(),
             bvh_stats: bvh.stats,
             bytes: memory.bytes(),
             _memory: memory,
@@ -559,5 +562,12 @@ mod tests {
             assert_eq!(word(info.triangle_lights, i), *l);
         }
         assert_eq!(texels.len() as u32, info.triangle_lights + 1);
+        // A hand-built scene's missing normals are 0 (the shader then uses the geometric one).
+        let mut short = scene.clone();
+        short.normals.truncate(1);
+        let (texels, _) = shading_texels(&short, &LightTable::new(&short));
+        let n = short.normals[0];
+        assert_eq!(f(texels[1]), [n.x, n.y, n.z, 0.0]);
+        assert_eq!(texels[3], [0; 4]);
     }
 }
