@@ -28,7 +28,15 @@ struct Light {
 // Light l (scene.wgsl, shading_texels).
 fn scene_light(l: u32) -> Light {
     let t = shading_texels4(shading_info.lights + 4u * l);
-    return Light(t.t0.x, t.t0.y, bitcast<f32>(t.t0.z), bitcast<f32>(t.t0.w), t.t1, t.t2, t.t3);
+    return Light(
+        t.t0.x,
+        t.t0.y,
+        bitcast<f32>(t.t0.z),
+        bitcast<f32>(t.t0.w),
+        bitcast<vec4<f32>>(t.t1),
+        bitcast<vec4<f32>>(t.t2),
+        bitcast<vec4<f32>>(t.t3),
+    );
 }
 
 // Entry i of the inclusive prefix sums of pick_pdf (the last entry is 1).

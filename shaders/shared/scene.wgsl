@@ -83,16 +83,18 @@ fn bvh_texel(i: u32) -> vec4<u32> {
     return textureLoad(bvh_texels, texel_coords(i));
 }
 
-// The 4 texels at address i: a node, or a triangle and the next one's first vertex.
-struct BvhTexels {
+// Four consecutive texels: the BVH's at an address (bvh_fetch: a node, or a triangle and the
+// next one's first vertex), or a material's or a light's in the shading texture
+// (shading_texels4).
+struct Texels4 {
     t0: vec4<u32>,
     t1: vec4<u32>,
     t2: vec4<u32>,
     t3: vec4<u32>,
 }
 
-fn bvh_fetch(i: u32) -> BvhTexels {
-    return BvhTexels(bvh_texel(i), bvh_texel(i + 1u), bvh_texel(i + 2u), bvh_texel(i + 3u));
+fn bvh_fetch(i: u32) -> Texels4 {
+    return Texels4(bvh_texel(i), bvh_texel(i + 1u), bvh_texel(i + 2u), bvh_texel(i + 3u));
 }
 
 // The four children's planes of one kind (word w, child c in bits 8c) on the grid of `origin`
@@ -102,7 +104,7 @@ fn decode_planes(w: u32, origin: f32, step: f32) -> vec4<f32> {
     return vec4<f32>(origin) + vec4<f32>(q) * step;
 }
 
-fn as_node(x: BvhTexels) -> WideNode {
+fn as_node(x: Texels4) -> WideNode {
     let o = bitcast<vec3<f32>>(x.t0.xyz);
     let e = (vec3<u32>(x.t0.w) >> vec3<u32>(0u, 8u, 16u)) & vec3<u32>(255u);
     let step = bitcast<vec3<f32>>(e << vec3<u32>(23u));
@@ -114,7 +116,7 @@ fn as_node(x: BvhTexels) -> WideNode {
     );
 }
 
-fn as_triangle(x: BvhTexels) -> Triangle {
+fn as_triangle(x: Texels4) -> Triangle {
     return Triangle(bitcast<vec4<f32>>(x.t0), bitcast<vec4<f32>>(x.t1), bitcast<vec4<f32>>(x.t2));
 }
 
@@ -146,21 +148,9 @@ fn shading_texel(i: u32) -> vec4<u32> {
     return textureLoad(shading_texels, texel_coords(i));
 }
 
-// The 4 texels from texel b (a material, a light), as f32 bits.
-struct ShadingTexels4 {
-    t0: vec4<u32>,
-    t1: vec4<f32>,
-    t2: vec4<f32>,
-    t3: vec4<f32>,
-}
-
-fn shading_texels4(b: u32) -> ShadingTexels4 {
-    return ShadingTexels4(
-        shading_texel(b),
-        bitcast<vec4<f32>>(shading_texel(b + 1u)),
-        bitcast<vec4<f32>>(shading_texel(b + 2u)),
-        bitcast<vec4<f32>>(shading_texel(b + 3u)),
-    );
+// The 4 texels from texel b (a material, a light).
+fn shading_texels4(b: u32) -> Texels4 {
+    return Texels4(shading_texel(b), shading_texel(b + 1u), shading_texel(b + 2u), shading_texel(b + 3u));
 }
 
 // Word i of the section of 4 words per texel that starts at texel `base`.
@@ -187,7 +177,7 @@ fn scene_normal(v: u32) -> vec3<f32> {
 // Material m.
 fn scene_material(m: u32) -> Material {
     let t = shading_texels4(shading_info.materials + 4u * m);
-    return Material(bitcast<vec4<f32>>(t.t0), t.t1, t.t2, t.t3);
+    return Material(bitcast<vec4<f32>>(t.t0), bitcast<vec4<f32>>(t.t1), bitcast<vec4<f32>>(t.t2), bitcast<vec4<f32>>(t.t3));
 }
 
 // The positions of triangle t's vertices, in its winding order.
