@@ -18,12 +18,22 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     var t: Traversal;
     traversal_reset(&t, cast_ray(i));
+    // The lane's next ray, loaded a ray ahead (cast_closest.wgsl).
+    var next = cast_ray(min(i + params.stride, params.count - 1u));
     loop {
-        if !traversal_step(&t, true) && i < params.count {
+        // Step until a lane finishes its ray (cast_closest.wgsl).
+        loop {
+            let more = traversal_step(&t, true);
+            if !all_lanes(more || i >= params.count) {
+                break;
+            }
+        }
+        if t.cur.count == DONE && i < params.count {
             occluded[i] = select(0u, 1u, t.best.prim != NO_HIT);
             i += params.stride;
             if i < params.count {
-                traversal_reset(&t, cast_ray(i));
+                traversal_reset(&t, next);
+                next = cast_ray(min(i + params.stride, params.count - 1u));
             }
         }
         // A lane out of rays steps on in place until its subgroup is done (intersect.wgsl).

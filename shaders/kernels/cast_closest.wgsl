@@ -20,12 +20,25 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     var t: Traversal;
     traversal_reset(&t, cast_ray(i));
+    // The lane's next ray, loaded a ray ahead so that the load's latency hides behind the
+    // traversal instead of stalling the refill (the index is clamped: always a valid ray).
+    var next = cast_ray(min(i + params.stride, params.count - 1u));
     loop {
-        if !traversal_step(&t, false) && i < params.count {
+        // Step until a lane finishes its ray: the hit's store and the next ray's load, which
+        // on lavapipe cost every lane a loop over the SIMD lanes whether it stores or not,
+        // run once per finished ray of the subgroup, not at every step.
+        loop {
+            let more = traversal_step(&t, false);
+            if !all_lanes(more || i >= params.count) {
+                break;
+            }
+        }
+        if t.cur.count == DONE && i < params.count {
             hits[i] = t.best;
             i += params.stride;
             if i < params.count {
-                traversal_reset(&t, cast_ray(i));
+                traversal_reset(&t, next);
+                next = cast_ray(min(i + params.stride, params.count - 1u));
             }
         }
         // A lane out of rays steps on in place until its subgroup is done (intersect.wgsl).
