@@ -1,5 +1,5 @@
 //! The stability suite: every method on every scene of `assets/scenes/`, at 16×16 and max
-//! depth 6 on lavapipe (about 4 minutes).
+//! depth 6 on lavapipe (about 3 minutes on 2 cores: one test per scene, two at a time).
 //!
 //! - No NaN or Inf pixel, ever; NaN/Inf samples screened in the shaders stay below 1e-4 of
 //!   the samples.
@@ -139,11 +139,12 @@ fn dark_pixels(img: &[[f64; 3]], reference: &Image) -> usize {
         .count()
 }
 
-#[test]
-fn every_method_on_every_scene_is_finite_converges_or_fails_as_documented() {
+/// Every method on scene `name`: finite, converging or failing as documented (module docs).
+/// One test per scene, so that the test harness runs two scenes at once.
+fn every_method_is_finite_converges_or_fails_as_documented(name: &str) {
     let mut report = Vec::new();
     let mut problems = Vec::new();
-    for name in SCENES {
+    {
         let scene = load(name);
         let r = Renderer::new(gpu(), &scene).unwrap();
         let (ref_method, ref_spp) = reference_of(name);
@@ -225,4 +226,29 @@ fn every_method_on_every_scene_is_finite_converges_or_fails_as_documented() {
         eprintln!("{line}");
     }
     assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
+
+macro_rules! scene_tests {
+    ($($test:ident: $name:literal,)*) => {
+        $(
+            #[test]
+            fn $test() {
+                every_method_is_finite_converges_or_fails_as_documented($name);
+            }
+        )*
+        #[test]
+        fn every_scene_has_its_test() {
+            assert_eq!([$($name),*], SCENES);
+        }
+    };
+}
+
+scene_tests! {
+    cornell_box: "cornell-box",
+    cornell_specular: "cornell-specular",
+    caustic_point: "caustic-point",
+    indirect_room: "indirect-room",
+    veach_mis: "veach-mis",
+    glossy_corner: "glossy-corner",
+    furnace: "furnace",
 }
