@@ -315,10 +315,12 @@ fn any_hit_agrees_with_closest_hit() {
     ]);
     let buffers = SceneBuffers::new(ctx, &scene).unwrap();
     let caster = RayCaster::new(ctx).unwrap();
-    // Finite t_max so that some rays stop short of their hit. More rays than
-    // CAST_PERSISTENT, so that both persistent casts refill their invocations: a lane's state
-    // left over from one ray (a blocked flag, a stack) would change the next ray's answer.
+    // Finite t_max so that some rays stop short of their hit. More rays than invocations
+    // (not a multiple of them), so that both persistent casts refill their invocations: a
+    // lane's state left over from one ray (a blocked flag, a stack) would change the next
+    // ray's answer.
     let n = 2 * veach::gpu::raycast::CAST_PERSISTENT as usize + 20_000;
+    assert!(veach::gpu::raycast::persistent_invocations(ctx, n as u32) < n as u32 / 2);
     let rays: Vec<GpuRay> = random_rays(&mut rng, &scene, n)
         .into_iter()
         .map(|mut r| {
@@ -375,7 +377,7 @@ fn rays_aimed_at_vertices_and_edges_never_escape_a_closed_sphere() {
         escaped, 0,
         "{escaped} of {n} rays escaped the closed sphere"
     );
-    // n exceeds CAST_PERSISTENT, so invocations cast several rays each: every ray's hit must
+    // n exceeds the invocations, so invocations cast several rays each: every ray's hit must
     // be its own (an unwritten hit reads t = 0), on the sphere within its tessellation error
     // (1 − cos(π/48) ≈ 0.002).
     let c = Vec3::new(0.3, 0.1, -0.2);
@@ -388,7 +390,7 @@ fn rays_aimed_at_vertices_and_edges_never_escape_a_closed_sphere() {
             !(h.t > 0.0 && ((o + d * h.t - c).length() - 1.0).abs() < 0.01)
         })
         .count();
-    assert!(n > veach::gpu::raycast::CAST_PERSISTENT as usize);
+    assert!(veach::gpu::raycast::persistent_invocations(ctx, n as u32) < n as u32 / 2);
     assert_eq!(off, 0, "{off} of {n} hits are not on the sphere");
     let occluded = caster.any(&buffers, &rays).unwrap();
     let escaped_any = occluded.iter().filter(|&&o| !o).count();

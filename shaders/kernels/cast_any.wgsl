@@ -1,7 +1,7 @@
 // Any-hit (occlusion) ray casting with persistent invocations, as cast_closest.wgsl: invocation
 // k casts rays k, k + stride, k + 2 stride, ..., starting the next as soon as one is done.
-// Dispatch: min(count, CAST_PERSISTENT) invocations (params.stride of them, rounded up to
-// whole rows) in a 2D grid of 64-wide workgroups.
+// Dispatch: raycast::persistent_invocations(count) invocations (params.stride of them,
+// rounded up to whole rows) in a 2D grid of 64-wide workgroups.
 // Reads: scene (group 0), params, rays (cast_rays.wgsl). Writes: occluded (1 if blocked, else 0).
 #import intersect
 #import cast

@@ -2,8 +2,8 @@
 // k + 2 stride, ..., starting the next as soon as one is done, so that a SIMD lane does not
 // idle while the slowest ray of its group finishes (with one ray per invocation, half of
 // lavapipe's lanes idled on incoherent rays).
-// Dispatch: min(count, CAST_PERSISTENT) invocations (params.stride of them, rounded up to
-// whole rows) in a 2D grid of 64-wide workgroups.
+// Dispatch: raycast::persistent_invocations(count) invocations (params.stride of them,
+// rounded up to whole rows) in a 2D grid of 64-wide workgroups.
 // Reads: scene (group 0), params, rays (cast_rays.wgsl). Writes: hits.
 #import intersect
 #import cast

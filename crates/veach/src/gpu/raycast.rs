@@ -11,15 +11,31 @@ use wgpu::util::DeviceExt;
 
 /// Invocations per workgroup of the cast kernels (`@workgroup_size` in their WGSL).
 pub const CAST_WORKGROUP: u32 = 64;
-/// Invocations of a persistent cast dispatch (each casts every `stride`-th ray): enough to
-/// fill a large GPU, few enough that each invocation has several rays, whose summed traversal
-/// lengths vary less than one ray's. More for batches of over [`CAST_RAYS_PER_INVOCATION`]
-/// rays per invocation.
+/// Invocations of a persistent cast dispatch (each casts every `stride`-th ray) on a GPU:
+/// enough to fill a large one, few enough that each invocation has several rays, whose summed
+/// traversal lengths vary less than one ray's. More for batches of over
+/// [`CAST_RAYS_PER_INVOCATION`] rays per invocation.
 pub const CAST_PERSISTENT: u32 = 1 << 16;
+/// Invocations of a persistent cast dispatch on a CPU adapter (lavapipe), which needs no
+/// occupancy: as few as [`CAST_RAYS_PER_INVOCATION`] allows, so that the lanes of a SIMD group,
+/// each summing the traversals of more rays, finish closer together. 32 rays per invocation
+/// against 16 cast 2^20 incoherent rays at 100k triangles 1.015-1.059x as fast (paired
+/// one-thread runs, 3 rounds; 64 rays: 1.017-1.087x).
+pub const CAST_PERSISTENT_CPU: u32 = 1 << 12;
 /// The most rays one invocation of a persistent cast casts. lavapipe ends all loops of an
-/// invocation after 65535 iterations in total (`LP_MAX_TGSI_LOOP_ITERATIONS`), silently: 16
-/// rays leave each up to 4000 traversal steps.
-pub const CAST_RAYS_PER_INVOCATION: u32 = 16;
+/// invocation after 65535 iterations in total (`LP_MAX_TGSI_LOOP_ITERATIONS`), silently: 32
+/// rays leave each up to 2000 traversal steps.
+pub const CAST_RAYS_PER_INVOCATION: u32 = 32;
+
+/// Invocations of a persistent cast of `count` rays on `ctx`'s adapter.
+pub fn persistent_invocations(ctx: &GpuContext, count: u32) -> u32 {
+    let fill = if ctx.adapter_info.device_type == wgpu::DeviceType::Cpu {
+        CAST_PERSISTENT_CPU
+    } else {
+        CAST_PERSISTENT
+    };
+    count.min(fill.max(count.div_ceil(CAST_RAYS_PER_INVOCATION)))
+}
 
 /// Which traversal a dispatch runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -106,9 +122,7 @@ impl RayCaster {
         .max(16);
         self.ctx.check_binding("ray output", out_bytes)?;
         let invocations = match kind {
-            CastKind::Closest | CastKind::Any => {
-                count.min(CAST_PERSISTENT.max(count.div_ceil(CAST_RAYS_PER_INVOCATION)))
-            }
+            CastKind::Closest | CastKind::Any => persistent_invocations(&self.ctx, count),
             _ => count,
         };
         let bufs = cast_buffers(&self.ctx, "cast", count, invocations, out_bytes)?;
