@@ -144,37 +144,45 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 continue;
             }
         };
+        // The textbook kernel on the same incoherent rays, timed in turn with Veach's
+        // incoherent closest hit (one run of each per round) so that both see the same
+        // machine state: the ratio of the two is the figure that matters.
+        let reference_batch = match &reference {
+            Some(reference) => {
+                let batch = reference.upload(&incoherent)?;
+                reference.run(&batch, 1)?; // warm-up
+                Some((reference, batch))
+            }
+            None => None,
+        };
+        let mut plain_times = Vec::new();
         let mut rates = Vec::new();
         let mut gpu_rates = Vec::new();
-        for (rays, kind) in [
+        for (c, (rays, kind)) in [
             (&incoherent, CastKind::Closest),
             (&incoherent, CastKind::Any),
             (&coherent, CastKind::Closest),
             (&coherent, CastKind::Any),
-        ] {
+        ]
+        .into_iter()
+        .enumerate()
+        {
             let batch = caster.upload(kind, rays)?;
             caster.run(&buffers, &batch, 1)?; // warm-up
-            let times: Vec<(f64, Option<f64>)> = (0..runs)
-                .map(|_| caster.run_timed(&buffers, &batch, 1))
-                .collect::<Result<_, _>>()?;
+            let mut times: Vec<(f64, Option<f64>)> = Vec::new();
+            for _ in 0..runs {
+                times.push(caster.run_timed(&buffers, &batch, 1)?);
+                if let (0, Some((reference, plain))) = (c, &reference_batch) {
+                    plain_times.push(reference.run(plain, 1)?);
+                }
+            }
             let wall = median(times.iter().map(|t| t.0).collect());
             let gpu: Option<Vec<f64>> = times.iter().map(|t| t.1).collect();
             rates.push(rays.len() as f64 / wall / 1e6);
             gpu_rates.push(gpu.map(|g| rays.len() as f64 / median(g) / 1e6));
         }
-        // Incoherent closest hit with the textbook kernel, interleaved with Veach's so that
-        // both see the same machine state.
-        let plain = match &reference {
-            Some(reference) => {
-                let batch = reference.upload(&incoherent)?;
-                reference.run(&batch, 1)?; // warm-up
-                let times: Vec<f64> = (0..runs)
-                    .map(|_| reference.run(&batch, 1))
-                    .collect::<Result<_, _>>()?;
-                Some(incoherent.len() as f64 / median(times) / 1e6)
-            }
-            None => None,
-        };
+        let plain =
+            (!plain_times.is_empty()).then(|| incoherent.len() as f64 / median(plain_times) / 1e6);
         println!(
             "{:>10} {:>9} {:>6} {:>8.1} {:>10.1} | {:>42.2} {:>10.2} {:>10.2} {:>10.2} | {:>9} {:>6}",
             scene.triangles.len(),
