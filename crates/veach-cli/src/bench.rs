@@ -81,6 +81,22 @@ fn camera_rays(side: usize) -> Vec<GpuRay> {
     rays
 }
 
+/// The host's CPU model (from /proc/cpuinfo where there is one) and its logical cores: a CPU
+/// adapter's figures are the host's, and they differ by 3x between machines of one kind.
+fn host_cpu() -> String {
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, m)| m.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string());
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    format!("{model}, {threads} logical cores")
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     v[v.len() / 2]
@@ -89,6 +105,8 @@ fn median(mut v: Vec<f64>) -> f64 {
 pub fn run(args: &BenchArgs) -> Result<()> {
     let ctx = GpuContext::new()?;
     println!("adapter: {}", ctx.adapter_summary());
+    let host = host_cpu();
+    println!("host: {host}");
     let caster = RayCaster::new(&ctx)?;
     let sizes: &[usize] = if !args.triangles.is_empty() {
         &args.triangles
@@ -234,6 +252,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         let out = json!({
             "methods": methods,
             "adapter": ctx.adapter_summary(),
+            "host": host,
             "timing": "Mrays/s fields: wall clock per submission (includes submit and wait), median of runs; gpu_timestamp_mrays_s: from timestamp queries around the dispatch, where the adapter has them",
             "rays_incoherent": n_rays,
             "rays_coherent": side * side,
