@@ -314,68 +314,76 @@ fn every_unweighted_technique_converges_to_the_path_tracer_per_path_length() {
             );
         }
     }
-    // Per-length path-traced references: pt renders with max depth 1..=4 from the same seed
-    // trace the same paths (one random stream per path, consumed in the same order up to the
-    // depth cap), so their difference k − (k − 1) is exactly the length-k part of the same
-    // samples; its batch variance is the length-k estimator's own. Differencing independent
-    // renders instead adds both renders' noise and their outliers to every length.
-    let pt_batches = 32u32;
-    let mut pt_sums = vec![vec![[0.0f64; 3]; n]; depth as usize];
-    let mut pt_sqs = vec![vec![[0.0f64; 3]; n]; depth as usize];
-    for b in 0..pt_batches {
-        let mut shorter = vec![[0.0f64; 3]; n];
-        for k in 1..=depth {
-            let o = r
-                .render(&RenderConfig {
-                    width: w,
-                    height: h,
-                    spp: 128,
-                    max_depth: k,
-                    seed: 20_000 + b,
-                    ..Default::default()
-                })
-                .unwrap();
-            for (i, p) in o.film.mean.pixels.iter().enumerate() {
-                for c in 0..3 {
-                    let v = f64::from(p[c]);
-                    let d = v - shorter[i][c];
-                    // The prefix property: a longer cap only adds longer paths.
-                    assert!(
-                        d >= -1e-5 * v.abs() - 1e-7,
-                        "pixel {i}: pt max depth {k} is below max depth {} ({d})",
-                        k - 1
-                    );
-                    pt_sums[k as usize - 1][i][c] += d;
-                    pt_sqs[k as usize - 1][i][c] += d * d;
-                    shorter[i][c] = v;
+    // The references and the techniques' batches render on two threads at once (the
+    // renderer is shared), so that this, the suite's longest test, keeps both cores busy.
+    let (pt, (sums, sqs, batches)) = std::thread::scope(|scope| {
+        let techniques = scope.spawn(|| {
+            // Unweighted techniques from 64 batches.
+            let batches = 64u32;
+            let mut sums = vec![vec![[0.0f64; 3]; n]; 14];
+            let mut sqs = vec![vec![[0.0f64; 3]; n]; 14];
+            for b in 0..batches {
+                let o = r
+                    .render(&RenderConfig {
+                        seed: 40_000 + b,
+                        ..cfg.clone()
+                    })
+                    .unwrap();
+                for (ti, t) in o.film.techniques.iter().enumerate() {
+                    for i in 0..n {
+                        for c in 0..3 {
+                            let v = f64::from(t.unweighted.pixels[i][c]);
+                            sums[ti][i][c] += v;
+                            sqs[ti][i][c] += v * v;
+                        }
+                    }
+                }
+            }
+            (sums, sqs, batches)
+        });
+        // Per-length path-traced references: pt renders with max depth 1..=4 from the same seed
+        // trace the same paths (one random stream per path, consumed in the same order up to the
+        // depth cap), so their difference k − (k − 1) is exactly the length-k part of the same
+        // samples; its batch variance is the length-k estimator's own. Differencing independent
+        // renders instead adds both renders' noise and their outliers to every length.
+        let pt_batches = 32u32;
+        let mut pt_sums = vec![vec![[0.0f64; 3]; n]; depth as usize];
+        let mut pt_sqs = vec![vec![[0.0f64; 3]; n]; depth as usize];
+        for b in 0..pt_batches {
+            let mut shorter = vec![[0.0f64; 3]; n];
+            for k in 1..=depth {
+                let o = r
+                    .render(&RenderConfig {
+                        width: w,
+                        height: h,
+                        spp: 128,
+                        max_depth: k,
+                        seed: 20_000 + b,
+                        ..Default::default()
+                    })
+                    .unwrap();
+                for (i, p) in o.film.mean.pixels.iter().enumerate() {
+                    for c in 0..3 {
+                        let v = f64::from(p[c]);
+                        let d = v - shorter[i][c];
+                        // The prefix property: a longer cap only adds longer paths.
+                        assert!(
+                            d >= -1e-5 * v.abs() - 1e-7,
+                            "pixel {i}: pt max depth {k} is below max depth {} ({d})",
+                            k - 1
+                        );
+                        pt_sums[k as usize - 1][i][c] += d;
+                        pt_sqs[k as usize - 1][i][c] += d * d;
+                        shorter[i][c] = v;
+                    }
                 }
             }
         }
-    }
-    let pt: Vec<_> = (0..depth as usize)
-        .map(|k| mean_and_variance(&pt_sums[k], &pt_sqs[k], pt_batches))
-        .collect();
-    // Unweighted techniques from 64 batches.
-    let batches = 64u32;
-    let mut sums = vec![vec![[0.0f64; 3]; n]; 14];
-    let mut sqs = vec![vec![[0.0f64; 3]; n]; 14];
-    for b in 0..batches {
-        let o = r
-            .render(&RenderConfig {
-                seed: 40_000 + b,
-                ..cfg.clone()
-            })
-            .unwrap();
-        for (ti, t) in o.film.techniques.iter().enumerate() {
-            for i in 0..n {
-                for c in 0..3 {
-                    let v = f64::from(t.unweighted.pixels[i][c]);
-                    sums[ti][i][c] += v;
-                    sqs[ti][i][c] += v * v;
-                }
-            }
-        }
-    }
+        let pt: Vec<_> = (0..depth as usize)
+            .map(|k| mean_and_variance(&pt_sums[k], &pt_sqs[k], pt_batches))
+            .collect();
+        (pt, techniques.join().unwrap())
+    });
     let no_skip = vec![false; n];
     let edges = pixels_seeing_more_than_one_plane(&scene, w, h);
     let mut tested = 0;
