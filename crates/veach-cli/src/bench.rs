@@ -81,20 +81,43 @@ fn camera_rays(side: usize) -> Vec<GpuRay> {
     rays
 }
 
-/// The host's CPU model (from /proc/cpuinfo where there is one) and its logical cores: a CPU
-/// adapter's figures are the host's, and they differ by 3x between machines of one kind.
+/// The host's CPU model, family and model numbers and widest vector extension (from
+/// /proc/cpuinfo where there is one) and its logical cores: a CPU adapter's figures are the
+/// host's, and they differ by 3x between machines of one name (an "AMD EPYC" may be a Zen 3
+/// without AVX-512 or a Zen 4 with it).
 fn host_cpu() -> String {
-    let model = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split_once(':'))
-                .map(|(_, m)| m.trim().to_string())
-        })
-        .unwrap_or_else(|| std::env::consts::ARCH.to_string());
+    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    format!("{model}, {threads} logical cores")
+    describe_cpu(&info, threads)
+}
+
+/// [`host_cpu`] from the text of /proc/cpuinfo (empty where there is none).
+fn describe_cpu(info: &str, threads: usize) -> String {
+    let field = |name: &str| {
+        info.lines()
+            .find(|l| l.split(':').next().is_some_and(|k| k.trim() == name))
+            .and_then(|l| l.split_once(':'))
+            .map(|(_, v)| v.trim().to_string())
+    };
+    let model = field("model name").unwrap_or_else(|| std::env::consts::ARCH.to_string());
+    let mut details = Vec::new();
+    if let (Some(family), Some(number)) = (field("cpu family"), field("model")) {
+        details.push(format!("family {family} model {number}"));
+    }
+    if let Some(flags) = field("flags") {
+        let has = |f: &str| flags.split_whitespace().any(|x| x == f);
+        if let Some(simd) = ["avx512f", "avx2", "avx", "sse4_2"]
+            .into_iter()
+            .find(|f| has(f))
+        {
+            details.push(simd.to_string());
+        }
+    }
+    if details.is_empty() {
+        format!("{model}, {threads} logical cores")
+    } else {
+        format!("{model} ({}), {threads} logical cores", details.join(", "))
+    }
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -337,4 +360,30 @@ fn bench_methods(
         }));
     }
     Ok(methods)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::describe_cpu;
+
+    #[test]
+    fn the_host_cpu_names_its_family_model_and_vector_width() {
+        let zen3 = "processor\t: 0\nvendor_id\t: AuthenticAMD\ncpu family\t: 25\nmodel\t\t: 1\n\
+                    model name\t: AMD EPYC\nflags\t\t: fpu sse4_2 avx avx2 fma\n";
+        assert_eq!(
+            describe_cpu(zen3, 2),
+            "AMD EPYC (family 25 model 1, avx2), 2 logical cores"
+        );
+        let zen4 = zen3
+            .replace("model\t\t: 1", "model\t\t: 17")
+            .replace("fma", "fma avx512f");
+        assert_eq!(
+            describe_cpu(&zen4, 2),
+            "AMD EPYC (family 25 model 17, avx512f), 2 logical cores"
+        );
+        assert_eq!(
+            describe_cpu("", 4),
+            format!("{}, 4 logical cores", std::env::consts::ARCH)
+        );
+    }
 }
