@@ -561,3 +561,42 @@ fn traversal_with_and_without_subgroups_gives_the_same_hits() {
     );
     assert_eq!(oa, ob);
 }
+
+/// lavapipe ends a shader invocation's loops once they have run 65535 iterations together,
+/// silently. Rays that cross the boxes of 70 000 copies of one triangle but miss it need
+/// more traversal steps than that: the batch cast fails with `Error::LoopLimit` there
+/// (closest and any hit) instead of returning hits it never wrote; on an adapter without
+/// the limit every ray misses.
+#[test]
+fn casts_beyond_the_drivers_loop_limit_fail_instead_of_returning_unwritten_hits() {
+    const COPIES: u32 = 70_000;
+    let tri = [Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0)];
+    let p: Vec<Vec3> = (0..COPIES).flat_map(|_| tri).collect();
+    let t: Vec<[u32; 3]> = (0..COPIES).map(|c| [3 * c, 3 * c + 1, 3 * c + 2]).collect();
+    let scene = scene_of(&[(p, t)]);
+    let buffers = SceneBuffers::new(gpu(), &scene).unwrap();
+    // Through the triangle's box at (0.1, 0.9), above its diagonal: a miss of every copy.
+    let rays: Vec<GpuRay> = (0..16)
+        .map(|i| {
+            let o = Vec3::new(0.1 + 0.001 * i as f32, 0.9, 1.0);
+            GpuRay::new(o, -Vec3::Z, 0.0, f32::MAX)
+        })
+        .collect();
+    let caster = RayCaster::new(gpu()).unwrap();
+    let lavapipe = gpu().adapter_info.name.contains("llvmpipe");
+    let closest = caster.closest(&buffers, &rays);
+    let any = caster.any(&buffers, &rays);
+    if lavapipe {
+        assert!(
+            matches!(closest, Err(veach::Error::LoopLimit { .. })),
+            "{closest:?}"
+        );
+        assert!(
+            matches!(any, Err(veach::Error::LoopLimit { .. })),
+            "{any:?}"
+        );
+    } else {
+        assert!(closest.unwrap().iter().all(|h| h.prim == NO_HIT));
+        assert!(any.unwrap().iter().all(|&blocked| !blocked));
+    }
+}

@@ -388,3 +388,65 @@ fn overflowing_contributions_are_screened_and_counted_and_nan_materials_rejected
         Ok(_) => panic!("a NaN material was accepted"),
     }
 }
+
+/// lavapipe ends a shader invocation's loops once they have run 65535 iterations together
+/// (`LP_MAX_TGSI_LOOP_ITERATIONS`), silently. A scene whose rays need longer traversals —
+/// 40 000 copies of one quad facing the camera, so that a primary ray tests all 80 000
+/// triangles — fails with `Error::LoopLimit` there instead of returning an image with holes;
+/// on an adapter without the limit it renders, and nothing was cut short.
+#[test]
+fn traversals_beyond_the_drivers_loop_limit_fail_instead_of_rendering_wrong() {
+    const COPIES: u32 = 40_000;
+    let mut scene = Scene::new();
+    let m = scene.add_material(Material::diffuse(Vec3::splat(0.5)));
+    let (p, t) = quad(Vec3::ZERO, Vec3::X, Vec3::Y);
+    let positions: Vec<Vec3> = (0..COPIES).flat_map(|_| p.iter().copied()).collect();
+    let n = p.len() as u32;
+    let triangles: Vec<[u32; 3]> = (0..COPIES)
+        .flat_map(|c| t.iter().map(move |tri| tri.map(|i| i + c * n)))
+        .collect();
+    scene.add_mesh(&positions, &[], &triangles, m).unwrap();
+    scene.add_light(PunctualLight::Point {
+        position: Vec3::new(0.0, 0.0, 2.0),
+        intensity: Vec3::splat(4.0),
+    });
+    scene.camera = Camera::look_at(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 0.2);
+    let renderer = Renderer::new(gpu(), &scene).unwrap();
+    let lavapipe = gpu().adapter_info.name.contains("llvmpipe");
+    for method in [Method::Pt, Method::Lt, Method::Bpt, Method::Vpl] {
+        let cfg = RenderConfig {
+            width: 4,
+            height: 4,
+            spp: 1,
+            max_depth: 2,
+            method,
+            vpl: veach::VplOptions {
+                count: 16,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        match renderer.render(&cfg) {
+            Err(Error::LoopLimit { loops }) => {
+                assert!(
+                    lavapipe,
+                    "{method:?}: {loops} loops cut short on {:?}",
+                    gpu().adapter_info
+                );
+                // pt: every primary ray; the others at least the light subpaths that reach
+                // the quads (a point light's, in all directions: few of 16).
+                let least = if method == Method::Pt { 16 } else { 1 };
+                assert!(loops >= least, "{method:?}: {loops} counted");
+            }
+            Err(e) => panic!("{method:?}: {e}"),
+            Ok(out) => {
+                assert!(
+                    !lavapipe,
+                    "{method:?}: lavapipe traced rays of 80k steps without cutting one short"
+                );
+                assert_eq!(out.stats.traversals_cut_short, 0);
+                assert!(out.film.mean.mean() > 0.0, "{method:?}");
+            }
+        }
+    }
+}

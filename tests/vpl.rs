@@ -146,6 +146,18 @@ fn a_gather_over_tens_of_thousands_of_lights_misses_none() {
     );
 }
 
+/// An image of fewer pixels than the 64 camera paths a gather submission takes at least
+/// renders (it once panicked on the bound of that batch).
+#[test]
+fn an_image_of_fewer_than_64_pixels_renders() {
+    let r = Renderer::new(gpu(), &cornell()).unwrap();
+    let out = r.render(&vpl_config(5, 3, 5, 2, 64, None)).unwrap();
+    assert_eq!(out.film.mean.pixels.len(), 15);
+    assert_eq!(out.film.mean.non_finite_pixels(), 0);
+    assert!(image_lum(&out.film.mean.pixels) > 0.0);
+    assert_eq!(out.stats.paths, 30);
+}
+
 /// ≥ 99% of the pixels' luminances within 3.89σ, every one within 5σ.
 fn per_pixel_agreement(
     name: &str,

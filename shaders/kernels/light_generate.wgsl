@@ -8,10 +8,11 @@
 //   contribution = Le(y0 → camera) · image_to_surface / (pdf_a(y0) · light_paths).
 // Dispatch: one invocation per path slot (frame.path_count), 2D grid of 64-wide workgroups.
 // Reads: frame, lights, scene. Writes: paths, path_rays, path_mis, queue_next,
-// counters[COUNT_NEXT], film_splat.
+// counters[COUNT_NEXT], film_splat, counters[COUNT_CUT_SHORT].
 #import bpt
 #import splat
 #import intersect
+#import cut_short
 #import lights
 #import rng
 #import math
@@ -71,4 +72,5 @@ fn connect_light_to_camera(li: u32, e: EmissionSample) {
     if !trace_any(cc.ray) {
         splat_add(cc.pixel, contrib);
     }
+    report_cut_short();
 }

@@ -1,9 +1,10 @@
 // Shadow stage: every queued shadow ray that nothing blocks adds its contribution to its
 // path's radiance (a path queues at most one shadow ray per bounce, so no atomics are needed).
 // Dispatch: indirect, one invocation per entry of shadow_queue (counters[COUNT_SHADOW]).
-// Reads: scene, shadow_queue. Writes: paths[].radiance.
+// Reads: scene, shadow_queue. Writes: paths[].radiance, counters[COUNT_CUT_SHORT].
 #import path
 #import intersect
+#import cut_short
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
@@ -16,4 +17,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         let p = bitcast<u32>(s.contribution.w);
         paths[p].radiance = vec4<f32>(paths[p].radiance.xyz + s.contribution.xyz, 0.0);
     }
+    report_cut_short();
 }

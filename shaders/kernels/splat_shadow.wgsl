@@ -4,9 +4,11 @@
 // Dispatch: indirect, one invocation per entry of shadow_queue (counters[COUNT_SHADOW]).
 // Contributions with a NaN/Inf component are discarded (counted in counters[COUNT_NAN]).
 // Reads: scene, shadow_queue (contribution.w = pixel, u32 bits), shadow_extra.
-// Writes: film_splat, film_techniques (per-technique images, when on), counters[COUNT_NAN].
+// Writes: film_splat, film_techniques (per-technique images, when on), counters[COUNT_NAN],
+// counters[COUNT_CUT_SHORT].
 #import path
 #import intersect
+#import cut_short
 #import splat
 #import bpt
 #import math
@@ -32,4 +34,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             technique_add(bitcast<u32>(extra.y), pixel, s.contribution.xyz, extra.x);
         }
     }
+    report_cut_short();
 }

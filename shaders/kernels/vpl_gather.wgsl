@@ -11,9 +11,10 @@
 // Dispatch: one invocation per path slot (frame.path_count), 2D grid of 64-wide workgroups.
 // Reads: scene, frame, paths, path_rays, path_hits, light_vertices, counters[COUNT_VPLS],
 // counters[COUNT_GATHER].
-// Writes: paths[].radiance, film_loss, counters[COUNT_SHADOW_RAYS].
+// Writes: paths[].radiance, film_loss, counters[COUNT_SHADOW_RAYS], counters[COUNT_CUT_SHORT].
 #import connect
 #import intersect
+#import cut_short
 #import math
 
 override HAS_TRANSMISSION: bool = true;
@@ -46,7 +47,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     var sum = vec3<f32>(0.0);
     var loss = vec3<f32>(0.0);
     var traced = 0u;
-    for (var v = first; v < end; v++) {
+    var v = first;
+    for (; v < end; v++) {
         let lv = light_vertices[v];
         if bitcast<u32>(lv.wo.w) + 1u + edges > frame.max_depth {
             continue;
@@ -68,6 +70,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         }
     }
     atomicAdd(&counters[COUNT_SHADOW_RAYS], traced);
+    // The loop over the chunk's lights ended early: the driver's loop limit (intersect.wgsl).
+    if v < end {
+        traversals_cut_short += 1u;
+    }
+    report_cut_short();
     st.radiance = vec4<f32>(st.radiance.xyz + sum, 0.0);
     paths[i] = st;
     if max3(loss) > 0.0 && !is_non_finite(loss.x + loss.y + loss.z) {

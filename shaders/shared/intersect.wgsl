@@ -284,6 +284,14 @@ fn traversal_step(t: ptr<function, Traversal>, any_hit: bool) -> bool {
     return (*t).cur.count != DONE;
 }
 
+// The traversals of this invocation's trace calls that ended unfinished. lavapipe ends every
+// loop of an invocation once its loops together have run 65535 iterations
+// (LP_MAX_TGSI_LOOP_ITERATIONS), silently; a traversal loop that exits before its ray is
+// done was cut short there. The renderer's kernels add the count to counters[COUNT_CUT_SHORT]
+// (report_cut_short, path.wgsl), and the host fails the render (Error::LoopLimit) rather than
+// return a wrong image.
+var<private> traversals_cut_short: u32;
+
 // The hit of `ray` by a closest-hit or (`any_hit`) any-hit traversal (traversal_step),
 // stepped until every lane of the subgroup is done.
 fn trace(ray: Ray, any_hit: bool) -> Hit {
@@ -294,6 +302,9 @@ fn trace(ray: Ray, any_hit: bool) -> Hit {
         if all_lanes(!more) {
             break;
         }
+    }
+    if t.cur.count != DONE {
+        traversals_cut_short += 1u;
     }
     return t.best;
 }

@@ -31,7 +31,8 @@ const PATH_GATHER: u32 = 2u;
 // Counters: [0] = current queue length, [1] = next queue length, [2] = shadow queue length,
 // [3] = extension rays traced (total), [4] = shadow rays traced (total), [5] = NaN/Inf samples
 // discarded, [6] = paths ended by Russian roulette, [7] = virtual point lights stored, [8] =
-// the first virtual point light of the vpl_gather chunk (vpl_next_chunk advances it).
+// the first virtual point light of the vpl_gather chunk (vpl_next_chunk advances it), [9] =
+// traversals (and gather loops) that the driver's loop limit cut short (intersect.wgsl).
 const COUNT_CUR: u32 = 0u;
 const COUNT_NEXT: u32 = 1u;
 const COUNT_SHADOW: u32 = 2u;
@@ -41,6 +42,7 @@ const COUNT_NAN: u32 = 5u;
 const COUNT_RR: u32 = 6u;
 const COUNT_VPLS: u32 = 7u;
 const COUNT_GATHER: u32 = 8u;
+const COUNT_CUT_SHORT: u32 = 9u;
 
 // Virtual point lights per vpl_gather dispatch (wavefront::VPL_CHUNK). lavapipe ends every
 // loop of an invocation once all its loops together have run 65535 iterations

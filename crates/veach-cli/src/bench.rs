@@ -210,6 +210,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         {
             let batch = caster.upload(kind, rays)?;
             caster.run(&buffers, &batch, 1)?; // warm-up
+            // A cast that the driver's loop limit cut short would be timed for less work.
+            batch.check_complete(&ctx)?;
             let mut times: Vec<(f64, Option<f64>)> = Vec::new();
             for _ in 0..runs {
                 times.push(caster.run_timed(&buffers, &batch, 1)?);

@@ -71,6 +71,21 @@ pub enum Error {
     /// A configuration value is out of range.
     #[error("invalid configuration: {0}")]
     InvalidConfig(String),
+    /// The driver ended shader loops before they were done: lavapipe (llvmpipe) ends every loop
+    /// of a shader invocation once its loops together have run 65535 iterations
+    /// (`LP_MAX_TGSI_LOOP_ITERATIONS`), silently. `loops` ray traversals (or virtual point
+    /// light gathers) were cut short, so the image would be wrong; it is not returned. Only a
+    /// scene whose rays need tens of thousands of traversal steps (thousands of triangles
+    /// overlapping along one ray) meets it; GPUs have no such limit.
+    #[error(
+        "{loops} ray traversals were cut short by the driver's loop limit (lavapipe ends a shader \
+         invocation's loops after 65535 iterations): this scene's rays need traversals too long \
+         for this adapter, and the image would be wrong"
+    )]
+    LoopLimit {
+        /// Traversals and gather loops cut short.
+        loops: u64,
+    },
     /// An image could not be encoded or decoded.
     #[error("image {path}: {message}")]
     Image {

@@ -17,6 +17,7 @@ pub const MODULES: &[(&str, &str)] = embed!(
         "scene",
         "math",
         "intersect",
+        "cut_short",
         "converge",
         "converge_subgroup",
         "cast",

@@ -350,7 +350,17 @@ impl GpuContext {
 
     /// Reads back a buffer (which must have `COPY_SRC` usage) as `T`s.
     pub fn read_buffer<T: bytemuck::Pod>(&self, src: &wgpu::Buffer) -> Result<Vec<T>> {
-        let size = src.size();
+        self.read_buffer_range(src, 0, src.size())
+    }
+
+    /// Reads `size` bytes of `src` from byte `offset` back to the host (both multiples of 4,
+    /// within the buffer; `src` needs `COPY_SRC`).
+    pub fn read_buffer_range<T: bytemuck::Pod>(
+        &self,
+        src: &wgpu::Buffer,
+        offset: u64,
+        size: u64,
+    ) -> Result<Vec<T>> {
         let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
             size,
@@ -358,7 +368,7 @@ impl GpuContext {
             mapped_at_creation: false,
         });
         let mut enc = self.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(src, 0, &staging, 0, size);
+        enc.copy_buffer_to_buffer(src, offset, &staging, 0, size);
         self.queue.submit([enc.finish()]);
         let slice = staging.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();

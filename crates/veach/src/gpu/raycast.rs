@@ -37,6 +37,21 @@ pub fn persistent_invocations(ctx: &GpuContext, count: u32) -> u32 {
     count.min(fill.max(count.div_ceil(CAST_RAYS_PER_INVOCATION)))
 }
 
+/// The value a closest- or any-hit cast writes one slot past its rays' outputs (the hit's
+/// `prim`, or the occlusion word) when the driver's loop limit ended an invocation's loop
+/// with rays left: lavapipe ends every loop of an invocation once its loops together have
+/// run 65535 iterations, which 32 rays of over 2000 traversal steps each reach (`CUT_SHORT`
+/// in shaders/shared/cast.wgsl).
+pub const CUT_SHORT: u32 = 0xffff_fffe;
+
+/// [`Error::LoopLimit`] if the flag slot of a cast's output holds [`CUT_SHORT`].
+fn check_flag(flag: Option<u32>) -> Result<()> {
+    match flag {
+        Some(CUT_SHORT) => Err(Error::LoopLimit { loops: 1 }),
+        _ => Ok(()),
+    }
+}
+
 /// Which traversal a dispatch runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CastKind {
@@ -61,9 +76,26 @@ pub struct RayCaster {
 /// Rays uploaded once, with their output buffer, ready to be cast repeatedly.
 pub struct RayBatch {
     kind: CastKind,
+    /// The byte offset of the word that flags a cast cut short ([`CUT_SHORT`]), for the
+    /// kinds that have one.
+    flag: Option<u64>,
     out: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     grid: (u32, u32),
+}
+
+impl RayBatch {
+    /// Checks, after casts of the batch ([`RayCaster::run`]), that none was cut short by the
+    /// driver's loop limit: [`Error::LoopLimit`] if one was (the batch's outputs are then
+    /// incomplete). Reads one word back; the persistent closest- and any-hit casts of
+    /// [`RayCaster`] only (other batches pass).
+    pub fn check_complete(&self, ctx: &GpuContext) -> Result<()> {
+        let Some(offset) = self.flag else {
+            return Ok(());
+        };
+        let words: Vec<u32> = ctx.read_buffer_range(&self.out, offset, 4)?;
+        check_flag(words.first().copied())
+    }
 }
 
 impl RayCaster {
@@ -114,9 +146,10 @@ impl RayCaster {
         };
         let count = u32::try_from(count)
             .map_err(|_| Error::InvalidConfig(format!("{} rays: too many", rays.len())))?;
+        // Closest and any hit: one slot more, for the flag of a cast cut short (CUT_SHORT).
         let out_bytes = match kind {
-            CastKind::Closest => u64::from(count) * 16,
-            CastKind::Any => u64::from(count) * 4,
+            CastKind::Closest => (u64::from(count) + 1) * 16,
+            CastKind::Any => (u64::from(count) + 1) * 4,
             CastKind::Spawn => u64::from(count) * 32,
         }
         .max(16);
@@ -140,8 +173,15 @@ impl RayCaster {
                 entries: &bufs.entries(wgpu::BindingResource::TextureView(&view)),
             });
         let (out, grid) = (bufs.out, bufs.grid);
+        let flag = match kind {
+            // The flag slot's Hit.prim, or its occlusion word.
+            CastKind::Closest => Some(u64::from(count) * 16 + 4),
+            CastKind::Any => Some(u64::from(count) * 4),
+            CastKind::Spawn => None,
+        };
         Ok(RayBatch {
             kind,
+            flag,
             out,
             bind_group,
             grid,
@@ -192,20 +232,24 @@ impl RayCaster {
         Ok((wall, gpu))
     }
 
-    /// Closest hits of `rays`.
+    /// Closest hits of `rays`. [`Error::LoopLimit`] if the driver's loop limit cut the cast
+    /// short (see [`RayBatch::check_complete`]).
     pub fn closest(&self, scene: &SceneBuffers, rays: &[GpuRay]) -> Result<Vec<GpuHit>> {
         let batch = self.upload(CastKind::Closest, rays)?;
         self.run(scene, &batch, 1)?;
         let mut v: Vec<GpuHit> = self.ctx.read_buffer(&batch.out)?;
+        check_flag(v.get(rays.len()).map(|h| h.prim))?;
         v.truncate(rays.len());
         Ok(v)
     }
 
-    /// Whether each ray is blocked over its (t_min, t_max).
+    /// Whether each ray is blocked over its (t_min, t_max). [`Error::LoopLimit`] if the
+    /// driver's loop limit cut the cast short.
     pub fn any(&self, scene: &SceneBuffers, rays: &[GpuRay]) -> Result<Vec<bool>> {
         let batch = self.upload(CastKind::Any, rays)?;
         self.run(scene, &batch, 1)?;
         let v: Vec<u32> = self.ctx.read_buffer(&batch.out)?;
+        check_flag(v.get(rays.len()).copied())?;
         Ok(v.into_iter().take(rays.len()).map(|o| o != 0).collect())
     }
 
@@ -301,6 +345,7 @@ impl ReferenceCaster {
             });
         Ok(RayBatch {
             kind: CastKind::Closest,
+            flag: None,
             out: bufs.out,
             bind_group,
             grid: bufs.grid,

@@ -249,6 +249,9 @@ pub struct RenderStats {
     pub nan_samples_discarded: u64,
     /// Paths ended by Russian roulette.
     pub russian_roulette_kills: u64,
+    /// Ray traversals (and virtual point light gathers) that the driver's loop limit cut
+    /// short ([`Error::LoopLimit`]): always 0 in a render that returns its image.
+    pub traversals_cut_short: u64,
     /// Virtual point lights stored, summed over passes ([`Method::Vpl`]).
     pub virtual_point_lights: u64,
     /// [`Method::Vpl`] with clamping: the energy clamping removed, as a fraction of the
@@ -419,6 +422,11 @@ impl ProgressiveRender<'_> {
         let r = self.renderer;
         let film = self.film.read(&r.ctx)?;
         let mut stats = r.wavefront.stats(&r.ctx, &self.state)?;
+        if stats.traversals_cut_short > 0 {
+            return Err(Error::LoopLimit {
+                loops: stats.traversals_cut_short,
+            });
+        }
         let (mut kept, mut lost) = (0.0f64, 0.0f64);
         for (m, l) in film.mean.pixels.iter().zip(&film.clamp_loss.pixels) {
             for c in 0..3 {

@@ -72,6 +72,9 @@ const COUNT_GATHER: u64 = 8;
 /// Virtual point lights per `vpl_gather` dispatch (`VPL_CHUNK` in shaders/shared/path.wgsl,
 /// which says why: lavapipe's loop iteration budget per invocation).
 const VPL_CHUNK: u32 = 128;
+/// Counter index of the traversals that the driver's loop limit cut short (`COUNT_CUT_SHORT`,
+/// shaders/shared/cut_short.wgsl).
+const COUNT_CUT_SHORT: usize = 9;
 /// Bytes of the counters buffer (12 u32).
 const COUNTERS_BYTES: u64 = 48;
 
@@ -491,9 +494,11 @@ impl Wavefront {
             let stored = c[COUNT_VPLS as usize];
             vpls = Some(stored);
             stats.virtual_point_lights += u64::from(stored);
-            // Bound one submission's gather work.
+            // Bound one submission's gather work (at least 64 camera paths, or all the slots
+            // when there are fewer: an image of under 64 pixels).
             camera_batch = (VPL_CONNECTIONS_PER_SUBMISSION / u64::from(stored).max(1))
-                .clamp(64, u64::from(in_flight)) as u32;
+                .max(64)
+                .min(u64::from(in_flight)) as u32;
         }
         let phase = vpls.map_or(Phase::Full, Phase::VplCamera);
         let mut offset = 0u32;
@@ -519,6 +524,7 @@ impl Wavefront {
         stats.shadow_rays = u64::from(c[4]);
         stats.nan_samples_discarded = u64::from(c[5]);
         stats.russian_roulette_kills = u64::from(c[6]);
+        stats.traversals_cut_short = u64::from(c[COUNT_CUT_SHORT]);
         stats.paths_in_flight = state.in_flight;
         stats.path_state_bytes = state.bufs.memory.bytes();
         if let Some(p) = &state.profiler {
