@@ -288,7 +288,7 @@ fn traversal_step(t: ptr<function, Traversal>, any_hit: bool) -> bool {
 // loop of an invocation once its loops together have run 65535 iterations
 // (LP_MAX_TGSI_LOOP_ITERATIONS), silently; a traversal loop that exits before its ray is
 // done was cut short there. The renderer's kernels add the count to counters[COUNT_CUT_SHORT]
-// (report_cut_short, path.wgsl), and the host fails the render (Error::LoopLimit) rather than
+// (report_cut_short, cut_short.wgsl), and the host fails the render (Error::LoopLimit) rather than
 // return a wrong image.
 var<private> traversals_cut_short: u32;
 
