@@ -19,6 +19,12 @@ pub fn gpu() -> &'static GpuContext {
     })
 }
 
+/// Whether [`gpu`] is lavapipe (llvmpipe), whose loop budget per shader invocation
+/// (`Error::LoopLimit`) the tests of long traversals expect to meet.
+pub fn is_lavapipe() -> bool {
+    gpu().adapter_info.name.contains("llvmpipe")
+}
+
 /// A small, seedable PCG32 for test data (deterministic across platforms).
 pub struct Pcg(u64);
 

@@ -7,7 +7,7 @@ use veach::gpu::layout::{GpuHit, GpuRay, NO_HIT};
 use veach::gpu::{RayCaster, SceneBuffers};
 use veach::scene::procedural::{quad, uv_sphere};
 use veach::{Material, Scene};
-use veach_tests::{Pcg, brute_force_closest, gpu};
+use veach_tests::{Pcg, brute_force_closest, gpu, is_lavapipe};
 
 fn scene_of(meshes: &[(Vec<Vec3>, Vec<[u32; 3]>)]) -> Scene {
     let mut s = Scene::new();
@@ -583,7 +583,7 @@ fn casts_beyond_the_drivers_loop_limit_fail_instead_of_returning_unwritten_hits(
         })
         .collect();
     let caster = RayCaster::new(gpu()).unwrap();
-    let lavapipe = gpu().adapter_info.name.contains("llvmpipe");
+    let lavapipe = is_lavapipe();
     let closest = caster.closest(&buffers, &rays);
     let any = caster.any(&buffers, &rays);
     if lavapipe {

@@ -10,7 +10,7 @@ use veach::scene::procedural::{quad, sphere_field, uv_sphere};
 use veach::{
     Camera, Error, GpuContext, Material, Method, PunctualLight, RenderConfig, Renderer, Scene,
 };
-use veach_tests::gpu;
+use veach_tests::{gpu, is_lavapipe};
 
 fn lit_sphere_field(triangles: usize) -> Scene {
     let mut scene = Scene::new();
@@ -412,7 +412,7 @@ fn traversals_beyond_the_drivers_loop_limit_fail_instead_of_rendering_wrong() {
     });
     scene.camera = Camera::look_at(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 0.2);
     let renderer = Renderer::new(gpu(), &scene).unwrap();
-    let lavapipe = gpu().adapter_info.name.contains("llvmpipe");
+    let lavapipe = is_lavapipe();
     for method in [Method::Pt, Method::Lt, Method::Bpt, Method::Vpl] {
         let cfg = RenderConfig {
             width: 4,

@@ -83,7 +83,8 @@ pub enum Error {
          for this adapter, and the image would be wrong"
     )]
     LoopLimit {
-        /// Traversals and gather loops cut short.
+        /// Traversals and gather loops cut short in a render; 1 for a batch cast, which
+        /// flags that it was cut short but not how often.
         loops: u64,
     },
     /// An image could not be encoded or decoded.

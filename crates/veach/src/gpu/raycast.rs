@@ -146,13 +146,16 @@ impl RayCaster {
         };
         let count = u32::try_from(count)
             .map_err(|_| Error::InvalidConfig(format!("{} rays: too many", rays.len())))?;
-        // Closest and any hit: one slot more, for the flag of a cast cut short (CUT_SHORT).
-        let out_bytes = match kind {
-            CastKind::Closest => (u64::from(count) + 1) * 16,
-            CastKind::Any => (u64::from(count) + 1) * 4,
-            CastKind::Spawn => u64::from(count) * 32,
-        }
-        .max(16);
+        // Bytes per ray of the output, and for closest and any hit the word of the slot after
+        // the rays' that flags a cast cut short (CUT_SHORT): the Hit's prim, the occlusion word.
+        let (slot, flag_word) = match kind {
+            CastKind::Closest => (16, Some(4)),
+            CastKind::Any => (4, Some(0)),
+            CastKind::Spawn => (32, None),
+        };
+        let slots = u64::from(count) + u64::from(flag_word.is_some());
+        let out_bytes = (slots * slot).max(16);
+        let flag = flag_word.map(|w| u64::from(count) * slot + w);
         self.ctx.check_binding("ray output", out_bytes)?;
         let invocations = match kind {
             CastKind::Closest | CastKind::Any => persistent_invocations(&self.ctx, count),
@@ -173,12 +176,6 @@ impl RayCaster {
                 entries: &bufs.entries(wgpu::BindingResource::TextureView(&view)),
             });
         let (out, grid) = (bufs.out, bufs.grid);
-        let flag = match kind {
-            // The flag slot's Hit.prim, or its occlusion word.
-            CastKind::Closest => Some(u64::from(count) * 16 + 4),
-            CastKind::Any => Some(u64::from(count) * 4),
-            CastKind::Spawn => None,
-        };
         Ok(RayBatch {
             kind,
             flag,

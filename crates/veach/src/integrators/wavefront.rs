@@ -72,9 +72,9 @@ const COUNT_GATHER: u64 = 8;
 /// Virtual point lights per `vpl_gather` dispatch (`VPL_CHUNK` in shaders/shared/path.wgsl,
 /// which says why: lavapipe's loop iteration budget per invocation).
 const VPL_CHUNK: u32 = 128;
-/// Counter index of the traversals that the driver's loop limit cut short (`COUNT_CUT_SHORT`,
-/// shaders/shared/cut_short.wgsl).
-const COUNT_CUT_SHORT: usize = 9;
+/// Counter index of the traversals that the driver's loop limit cut short (`COUNT_CUT_SHORT`
+/// in shaders/shared/path.wgsl; cut_short.wgsl adds to it).
+const COUNT_CUT_SHORT: u64 = 9;
 /// Bytes of the counters buffer (12 u32).
 const COUNTERS_BYTES: u64 = 48;
 
@@ -524,7 +524,7 @@ impl Wavefront {
         stats.shadow_rays = u64::from(c[4]);
         stats.nan_samples_discarded = u64::from(c[5]);
         stats.russian_roulette_kills = u64::from(c[6]);
-        stats.traversals_cut_short = u64::from(c[COUNT_CUT_SHORT]);
+        stats.traversals_cut_short = u64::from(c[COUNT_CUT_SHORT as usize]);
         stats.paths_in_flight = state.in_flight;
         stats.path_state_bytes = state.bufs.memory.bytes();
         if let Some(p) = &state.profiler {
