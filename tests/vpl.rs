@@ -32,35 +32,65 @@ fn vpl_config(
     }
 }
 
-/// Unclamped VPL rendering of the Cornell box equals the path tracer's image: 16 independent
-/// renders (seeds) of 24 passes × 64 light subpaths at 16×16, max depth 5.
+/// Unclamped VPL rendering of the Cornell box equals the path tracer's image
+/// ([`vpl_against_pt`]).
+#[test]
+fn unclamped_vpl_converges_to_the_path_tracer_on_the_cornell_box() {
+    vpl_against_pt("vpl vs pt", &cornell(), 500, 16, false);
+}
+
+/// A layered material, a smooth plastic (glTF dielectric of roughness 0 with its specular
+/// layer over the Lambert base), on the Cornell box's white walls, floor and ceiling: at such
+/// a vertex vpl gathers for the Lambert lobe and continues the camera path through the mirror
+/// lobe, split by the lobe the BSDF sample chooses. When the path stopped there instead (the
+/// mirror lobe's light was dropped) this test failed: the vpl image 5.1% darker than pt's
+/// (0.1302 against 0.1372), 68 of 256 pixels beyond 3.89σ, the worst 33.7σ off.
+/// Same statistics as the test above over 32 renders of 12 passes (the per-pixel variances
+/// from 31 degrees of freedom: P(|t| > 5) ≈ 2e-5 per test), and each rgb channel of each pixel
+/// is also z-tested on its own (≥ 99% of the 768 within 3.89σ, none beyond 5σ): blue weighs
+/// 7% in the luminance, so a bias in it alone would hide there.
+#[test]
+fn unclamped_vpl_on_a_smooth_plastic_converges_to_the_path_tracer() {
+    let mut scene = cornell();
+    let white = scene
+        .materials
+        .iter()
+        .position(|m| m.name.as_deref() == Some("white"))
+        .expect("the Cornell box has a white material");
+    let m = &mut scene.materials[white];
+    m.metallic = 0.0;
+    m.roughness = 0.0;
+    m.specular_factor = 1.0;
+    vpl_against_pt("vpl vs pt, smooth plastic", &scene, 700, 32, true);
+}
+
+/// Unclamped vpl against the path tracer on `scene`: `renders` independent renders (seeds from
+/// `seed`) of 384 / `renders` passes × 64 light subpaths at 16×16, max depth 5.
 /// - Image mean: the per-render image means are independent (each pass draws its own VPLs,
 ///   but all pixels of a pass share them, so the per-pixel variances do not add up to the
 ///   image mean's); their mean must lie within 3 standard errors (over the 16 renders, plus
 ///   the reference's) of the path tracer's.
 /// - Per pixel: the z-test of the bidirectional tests (≥ 99% of the pixels within 3.89σ, all
-///   within 5σ), with the per-pixel variances over the 16 renders.
-#[test]
-fn unclamped_vpl_converges_to_the_path_tracer_on_the_cornell_box() {
-    let scene = cornell();
-    let r = Renderer::new(gpu(), &scene).unwrap();
+///   within 5σ), with the per-pixel variances over the renders; with `per_channel`, the
+///   same test on each rgb channel.
+fn vpl_against_pt(name: &str, scene: &Scene, seed: u32, renders: u32, per_channel: bool) {
+    let r = Renderer::new(gpu(), scene).unwrap();
     let (w, h, depth) = (16, 16, 5);
     let n = (w * h) as usize;
     let (pm, pv) = pt_reference(&r, w, h, depth, 4096);
-    let renders = 16u32;
     let mut sum = vec![[0.0f64; 3]; n];
     let mut sq = vec![[0.0f64; 3]; n];
     let mut means = Vec::new();
     for k in 0..renders {
         let out = r
             .render(&RenderConfig {
-                seed: 500 + k,
-                ..vpl_config(w, h, depth, 24, 64, None)
+                seed: seed + k,
+                ..vpl_config(w, h, depth, 384 / renders, 64, None)
             })
             .unwrap();
         assert_eq!(out.film.mean.non_finite_pixels(), 0);
         assert_eq!(out.stats.vpl_clamped_energy, 0.0);
-        assert!(out.stats.virtual_point_lights > 24 * 64);
+        assert!(out.stats.virtual_point_lights > u64::from(384 / renders) * 64);
         means.push(image_lum(&out.film.mean.pixels));
         for (i, p) in out.film.mean.pixels.iter().enumerate() {
             for c in 0..3 {
@@ -83,16 +113,23 @@ fn unclamped_vpl_converges_to_the_path_tracer_on_the_cornell_box() {
     let pt_se2 = pv.iter().map(luminance_variance).sum::<f64>() / (n * n) as f64;
     let z = (m - pt_mean) / (se2 + pt_se2).sqrt();
     eprintln!(
-        "vpl image mean {m:.5} ± {:.5}, pt {pt_mean:.5} ± {:.5}: z {z:.2}",
+        "{name}: image mean {m:.5} ± {:.5}, pt {pt_mean:.5} ± {:.5}: z {z:.2}",
         se2.sqrt(),
         pt_se2.sqrt()
     );
-    assert!(z.abs() <= 3.0, "vpl and pt image means differ by {z:.2}σ");
+    assert!(z.abs() <= 3.0, "{name}: image means differ by {z:.2}σ");
     // The per-pixel test; its image-mean check is the (too strict) independent-pixel one, so
     // only the per-pixel statistics are asserted here, the image mean above.
     let skip = vec![false; n];
-    z_test_with("vpl vs pt", &mean, &var, &pm, &pv, &skip, false);
-    per_pixel_agreement("vpl vs pt", &mean, &var, &pm, &pv);
+    z_test_with(name, &mean, &var, &pm, &pv, &skip, false);
+    per_pixel_agreement(name, &mean, &var, &pm, &pv);
+    if per_channel {
+        for c in 0..3 {
+            let label = format!("{name}, channel {}", ["r", "g", "b"][c]);
+            let channel = move |p: &[f64; 3]| p[c];
+            agreement_of(&label, &mean, &var, &pm, &pv, channel, channel);
+        }
+    }
 }
 
 /// A gather over tens of thousands of virtual point lights is complete. lavapipe ends every
@@ -166,7 +203,20 @@ fn per_pixel_agreement(
     b: &[[f64; 3]],
     vb: &[[f64; 3]],
 ) {
-    let (lum3, lvar) = (luminance, luminance_variance);
+    agreement_of(name, a, va, b, vb, luminance, luminance_variance);
+}
+
+/// [`per_pixel_agreement`] of the quantity `f` of each pixel, whose variance is `fv` of the
+/// pixel's channel variances.
+fn agreement_of(
+    name: &str,
+    a: &[[f64; 3]],
+    va: &[[f64; 3]],
+    b: &[[f64; 3]],
+    vb: &[[f64; 3]],
+    lum3: impl Fn(&[f64; 3]) -> f64,
+    lvar: impl Fn(&[f64; 3]) -> f64,
+) {
     let mut failed = 0;
     let mut worst: f64 = 0.0;
     for i in 0..a.len() {
@@ -177,6 +227,7 @@ fn per_pixel_agreement(
             failed += 1;
         }
     }
+    eprintln!("{name}: {failed} pixels beyond 3.89σ, worst |z| {worst:.2}");
     assert!(
         failed * 100 <= a.len(),
         "{name}: {failed} of {} pixels beyond 3.89σ",

@@ -184,39 +184,50 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         }
     }
 
-    // Virtual point lights: the first non-delta vertex is connected to every VPL by the
-    // vpl_gather stage (the hit and ray stay in path_hits and path_rays).
-    if vpl && non_delta {
+    // BSDF sampling of the next direction.
+    var bs = bsdf_failed();
+    if edges + 1u <= frame.max_depth {
+        let u = vec3<f32>(rng_next_f32(&rng), rng_next_f32(&rng), rng_next_f32(&rng));
+        bs = bsdf_sample(m, ns, wo, u, BSDF_RADIANCE);
+    }
+
+    // Virtual point lights: the vpl_gather stage connects a non-delta vertex to every VPL
+    // (the hit and ray stay in path_hits and path_rays), which estimates what its non-delta
+    // lobes reflect. A material with delta lobes too (a smooth plastic, glass over a base) is
+    // split by the lobe the sample chose: a delta lobe continues the path (its weight is that
+    // lobe's share), a non-delta one stops it for the gather with the throughput over the
+    // probability 1 − p_delta of that choice. Both parts are then estimated without bias.
+    if vpl && non_delta && (bs.flags & BSDF_DELTA) == 0u {
+        var p_non_delta = 1.0;
+        if edges + 1u <= frame.max_depth && bsdf_has_delta(m) {
+            p_non_delta = 1.0 - bsdf_delta_probability(m, ns, wo);
+        }
+        st.throughput = vec4<f32>(beta / p_non_delta, 0.0);
         st.radiance = vec4<f32>(radiance, 0.0);
         st.info = vec4<u32>(pixel, bounce, st.info.z | PATH_GATHER, rng.state);
         paths[pi] = st;
         return;
     }
 
-    // BSDF sampling of the next direction.
-    if edges + 1u <= frame.max_depth {
-        let u = vec3<f32>(rng_next_f32(&rng), rng_next_f32(&rng), rng_next_f32(&rng));
-        let bs = bsdf_sample(m, ns, wo, u, BSDF_RADIANCE);
-        if bs.pdf_w > 0.0 && max3(bs.weight) > 0.0 && sides_agree(ns, sp.ng, wo, bs.wi) {
-            beta *= bs.weight;
-            let delta = (bs.flags & BSDF_DELTA) != 0u;
-            var rev = bs.pdf_w;
-            if !delta {
-                rev = bsdf_pdf(m, ns, bs.wi, wo);
-            }
-            mq = mis_after_scatter(mq, abs(dot(ns, bs.wi)), bs.pdf_w, rev, delta);
-            let alive = russian_roulette(&beta, &rng, bounce);
-            if alive {
-                path_rays[pi] = spawn_ray(sp.p, sp.ng, bs.wi);
-                st.throughput = vec4<f32>(beta, 0.0);
-                st.info = vec4<u32>(pixel, bounce + 1u, 0u, rng.state);
-                st.radiance = vec4<f32>(radiance, 0.0);
-                paths[pi] = st;
-                path_mis[pi].x = mq.x;
-                path_mis[pi].y = mq.y;
-                append_next(pi);
-                return;
-            }
+    if bs.pdf_w > 0.0 && max3(bs.weight) > 0.0 && sides_agree(ns, sp.ng, wo, bs.wi) {
+        beta *= bs.weight;
+        let delta = (bs.flags & BSDF_DELTA) != 0u;
+        var rev = bs.pdf_w;
+        if !delta {
+            rev = bsdf_pdf(m, ns, bs.wi, wo);
+        }
+        mq = mis_after_scatter(mq, abs(dot(ns, bs.wi)), bs.pdf_w, rev, delta);
+        let alive = russian_roulette(&beta, &rng, bounce);
+        if alive {
+            path_rays[pi] = spawn_ray(sp.p, sp.ng, bs.wi);
+            st.throughput = vec4<f32>(beta, 0.0);
+            st.info = vec4<u32>(pixel, bounce + 1u, 0u, rng.state);
+            st.radiance = vec4<f32>(radiance, 0.0);
+            paths[pi] = st;
+            path_mis[pi].x = mq.x;
+            path_mis[pi].y = mq.y;
+            append_next(pi);
+            return;
         }
     }
     st.radiance = vec4<f32>(radiance, 0.0);

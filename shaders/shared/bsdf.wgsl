@@ -398,3 +398,21 @@ fn bsdf_has_delta(m: Material) -> bool {
     return (p.is_smooth && (p.w_metal > 0.0 || (p.w_opaque > 0.0 && p.spec_f90 > 0.0)))
         || p.w_glass > 0.0;
 }
+
+// Probability that bsdf_sample chooses a delta lobe for wo: the glass transmission, and on a
+// smooth surface the mirrors of the metal, specular and glass lobes (0 on the horizon, where
+// every sample fails). A caller that splits its estimate between the delta and the non-delta
+// lobes by bsdf_sample's own choice divides the non-delta part by 1 minus this.
+fn bsdf_delta_probability(m: Material, n: vec3<f32>, wo: vec3<f32>) -> f32 {
+    let p = bsdf_params(m);
+    if !(abs(dot(n, wo)) >= BSDF_MIN_COS) {
+        return 0.0;
+    }
+    let side = bsdf_side(p, n, wo);
+    let probs = bsdf_lobe_probs(p, side.cos_o, side.fr_glass);
+    var d = probs.glass_t;
+    if p.is_smooth {
+        d += probs.metal + probs.spec + probs.glass_r;
+    }
+    return d;
+}
