@@ -72,7 +72,7 @@ fn harness() -> &'static Harness {
     static H: OnceLock<Harness> = OnceLock::new();
     H.get_or_init(|| {
         let ctx = gpu();
-        let src = veach::shader::kernel_source("test_bsdf").unwrap();
+        let src = veach_tests::test_kernel_source("test_bsdf");
         if let Err(e) = veach::shader::validate("test_bsdf", &src) {
             panic!("{e}");
         }
@@ -839,7 +839,7 @@ fn no_material_reflects_more_than_it_receives() {
 /// The glTF dielectric as printed (Lambert weighted by 1 − max F(v·h) under a specular layer
 /// weighted by F(v·h)) is not energy conserving towards grazing incidence: the layer reflects
 /// about F(n·wo) while the Lambert term gives up only the smaller average of F(v·h). This
-/// measures the gain so that it is known and bounded rather than hidden (DESIGN.md §6: bias
+/// measures the gain so that it is known and bounded rather than hidden (bias
 /// that is meant is measured). Measured with 2^17 samples: a white smooth dielectric returns
 /// 1.025 at cos θo = 0.5 and 1.55 at 0.1; roughness 0.5 gives 1.10 at 0.1, roughness 1 0.98. A
 /// value beyond 1.6 would be a bug.
@@ -1542,7 +1542,7 @@ fn outputs_are_finite_for_corner_case_materials_and_directions() {
 /// The Rust mirror of the kernel's uniform matches naga's reflection of the WGSL struct.
 #[test]
 fn kernel_params_match_wgsl_layout() {
-    let src = veach::shader::kernel_source("test_bsdf").unwrap();
+    let src = veach_tests::test_kernel_source("test_bsdf");
     let module = veach::shader::validate("test_bsdf", &src).unwrap();
     let (members, span) = module
         .types

@@ -240,7 +240,24 @@ pub fn pearson(observed: &[f64], expected: &[f64]) -> Result<(f64, usize, f64), 
     Ok((chi2, dof, gamma_q(dof as f64 / 2.0, chi2 / 2.0)))
 }
 
-/// Runs a test kernel (entry `main`) with the scene bind group as group 0 and, as group 1, a
+/// The tests' own kernels (`tests/shaders/`), each a small entry point over the real WGSL
+/// modules of the library: sampling routines and MIS weights, run on the GPU.
+pub const TEST_KERNELS: &[(&str, &str)] = &[
+    ("test_bsdf", include_str!("shaders/test_bsdf.wgsl")),
+    ("test_lights", include_str!("shaders/test_lights.wgsl")),
+    ("test_mis", include_str!("shaders/test_mis.wgsl")),
+];
+
+/// Test kernel `name` of [`TEST_KERNELS`], assembled with the library's shared modules.
+pub fn test_kernel_source(name: &str) -> String {
+    let (_, src) = TEST_KERNELS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .unwrap_or_else(|| panic!("no test kernel {name}"));
+    veach::shader::assemble(name, src, &[("splat", "splat_f32")]).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Runs a test kernel of [`TEST_KERNELS`] (entry `main`) with the scene bind group as group 0 and, as group 1, a
 /// uniform `params` (binding 0) and a read-write storage buffer of `out_len` × `T` (binding 1);
 /// returns the output. `groups` = (x, y) workgroup counts.
 pub fn run_test_kernel<P: bytemuck::Pod, T: bytemuck::Pod>(
@@ -252,7 +269,7 @@ pub fn run_test_kernel<P: bytemuck::Pod, T: bytemuck::Pod>(
 ) -> Vec<T> {
     use wgpu::util::DeviceExt;
     let ctx = gpu();
-    let src = veach::shader::kernel_source(kernel).unwrap();
+    let src = test_kernel_source(kernel);
     veach::shader::validate(kernel, &src).unwrap();
     let dev = &ctx.device;
     let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {

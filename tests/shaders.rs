@@ -2,13 +2,19 @@
 //! its WGSL declaration byte for byte. Needs no GPU.
 
 use veach::gpu::layout::all_layouts;
-use veach::shader::{KERNELS, kernel_source, validate};
+use veach::shader::{BENCH_KERNELS, KERNELS, kernel_source, validate};
+use veach_tests::{TEST_KERNELS, test_kernel_source};
 
 #[test]
 fn every_kernel_assembles_and_validates_with_naga() {
-    for (name, _) in KERNELS {
+    for (name, _) in KERNELS.iter().chain(BENCH_KERNELS) {
         let src = kernel_source(name).unwrap_or_else(|e| panic!("{e}"));
         if let Err(e) = validate(name, &src) {
+            panic!("{e}");
+        }
+    }
+    for (name, _) in TEST_KERNELS {
+        if let Err(e) = validate(name, &test_kernel_source(name)) {
             panic!("{e}");
         }
     }
@@ -76,5 +82,87 @@ fn rust_gpu_structs_match_naga_reflection_of_wgsl() {
                 layout.wgsl_name, m.offset
             );
         }
+    }
+}
+
+/// Specialisation removes code, not just skips it: the shading kernels assembled for a scene
+/// without transmissive materials and without punctual lights (what `SceneFeatures::absent`
+/// names for the Cornell box) contain no call of the glass interface's Fresnel term, no
+/// refraction and no punctual light sampling, while the full kernels do; both validate.
+#[test]
+fn kernels_for_a_scene_without_glass_or_punctual_lights_contain_none_of_their_code() {
+    let aliases = [("splat", "splat_f32")];
+    let glass = [
+        "return fresnel_dielectric(",
+        "prob, BSDF_DELTA | BSDF_TRANSMISSION)",
+    ];
+    let punctual = [
+        "spot_falloff(l, ",
+        "= sample_uniform_cone(",
+        "= sample_uniform_sphere(u_dir)",
+    ];
+    for kernel in [
+        "camera_shade",
+        "light_shade",
+        "light_generate",
+        "vpl_gather",
+    ] {
+        let full = veach::shader::kernel_source_variant(kernel, &aliases, &[]).unwrap();
+        let lean = veach::shader::kernel_source_variant(
+            kernel,
+            &aliases,
+            &["HAS_TRANSMISSION", "HAS_PUNCTUAL"],
+        )
+        .unwrap();
+        validate(kernel, &full).unwrap();
+        validate(kernel, &lean).unwrap();
+        let uses_bsdf = full.contains("fn bsdf_sample(");
+        let uses_lights = full.contains("fn sample_light(");
+        for needle in glass.iter().filter(|_| uses_bsdf) {
+            assert!(
+                full.contains(needle),
+                "{kernel}: full kernel lacks {needle}"
+            );
+            assert!(!lean.contains(needle), "{kernel}: lean kernel has {needle}");
+        }
+        for needle in punctual.iter().filter(|_| uses_lights) {
+            assert!(
+                full.contains(needle),
+                "{kernel}: full kernel lacks {needle}"
+            );
+            assert!(!lean.contains(needle), "{kernel}: lean kernel has {needle}");
+        }
+        assert!(lean.len() < full.len(), "{kernel}: nothing left out");
+    }
+    let cornell = veach::Scene::from_gltf(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../assets/scenes/cornell-box.gltf"
+    ))
+    .unwrap();
+    assert_eq!(
+        veach::gpu::SceneFeatures::of(&cornell).absent(),
+        ["HAS_TRANSMISSION", "HAS_PUNCTUAL"]
+    );
+}
+
+/// The assembler's `#if` blocks are balanced and nest, and an unbalanced one is an error.
+#[test]
+fn feature_blocks_nest_and_unbalanced_ones_are_errors() {
+    let src = "a\n#if X\nb\n#if Y\nc\n#else\nd\n#endif\n#else\ne\n#endif\nf\n";
+    let lines = |without: &[&str]| {
+        veach::shader::assemble_variant("t", src, &[], without)
+            .unwrap()
+            .lines()
+            .map(str::to_string)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(lines(&[]), ["a", "b", "c", "f"]);
+    assert_eq!(lines(&["Y"]), ["a", "b", "d", "f"]);
+    assert_eq!(lines(&["X"]), ["a", "e", "f"]);
+    for bad in ["#if X\na\n", "a\n#endif\n", "#else\n"] {
+        assert!(
+            veach::shader::assemble_variant("t", bad, &[], &[]).is_err(),
+            "{bad:?}"
+        );
     }
 }

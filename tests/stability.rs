@@ -27,7 +27,7 @@
 //!   suite's budget, that is asserted too (the error does not fall at the 1/n rate: ratio
 //!   ≥ 0.35): `vpl` on indirect-room and veach-mis (connections to VPLs close to the shading
 //!   point and on glossy plates: the 1/d² and glossy-lobe singularities of the unsampled
-//!   connecting edge, DESIGN.md §1), `lt` on veach-mis (the small lights' reflections in the
+//!   connecting edge), `lt` on veach-mis (the small lights' reflections in the
 //!   glossy plates, which light tracing reaches only by chance).
 //! - Intended bias is measured: clamped `vpl` (clamp 0.1) is darker than unclamped `vpl` with
 //!   the same seed by exactly the energy it reports (1e-4 relative), on every scene.

@@ -251,7 +251,9 @@ fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
                 "paths_in_flight": s.paths_in_flight,
                 "path_state_bytes": s.path_state_bytes,
                 "bytes_per_path_in_flight": s.path_state_bytes as f64 / f64::from(s.paths_in_flight.max(1)),
+                "film_bytes": s.film_bytes,
             },
+            "pipelines": s.pipelines,
             "light_vertices": if config.method == Method::Bpt {
                 json!(config.light_vertices.to_string())
             } else {

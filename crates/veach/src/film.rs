@@ -16,8 +16,10 @@ pub struct Film {
     /// Per pixel: rgb sums of squares.
     pub sq: wgpu::Buffer,
     /// Per pixel: rgb splat sums (f32 bits; light tracing and connections add here with
-    /// atomics, from any path).
+    /// atomics, from any path); a placeholder of 256 bytes for methods that do not splat.
     pub splat: wgpu::Buffer,
+    /// Whether `splat` is the image's (else a placeholder).
+    pub splats: bool,
     /// Sample passes rendered (the splat sums' divisor).
     pub passes: u32,
     /// Largest path length with per-technique images (0: none).
@@ -25,9 +27,12 @@ pub struct Film {
     /// Per technique (s, t) of length ≤ `technique_depth` and pixel: weighted rgb, then
     /// unweighted rgb (f32 bits, atomics).
     pub techniques: wgpu::Buffer,
-    /// Per pixel: rgb sums of the contribution removed by clamping virtual point lights.
+    /// Per pixel: rgb sums of the contribution removed by clamping virtual point lights; a
+    /// placeholder of 256 bytes when nothing is clamped.
     pub loss: wgpu::Buffer,
-    _memory: crate::gpu::MemoryReservation,
+    /// Whether `loss` is the image's (else a placeholder).
+    pub clamp_loss: bool,
+    memory: crate::gpu::MemoryReservation,
 }
 
 /// The number of techniques (s, t) with 1 ≤ k = s + t − 1 ≤ `depth`: k + 1 of each length.
@@ -70,20 +75,30 @@ pub struct FilmImage {
 
 impl Film {
     /// A zeroed film of `width` × `height`, with per-technique images of path lengths up to
-    /// `technique_depth` (0: none).
-    pub fn new(ctx: &GpuContext, width: u32, height: u32, technique_depth: u32) -> Result<Self> {
+    /// `technique_depth` (0: none), a splat image if `splats` and a clamp-loss image if
+    /// `clamp_loss` (else 256-byte placeholders for their bindings).
+    pub fn new(
+        ctx: &GpuContext,
+        width: u32,
+        height: u32,
+        technique_depth: u32,
+        splats: bool,
+        clamp_loss: bool,
+    ) -> Result<Self> {
         let bytes = u64::from(width) * u64::from(height) * 16;
         ctx.check_binding("film", bytes)?;
         let tech_bytes = (bytes / 16) * 24 * u64::from(technique_count(technique_depth));
         ctx.check_binding("per-technique images", tech_bytes)?;
+        let splat_bytes = if splats { bytes / 16 * 12 } else { 0 }.max(256);
+        let loss_bytes = if clamp_loss { bytes } else { 0 }.max(256);
         let memory = ctx.reserve_memory(
             "the film",
-            3 * bytes.max(16) + (bytes / 16 * 12).max(16) + tech_bytes.max(256),
+            2 * bytes.max(256) + splat_bytes + loss_bytes + tech_bytes.max(256),
         )?;
-        let make = |label| {
+        let make = |label, size: u64| {
             ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
-                size: bytes.max(16),
+                size,
                 usage: wgpu::BufferUsages::STORAGE
                     | wgpu::BufferUsages::COPY_SRC
                     | wgpu::BufferUsages::COPY_DST,
@@ -91,19 +106,11 @@ impl Film {
             })
         };
         let (sum, sq, splat, loss) = ctx.scoped(|| {
-            let splat = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("film splat"),
-                size: (bytes / 16 * 12).max(16),
-                usage: wgpu::BufferUsages::STORAGE
-                    | wgpu::BufferUsages::COPY_SRC
-                    | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            });
             (
-                make("film sum"),
-                make("film squares"),
-                splat,
-                make("film clamp loss"),
+                make("film sum", bytes.max(256)),
+                make("film squares", bytes.max(256)),
+                make("film splat", splat_bytes),
+                make("film clamp loss", loss_bytes),
             )
         })?;
         let techniques = ctx.scoped(|| {
@@ -122,22 +129,37 @@ impl Film {
             sum,
             sq,
             splat,
+            splats,
             passes: 0,
             technique_depth,
             techniques,
             loss,
-            _memory: memory,
+            clamp_loss,
+            memory,
         })
+    }
+
+    /// GPU bytes the film holds.
+    pub fn bytes(&self) -> u64 {
+        self.memory.bytes()
     }
 
     /// Reads the film back.
     pub fn read(&self, ctx: &GpuContext) -> Result<FilmImage> {
         let sum: Vec<[f32; 4]> = ctx.read_buffer(&self.sum)?;
         let sq: Vec<[f32; 4]> = ctx.read_buffer(&self.sq)?;
-        let splat: Vec<[f32; 3]> = ctx.read_buffer(&self.splat)?;
-        let loss: Vec<[f32; 4]> = ctx.read_buffer(&self.loss)?;
-        let passes = f64::from(self.passes.max(1));
         let n = (self.width * self.height) as usize;
+        let splat: Vec<[f32; 3]> = if self.splats {
+            ctx.read_buffer(&self.splat)?
+        } else {
+            vec![[0.0; 3]; n]
+        };
+        let loss: Vec<[f32; 4]> = if self.clamp_loss {
+            ctx.read_buffer(&self.loss)?
+        } else {
+            vec![[0.0; 4]; n]
+        };
+        let passes = f64::from(self.passes.max(1));
         let mut mean = Image::new(self.width, self.height);
         let mut variance = Image::new(self.width, self.height);
         let mut clamp_loss = Image::new(self.width, self.height);
@@ -214,7 +236,7 @@ struct ResolveParams {
     width: u32,
     height: u32,
     passes: u32,
-    pad: u32,
+    splats: u32,
 }
 
 impl Resolver {
@@ -277,7 +299,7 @@ impl Resolver {
             width: film.width,
             height: film.height,
             passes: film.passes,
-            pad: 0,
+            splats: u32::from(film.splats),
         };
         ctx.scoped(|| {
             let buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {

@@ -4,8 +4,10 @@
 //! is kept too, flattened into [`GpuBvhNode`], for the textbook kernel that `veach bench`
 //! compares against.
 
-use crate::gpu::layout::{GpuBvhNode, GpuTriangle, GpuWideNode, WIDE};
+pub mod nodes;
+
 use glam::Vec3;
+pub use nodes::{COUNT_SHIFT, GpuBvhNode, GpuTriangle, GpuWideNode, WIDE};
 use std::time::Instant;
 
 pub mod quantize;
@@ -182,7 +184,7 @@ impl Bvh {
     }
 
     /// [`Bvh::build`], keeping the binary tree's nodes in [`Bvh::nodes`] too, for the textbook
-    /// kernel that `veach bench` measures against ([`crate::gpu::ReferenceCaster`]).
+    /// kernel that `veach bench` measures against (`gpu::ReferenceCaster`).
     pub fn build_with_binary_tree(positions: &[Vec3], triangles: &[[u32; 3]]) -> Bvh {
         Self::build_impl(positions, triangles, true)
     }
@@ -771,10 +773,7 @@ mod tests {
         };
         let stack = format!("const STACK_SIZE: u32 = {}u;", STACK_ENTRIES + 7);
         assert!(module("intersect").contains(&stack), "{stack}");
-        let shift = format!(
-            "const COUNT_SHIFT: u32 = {}u;",
-            crate::gpu::scene_buffers::COUNT_SHIFT
-        );
+        let shift = format!("const COUNT_SHIFT: u32 = {}u;", COUNT_SHIFT);
         assert!(module("scene").contains(&shift), "{shift}");
     }
 

@@ -12,7 +12,7 @@
 //! still contain the child's true box. Boxes only grow, so no ray misses a child it enters;
 //! they grow by at most a step, 1/255 of the node's extent.
 
-use crate::gpu::layout::{GpuWideNode, WIDE};
+use super::nodes::{GpuWideNode, WIDE};
 use glam::Vec3;
 
 /// The three texels of boxes of a compressed node (the fourth, the packed child refs, is

@@ -7,7 +7,9 @@ pub mod raycast;
 pub mod scene_buffers;
 
 pub use context::{ContextOptions, GpuContext, MemoryReservation};
-pub use raycast::{RayCaster, ReferenceCaster};
+pub use raycast::RayCaster;
+#[cfg(feature = "bench-reference")]
+pub use raycast::ReferenceCaster;
 pub use scene_buffers::{LightTable, SceneBuffers, SceneFeatures};
 
 use crate::error::Result;
@@ -106,6 +108,8 @@ pub(crate) struct Variant<'a> {
     pub aliases: &'a [(&'a str, &'a str)],
     /// Array sizes set in the source ([`crate::shader::with_sizes`]): the traversal stack's.
     pub sizes: &'a [(&'a str, u32)],
+    /// Features whose code is left out (`#if` blocks, [`crate::shader`]): what the scene lacks.
+    pub without: &'a [&'a str],
 }
 
 /// The name of the traversal stack's size in `shaders/shared/intersect.wgsl`.
@@ -131,7 +135,7 @@ pub(crate) fn kernel_pipeline_from(
         aliases.push(("converge", "converge_subgroup"));
     }
     let source = crate::shader::with_sizes(
-        crate::shader::kernel_source_with(name, &aliases)?,
+        crate::shader::kernel_source_variant(name, &aliases, variant.without)?,
         variant.sizes,
     );
     crate::shader::validate(name, &source)?;

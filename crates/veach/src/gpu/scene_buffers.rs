@@ -73,9 +73,7 @@ pub(crate) fn texel_extent(ctx: &GpuContext, what: &str, texels: usize) -> Resul
 /// the packed child refs, one 64-byte cache line (`bvh_fetch` in `shaders/shared/scene.wgsl`
 /// fetches this many).
 pub const NODE_TEXELS: u32 = 4;
-/// Where a packed child reference keeps its leaf count (`COUNT_SHIFT` in
-/// `shaders/shared/scene.wgsl`); the texel address takes the bits below.
-pub const COUNT_SHIFT: u32 = 28;
+pub use crate::bvh::nodes::COUNT_SHIFT;
 
 /// The BVH as the texels of `bvh_texels` in `shaders/shared/scene.wgsl`: the 4-wide nodes
 /// ([`NODE_TEXELS`] each: the 3 texels of [`crate::bvh::quantize::quantize`] and the packed
@@ -296,6 +294,19 @@ impl SceneFeatures {
             transmission: scene.materials.iter().any(|m| m.is_transmissive()),
             punctual_lights: !scene.lights.is_empty(),
         }
+    }
+
+    /// The WGSL features (`#if NAME` blocks of the shaders) whose code a scene with these
+    /// features does not need: kernels are assembled without them.
+    pub fn absent(&self) -> Vec<&'static str> {
+        let mut out = Vec::new();
+        if !self.transmission {
+            out.push("HAS_TRANSMISSION");
+        }
+        if !self.punctual_lights {
+            out.push("HAS_PUNCTUAL");
+        }
+        out
     }
 }
 

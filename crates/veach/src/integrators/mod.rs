@@ -1,5 +1,7 @@
 //! Rendering methods. Each is a set of techniques built from the same wavefront stages
-//! (DESIGN.md §1, §4): start subpaths, extend them, connect them.
+//! (docs/architecture.md): start subpaths, extend them, connect them. Each method's
+//! [`plan`] — its techniques, per-path state and ordered stages — is written in its own file
+//! (`pt.rs`, `lt.rs`, `bpt.rs`, `vpl.rs`) and run by one scheduler (`wavefront.rs`).
 //!
 //! - [`Method::Pt`]: path tracing — camera subpaths with emission hits (s = 0) and next-event
 //!   estimation (s = 1), combined by MIS (power heuristic).
@@ -13,7 +15,12 @@
 //!   The connection term can be clamped ([`VplOptions::clamp`]); the energy clamping removes
 //!   is measured ([`RenderStats::vpl_clamped_energy`], [`FilmImage::clamp_loss`]).
 
-mod wavefront;
+mod bpt;
+mod lt;
+pub(crate) mod plan;
+mod pt;
+mod vpl;
+pub(crate) mod wavefront;
 
 use crate::error::{Error, Result};
 use crate::film::{Film, FilmImage, Resolver};
@@ -92,7 +99,7 @@ pub enum LightVertices {
     /// chosen vertex of a uniformly chosen light subpath of the sub-pass (so the image also
     /// depends on the paths in flight, which set the sub-passes). The default:
     /// on the Cornell box it has the same error per sample with 14% fewer shadow rays and 10%
-    /// fewer instructions per path on lavapipe (see the README's Performance section).
+    /// fewer instructions per path on lavapipe (see docs/performance.md).
     #[default]
     Cache,
 }
@@ -267,6 +274,12 @@ pub struct RenderStats {
     /// GPU bytes of the per-render path state (slots, queues, rays, hits, light vertices,
     /// shadow rays): divided by `paths_in_flight`, the memory each path in flight costs.
     pub path_state_bytes: u64,
+    /// GPU bytes of the film (sums, squares, and the splat, clamp-loss and technique buffers
+    /// where the method has them).
+    pub film_bytes: u64,
+    /// Compute pipelines the renderer has compiled so far: those of the methods it has run
+    /// (a kernel is compiled on its first use).
+    pub pipelines: u32,
 }
 
 /// The result of a render.
@@ -284,23 +297,31 @@ pub struct Renderer {
     scene: SceneBuffers,
     camera: Camera,
     wavefront: wavefront::Wavefront,
-    resolver: Resolver,
+    /// Built on the first resolve into a caller's buffer or texture.
+    resolver: std::sync::OnceLock<Resolver>,
 }
 
 impl Renderer {
-    /// Uploads `scene` (building its BVH) and creates the pipelines, specialised on what the
-    /// scene holds.
+    /// Uploads `scene` (building its BVH). The pipelines, specialised on what the scene
+    /// holds, are compiled when a render first needs them: only those of the methods run.
     pub fn new(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
         let buffers = SceneBuffers::new(ctx, scene)?;
         let wavefront = wavefront::Wavefront::new(ctx, &buffers)?;
-        let resolver = Resolver::new(ctx)?;
         Ok(Renderer {
             ctx: ctx.clone(),
             scene: buffers,
             camera: scene.camera,
             wavefront,
-            resolver,
+            resolver: std::sync::OnceLock::new(),
         })
+    }
+
+    fn resolver(&self) -> Result<&Resolver> {
+        if let Some(r) = self.resolver.get() {
+            return Ok(r);
+        }
+        let _ = self.resolver.set(Resolver::new(&self.ctx)?);
+        Ok(self.resolver.get().expect("the resolver was just set"))
     }
 
     /// The GPU context.
@@ -358,15 +379,18 @@ impl Renderer {
     pub fn progressive(&self, config: &RenderConfig) -> Result<ProgressiveRender<'_>> {
         config.validate()?;
         let start = Instant::now();
+        let plan = wavefront::plan_of(config);
         let film = Film::new(
             &self.ctx,
             config.width,
             config.height,
             config.technique_depth,
+            plan.splats,
+            plan.clamp_loss,
         )?;
-        let state = self
-            .wavefront
-            .begin(&self.ctx, &film, &self.camera, config)?;
+        let state =
+            self.wavefront
+                .begin(&self.ctx, &self.scene, &film, &self.camera, config, plan)?;
         Ok(ProgressiveRender {
             renderer: self,
             config: config.clone(),
@@ -422,6 +446,7 @@ impl ProgressiveRender<'_> {
         let r = self.renderer;
         let film = self.film.read(&r.ctx)?;
         let mut stats = r.wavefront.stats(&r.ctx, &self.state)?;
+        stats.film_bytes = self.film.bytes();
         if stats.traversals_cut_short > 0 {
             return Err(Error::LoopLimit {
                 loops: stats.traversals_cut_short,
@@ -448,7 +473,7 @@ impl ProgressiveRender<'_> {
     /// submitted, not waited for: later submissions on the queue see the result.
     pub fn resolve_to_buffer(&self, buffer: &wgpu::Buffer) -> Result<()> {
         let r = self.renderer;
-        r.resolver.to_buffer(&r.ctx, &self.film, buffer)
+        r.resolver()?.to_buffer(&r.ctx, &self.film, buffer)
     }
 
     /// Writes the image so far (linear rgb, a = 1) into a 2D `Rgba32Float` or `Rgba16Float`
@@ -456,7 +481,7 @@ impl ProgressiveRender<'_> {
     /// for display. Submitted, not waited for.
     pub fn resolve_to_texture(&self, texture: &wgpu::Texture) -> Result<()> {
         let r = self.renderer;
-        r.resolver.to_texture(&r.ctx, &self.film, texture)
+        r.resolver()?.to_texture(&r.ctx, &self.film, texture)
     }
 
     /// Ends the render and returns its result.

@@ -1,114 +1,128 @@
-//! The wavefront integrator: every method is a fixed plan of dispatches per sub-pass over the
-//! same path-state buffers, read top to bottom as a recipe (pbrt-v4's wavefront `Render()`).
-//! The stages are shared; methods differ in which subpaths they trace and which shading kernel
-//! evaluates which techniques.
+//! The wavefront scheduler: records and submits a method's [`Plan`] over the path-state
+//! buffers. It compiles only the kernels of the plans it is asked to run (on first use, then
+//! kept), allocates only the buffers a plan needs, and makes no decision of its own about
+//! what a method runs: that is the plan's (`pt.rs`, `lt.rs`, `bpt.rs`, `vpl.rs`).
 //!
-//! ```text
-//! pt:   camera_generate
-//!       repeat max_depth: queue_setup_extend, extend, camera_shade (bpt_shade without
-//!                         connections; s = 0 and s = 1),
-//!                         queue_setup_shadow, shadow
-//!       accumulate
-//! lt:   light_generate
-//!       repeat max_depth: queue_setup_extend, extend, light_shade, queue_setup_shadow, splat_shadow
-//! bpt:  the lt plan (storing light vertices in per-path slots; for the light vertex cache
-//!       also counting them), then
-//!       camera_generate
-//!       repeat max_depth: queue_setup_extend, extend, bpt_shade, queue_setup_shadow, splat_shadow
-//!       accumulate
-//! vpl:  per pass, the light plan over `vpl.count` light subpaths (storing every non-delta
-//!       vertex in one shared set, no camera connections), then per sub-pass:
-//!       camera_generate
-//!       repeat max_depth: queue_setup_extend, extend, camera_shade (stopping at the first
-//!                         non-delta vertex), queue_setup_shadow, shadow
-//!       vpl_gather, accumulate
-//! ```
-//!
-//! `extend` is the closest-hit stage, `shadow`/`splat_shadow` the any-hit stage (the first adds
-//! to the path's radiance, the second splats at a pixel with atomics). The extension queues
-//! ping-pong between two buffers by alternating two bind groups; light and camera subpaths of
-//! the same slot pair up for bidirectional connections.
+//! A sub-pass is one submission over a batch of path slots: the frame uniform is written,
+//! the phase's steps are recorded in order (each stage its own compute pass, timestamped when
+//! profiling), and the submission is waited for. `Bounces` alternate two bind groups whose
+//! current and next extension queues are swapped; light and camera subpaths of the same slot
+//! pair up for bidirectional connections.
 
-use super::{LightVertices, Method, RenderConfig, RenderStats};
+use super::plan::{KERNELS, Kernel, LightStore, Phase, Plan, Step};
+use super::{Method, RenderConfig, RenderStats};
 use crate::error::Result;
 use crate::film::Film;
-use crate::gpu::layout::{GpuFrame, GpuHit, GpuLightVertex, GpuPathState, GpuRay, GpuShadowRay};
+use crate::gpu::layout::{
+    GpuCounters, GpuFrame, GpuHit, GpuLightVertex, GpuPathMis, GpuPathState, GpuRay, GpuShadowRay,
+};
 use crate::gpu::profile::Profiler;
 use crate::gpu::{
-    GpuContext, SceneBuffers, Variant, grid_2d, kernel_pipeline_from, stack_size, storage_entry,
+    GpuContext, SceneBuffers, SceneFeatures, Variant, grid_2d, kernel_pipeline_from, storage_entry,
     uniform_entry,
 };
 use crate::scene::Camera;
+use std::sync::OnceLock;
 use std::time::Instant;
 
-const WORKGROUP: u32 = 64;
-
-/// Technique flags of `Frame.techniques` (shaders/shared/bpt.wgsl).
-pub(crate) mod technique {
-    pub const EMISSION: u32 = 1;
-    pub const NEE: u32 = 2;
-    pub const CAMERA: u32 = 4;
-    pub const CONNECT: u32 = 8;
-    pub const NO_MIS: u32 = 16;
-    pub const BALANCE: u32 = 32;
-    pub const VPL: u32 = 64;
-    pub const LIGHT_CAMERA: u32 = 128;
-    pub const CACHE: u32 = 65536;
-}
+/// Invocations per workgroup of the path kernels (`WORKGROUP` in the generated WGSL constants).
+pub(crate) const WORKGROUP: u32 = 64;
 
 /// Bindings of the path-state group (group 1); binding 8 is unused (the dispatch arguments
 /// live in group 2).
 const PATH_BINDINGS: [u32; 16] = [0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16];
 
-/// Counter index of the virtual point lights stored (`COUNT_VPLS`, shaders/shared/path.wgsl).
-const COUNT_VPLS: u64 = 7;
+/// Counter indices (`COUNT_*` in the generated WGSL constants): [`GpuCounters`]' fields.
+pub(crate) const COUNT_CUR: u64 = 0;
+/// The next extension queue's length.
+pub(crate) const COUNT_NEXT: u64 = 1;
+/// The shadow queue's length.
+pub(crate) const COUNT_SHADOW: u64 = 2;
+/// Extension rays traced.
+pub(crate) const COUNT_EXT_RAYS: u64 = 3;
+/// Shadow rays traced.
+pub(crate) const COUNT_SHADOW_RAYS: u64 = 4;
+/// NaN/Inf samples discarded.
+pub(crate) const COUNT_NAN: u64 = 5;
+/// Paths ended by Russian roulette.
+pub(crate) const COUNT_RR: u64 = 6;
+/// Light vertices stored in a count (the light vertex cache, the virtual point lights).
+pub(crate) const COUNT_VPLS: u64 = 7;
+/// The first virtual point light of the gather's chunk.
+pub(crate) const COUNT_GATHER: u64 = 8;
+/// Traversals that the driver's loop limit cut short (cut_short.wgsl adds to it).
+pub(crate) const COUNT_CUT_SHORT: u64 = 9;
+
+/// Offsets in bytes of the indirect dispatch arguments (`ARGS_*`): extension and shading,
+/// then shadow rays.
+pub(crate) const ARGS_EXTEND: u64 = 0;
+/// The shadow stage's indirect arguments.
+pub(crate) const ARGS_SHADOW: u64 = 12;
 
 /// Virtual point light connections (shadow rays) per submission at most: bounds the time of
 /// one gather dispatch (about 1-2 s on lavapipe, milliseconds on a discrete GPU).
 const VPL_CONNECTIONS_PER_SUBMISSION: u64 = 1 << 22;
 
-/// Counter index of the first virtual point light of the gather chunk (`COUNT_GATHER`).
-const COUNT_GATHER: u64 = 8;
-/// Virtual point lights per `vpl_gather` dispatch (`VPL_CHUNK` in shaders/shared/path.wgsl,
-/// which says why: lavapipe's loop iteration budget per invocation).
-const VPL_CHUNK: u32 = 128;
-/// Counter index of the traversals that the driver's loop limit cut short (`COUNT_CUT_SHORT`
-/// in shaders/shared/path.wgsl; cut_short.wgsl adds to it).
-const COUNT_CUT_SHORT: u64 = 9;
-/// Bytes of the counters buffer (12 u32).
-const COUNTERS_BYTES: u64 = 48;
+/// Virtual point lights per `vpl_gather` dispatch (`VPL_CHUNK` in the generated WGSL
+/// constants). lavapipe ends every loop of an invocation once all its loops together have run
+/// 65535 iterations (LP_MAX_TGSI_LOOP_ITERATIONS, one budget per shader): a gather over
+/// thousands of lights with a traversal loop for each would stop early and silently darken
+/// the image. A chunk of 128 connections keeps within the budget for traversals of up to 500
+/// iterations.
+pub(crate) const VPL_CHUNK: u32 = 128;
 
-/// Which part of a method's plan a submission runs.
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Phase {
-    /// The whole plan of pt, lt or bpt for one sub-pass.
-    Full,
-    /// vpl: light subpaths depositing virtual point lights.
-    VplLights,
-    /// vpl: camera subpaths gathering from the pass's virtual point lights (this many).
-    VplCamera(u32),
+/// Every constant the WGSL shares with the host, written into the kernels' `constants`
+/// module ([`crate::shader`]): one definition, here and in [`super::plan`].
+pub(crate) fn shared_constants() -> Vec<(&'static str, u32)> {
+    use super::plan::technique as t;
+    vec![
+        ("WORKGROUP", WORKGROUP),
+        ("COUNT_CUR", COUNT_CUR as u32),
+        ("COUNT_NEXT", COUNT_NEXT as u32),
+        ("COUNT_SHADOW", COUNT_SHADOW as u32),
+        ("COUNT_EXT_RAYS", COUNT_EXT_RAYS as u32),
+        ("COUNT_SHADOW_RAYS", COUNT_SHADOW_RAYS as u32),
+        ("COUNT_NAN", COUNT_NAN as u32),
+        ("COUNT_RR", COUNT_RR as u32),
+        ("COUNT_VPLS", COUNT_VPLS as u32),
+        ("COUNT_GATHER", COUNT_GATHER as u32),
+        ("COUNT_CUT_SHORT", COUNT_CUT_SHORT as u32),
+        ("COUNTERS", GpuCounters::COUNT as u32),
+        ("ARGS_EXTEND", (ARGS_EXTEND / 4) as u32),
+        ("ARGS_SHADOW", (ARGS_SHADOW / 4) as u32),
+        ("VPL_CHUNK", VPL_CHUNK),
+        ("TECHNIQUE_EMISSION", t::EMISSION),
+        ("TECHNIQUE_NEE", t::NEE),
+        ("TECHNIQUE_CAMERA", t::CAMERA),
+        ("TECHNIQUE_CONNECT", t::CONNECT),
+        ("TECHNIQUE_NO_MIS", t::NO_MIS),
+        ("TECHNIQUE_BALANCE", t::BALANCE),
+        ("TECHNIQUE_LIGHT_CAMERA", t::LIGHT_CAMERA),
+        ("LIGHT_STORE_NONE", LightStore::None as u32),
+        ("LIGHT_STORE_PER_PATH", LightStore::PerPath as u32),
+        ("LIGHT_STORE_CACHE", LightStore::Cache as u32),
+        ("LIGHT_STORE_SHARED", LightStore::Shared as u32),
+    ]
 }
 
-/// `Frame.techniques` bits holding the per-technique images' largest path length.
-const TECHNIQUE_DEPTH_SHIFT: u32 = 8;
+/// The plan of `config`'s method.
+pub(crate) fn plan_of(config: &RenderConfig) -> Plan {
+    match config.method {
+        Method::Pt => super::pt::plan(config),
+        Method::Lt => super::lt::plan(config),
+        Method::Bpt => super::bpt::plan(config),
+        Method::Vpl => super::vpl::plan(config),
+    }
+}
 
 pub(crate) struct Wavefront {
     layout: wgpu::BindGroupLayout,
     args_layout: wgpu::BindGroupLayout,
-    camera_generate: wgpu::ComputePipeline,
-    light_generate: wgpu::ComputePipeline,
-    setup_extend: wgpu::ComputePipeline,
-    extend: wgpu::ComputePipeline,
-    light_shade: wgpu::ComputePipeline,
-    bpt_shade: wgpu::ComputePipeline,
-    /// `bpt_shade` without the connections to stored light vertices (pt, vpl).
-    camera_shade: wgpu::ComputePipeline,
-    setup_shadow: wgpu::ComputePipeline,
-    shadow: wgpu::ComputePipeline,
-    splat_shadow: wgpu::ComputePipeline,
-    accumulate: wgpu::ComputePipeline,
-    vpl_gather: wgpu::ComputePipeline,
-    vpl_next_chunk: wgpu::ComputePipeline,
+    features: SceneFeatures,
+    stack_size: (&'static str, u32),
+    splat_module: &'static str,
+    /// Compiled on first use, one slot per [`KERNELS`] entry.
+    pipelines: [OnceLock<wgpu::ComputePipeline>; KERNELS.len()],
 }
 
 /// Per-render GPU state: path slots, queues, counters.
@@ -124,23 +138,13 @@ struct PathBuffers {
 
 /// The state of one render between sample passes.
 pub(crate) struct RenderState {
+    plan: Plan,
     bufs: PathBuffers,
     in_flight: u32,
-    techniques: u32,
     world_from_camera: glam::Mat4,
     tan_half_fov: f32,
     profiler: Option<Profiler>,
     stats: RenderStats,
-}
-
-/// How a stage is dispatched.
-#[derive(Clone, Copy)]
-enum Dispatch {
-    Direct(u32, u32),
-    Indirect(u64),
-    /// `(x, y, chunks)`: `chunks` dispatches of (x, y), each followed by one of
-    /// `vpl_next_chunk`, in one compute pass.
-    Chunked(u32, u32, u32),
 }
 
 impl Wavefront {
@@ -167,76 +171,63 @@ impl Wavefront {
                 label: Some("dispatch args"),
                 entries: &[storage_entry(0, false)],
             });
-        let layouts = [&scene.layout, &layout];
-        let setup_layouts = [&scene.layout, &layout, &args_layout];
-        let f = scene.features;
-        let constants = [
-            ("HAS_TRANSMISSION", if f.transmission { 1.0 } else { 0.0 }),
-            ("HAS_PUNCTUAL", if f.punctual_lights { 1.0 } else { 0.0 }),
-        ];
-        let float_atomics = ctx.features.contains(wgpu::Features::SHADER_FLOAT32_ATOMIC);
         // Splats use f32 atomics where the adapter has them, else a compare-exchange loop.
-        let splat = if float_atomics {
+        let splat_module = if ctx.features.contains(wgpu::Features::SHADER_FLOAT32_ATOMIC) {
             "splat_f32"
         } else {
             "splat_cas"
         };
-        log::info!("splat film: {splat}");
-        let aliases = [("splat", splat)];
-        let variant = Variant {
-            aliases: &aliases,
-            sizes: &[stack_size(scene)],
-        };
-        let k = |name: &str, layouts: &[&wgpu::BindGroupLayout], constants: &[(&str, f64)]| {
-            kernel_pipeline_from(ctx, name, layouts, constants, variant)
-        };
+        log::info!("splat film: {splat_module}");
         Ok(Wavefront {
-            camera_generate: k("camera_generate", &layouts, &[])?,
-            light_generate: k("light_generate", &layouts, &[])?,
-            setup_extend: k("queue_setup_extend", &setup_layouts, &[])?,
-            extend: k("extend", &layouts, &[])?,
-            light_shade: k("light_shade", &layouts, &constants[..1])?,
-            bpt_shade: k("bpt_shade", &layouts, &constants)?,
-            camera_shade: k(
-                "bpt_shade",
-                &layouts,
-                &[constants[0], constants[1], ("CONNECTIONS", 0.0)],
-            )?,
-            setup_shadow: k("queue_setup_shadow", &setup_layouts, &[])?,
-            shadow: k("shadow", &layouts, &[])?,
-            splat_shadow: k("splat_shadow", &layouts, &[])?,
-            accumulate: k("accumulate", &layouts, &[])?,
-            vpl_gather: k("vpl_gather", &layouts, &constants[..1])?,
-            vpl_next_chunk: k("vpl_next_chunk", &layouts, &[])?,
             layout,
             args_layout,
+            features: scene.features,
+            stack_size: crate::gpu::stack_size(scene),
+            splat_module,
+            pipelines: std::array::from_fn(|_| OnceLock::new()),
         })
     }
 
-    /// Shadow rays a path may queue per bounce, and light vertices it may store.
-    fn per_path(method: Method, max_depth: u32) -> (u64, u64) {
-        match method {
-            Method::Pt | Method::Lt | Method::Vpl => (1, 0),
-            Method::Bpt => (u64::from(max_depth) + 1, u64::from(max_depth)),
+    /// The pipeline of `kernel`, compiled now if this is its first use.
+    fn pipeline(
+        &self,
+        ctx: &GpuContext,
+        scene: &SceneBuffers,
+        kernel: Kernel,
+    ) -> Result<&wgpu::ComputePipeline> {
+        let slot = &self.pipelines[kernel.index()];
+        if let Some(p) = slot.get() {
+            return Ok(p);
         }
+        let aliases = [("splat", self.splat_module)];
+        let without = self.features.absent();
+        let variant = Variant {
+            aliases: &aliases,
+            sizes: &[self.stack_size],
+            without: &without,
+        };
+        let constants = kernel.role_constants();
+        let layouts: &[&wgpu::BindGroupLayout] = if kernel.sets_up_queue() {
+            &[&scene.layout, &self.layout, &self.args_layout]
+        } else {
+            &[&scene.layout, &self.layout]
+        };
+        let p = kernel_pipeline_from(ctx, kernel.source(), layouts, constants, variant)?;
+        let _ = slot.set(p);
+        Ok(slot.get().expect("the pipeline was just set"))
     }
 
-    /// Bytes of the light vertex buffer: per path slot (bpt), or the shared virtual point
-    /// light set (vpl: at most max_depth vertices per light subpath).
-    fn light_vertex_bytes(config: &RenderConfig, paths: u32) -> u64 {
-        let v = std::mem::size_of::<GpuLightVertex>() as u64 * u64::from(config.max_depth);
-        match config.method {
-            Method::Bpt => v * u64::from(paths),
-            Method::Vpl => v * u64::from(config.vpl.count),
-            Method::Pt | Method::Lt => 256,
-        }
+    /// How many pipelines have been compiled so far.
+    pub(crate) fn compiled_pipelines(&self) -> usize {
+        self.pipelines.iter().filter(|p| p.get().is_some()).count()
     }
 
-    /// The most paths in flight that the adapter's binding limit allows for `method`.
-    pub(crate) fn max_paths(ctx: &GpuContext, method: Method, max_depth: u32) -> u32 {
-        let (shadows, vertices) = Self::per_path(method, max_depth);
+    /// The most paths in flight that the adapter's binding limit allows for `plan`.
+    fn max_paths(ctx: &GpuContext, plan: &Plan, max_depth: u32) -> u32 {
         let lim = ctx.limits.max_storage_buffer_binding_size;
-        let by_shadow = lim / (shadows * std::mem::size_of::<GpuShadowRay>() as u64);
+        let by_shadow =
+            lim / (plan.shadow_rays_per_bounce * std::mem::size_of::<GpuShadowRay>() as u64);
+        let vertices = plan.light_vertices_per_slot(max_depth);
         let by_vertex = if vertices > 0 {
             lim / (vertices * std::mem::size_of::<GpuLightVertex>() as u64)
         } else {
@@ -249,11 +240,12 @@ impl Wavefront {
         &self,
         ctx: &GpuContext,
         film: &Film,
+        plan: &Plan,
         paths: u32,
         config: &RenderConfig,
     ) -> Result<PathBuffers> {
         let n = u64::from(paths);
-        let (shadows, _) = Self::per_path(config.method, config.max_depth);
+        let shadows = plan.shadow_rays_per_bounce;
         let sizes = [
             ("paths", n * std::mem::size_of::<GpuPathState>() as u64),
             ("path rays", n * std::mem::size_of::<GpuRay>() as u64),
@@ -264,23 +256,29 @@ impl Wavefront {
                 "shadow queue",
                 n * shadows * std::mem::size_of::<GpuShadowRay>() as u64,
             ),
-            ("light vertices", Self::light_vertex_bytes(config, paths)),
-            ("path MIS", n * 16),
+            (
+                "light vertices",
+                plan.light_vertex_bytes(config.max_depth, paths, config.vpl.count),
+            ),
+            ("path MIS", n * std::mem::size_of::<GpuPathMis>() as u64),
             (
                 "shadow extra",
                 if film.technique_depth > 0 {
                     n * shadows * 16
                 } else {
-                    256
+                    0
                 },
             ),
         ];
         for (what, bytes) in sizes {
             ctx.check_binding(what, bytes)?;
         }
+        // An unused binding gets a placeholder of 256 bytes (at least one element of its
+        // WGSL type).
+        let size = |b: u64| b.max(256);
         let memory = ctx.reserve_memory(
             "the render's path state",
-            sizes.iter().map(|(_, b)| (*b).max(16)).sum::<u64>() + 256,
+            sizes.iter().map(|(_, b)| size(*b)).sum::<u64>() + 256,
         )?;
         let storage = wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_DST
@@ -288,7 +286,7 @@ impl Wavefront {
         let make = |label: &str, size: u64, usage| {
             ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
-                size: size.max(16),
+                size,
                 usage,
                 mapped_at_creation: false,
             })
@@ -299,8 +297,15 @@ impl Wavefront {
                 std::mem::size_of::<GpuFrame>() as u64,
                 wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             );
-            let bufs: Vec<wgpu::Buffer> = sizes.iter().map(|(l, s)| make(l, *s, storage)).collect();
-            let counters = make("counters", COUNTERS_BYTES, storage);
+            let bufs: Vec<wgpu::Buffer> = sizes
+                .iter()
+                .map(|(l, s)| make(l, size(*s), storage))
+                .collect();
+            let counters = make(
+                "counters",
+                std::mem::size_of::<GpuCounters>() as u64,
+                storage,
+            );
             let args = make("dispatch args", 32, storage | wgpu::BufferUsages::INDIRECT);
             (frame, bufs, counters, args)
         })?;
@@ -357,65 +362,48 @@ impl Wavefront {
         })
     }
 
-    /// Prepares a render: allocates the path state for `config` on `film`.
+    /// Prepares a render of `plan`: compiles its kernels and allocates its path state on
+    /// `film`.
     pub(crate) fn begin(
         &self,
         ctx: &GpuContext,
+        scene: &SceneBuffers,
         film: &Film,
         camera: &Camera,
         config: &RenderConfig,
+        plan: Plan,
     ) -> Result<RenderState> {
+        for k in plan.kernels() {
+            self.pipeline(ctx, scene, k)?;
+        }
         let pixels = config.width * config.height;
-        let limit_paths = Self::max_paths(ctx, config.method, config.max_depth);
+        let limit_paths = Self::max_paths(ctx, &plan, config.max_depth);
         let in_flight = config
             .max_paths_in_flight
             .unwrap_or(limit_paths)
             .clamp(1, limit_paths)
             .min(pixels);
-        let bufs = self.buffers(ctx, film, in_flight, config)?;
-        ctx.queue
-            .write_buffer(&bufs.counters, 0, &[0u8; COUNTERS_BYTES as usize]);
-        let techniques = match config.method {
-            Method::Pt => {
-                technique::EMISSION
-                    | technique::NEE
-                    | if config.balance_heuristic {
-                        technique::BALANCE
-                    } else {
-                        0
-                    }
-            }
-            Method::Lt => technique::CAMERA | technique::LIGHT_CAMERA | technique::NO_MIS,
-            Method::Bpt => {
-                technique::EMISSION
-                    | technique::NEE
-                    | technique::CAMERA
-                    | technique::CONNECT
-                    | if config.balance_heuristic {
-                        technique::BALANCE
-                    } else {
-                        0
-                    }
-                    | (film.technique_depth << TECHNIQUE_DEPTH_SHIFT)
-                    | if config.light_vertices == LightVertices::Cache {
-                        technique::CACHE
-                    } else {
-                        0
-                    }
-            }
-            Method::Vpl => {
-                technique::EMISSION | technique::NEE | technique::NO_MIS | technique::VPL
-            }
-        };
+        let bufs = self.buffers(ctx, film, &plan, in_flight, config)?;
+        ctx.queue.write_buffer(
+            &bufs.counters,
+            0,
+            bytemuck::bytes_of(&GpuCounters::default()),
+        );
+        let stages = plan.sub_pass.stages(config.max_depth);
+        let stages = stages.max(
+            plan.per_pass
+                .as_ref()
+                .map_or(0, |p| p.stages(config.max_depth)),
+        );
         let profiler = if config.profile {
-            Profiler::new(ctx, 4 + 10 * config.max_depth)
+            Profiler::new(ctx, stages)
         } else {
             None
         };
         Ok(RenderState {
+            plan,
             bufs,
             in_flight,
-            techniques,
             world_from_camera: camera.world_from_camera,
             tan_half_fov: (camera.yfov * 0.5).tan(),
             profiler,
@@ -436,6 +424,7 @@ impl Wavefront {
         let pixels = config.width * config.height;
         let in_flight = state.in_flight;
         let m = state.world_from_camera;
+        let light_store = state.plan.light_store as u32;
         let frame = |offset: u32, count: u32, light_paths: u32, techniques: u32| GpuFrame {
             world_from_camera: m.to_cols_array_2d(),
             camera_from_world: m.inverse().to_cols_array_2d(),
@@ -452,61 +441,72 @@ impl Wavefront {
             light_paths,
             techniques,
             vpl_clamp: config.vpl.clamp.unwrap_or(f32::MAX),
+            technique_depth: film.technique_depth,
+            light_store,
             pad0: 0,
-            pad1: 0,
-            pad2: 0,
         };
+        let plan = &state.plan;
         let bufs = &state.bufs;
         let profiler = &mut state.profiler;
         let stats = &mut state.stats;
-        let mut submit = |f: GpuFrame, phase: Phase, stats: &mut RenderStats| -> Result<()> {
-            ctx.queue
-                .write_buffer(&bufs.frame, 0, bytemuck::bytes_of(&f));
-            let t = Instant::now();
-            let count = f.path_count;
-            self.submit_sub_pass(ctx, scene, bufs, count, config, phase, profiler.as_mut());
-            ctx.wait()?;
-            if let Some(p) = profiler.as_mut() {
-                p.collect(ctx)?;
-            }
-            stats.render_s += t.elapsed().as_secs_f64();
-            Ok(())
-        };
-        let (mut light_paths, mut camera_batch, mut vpls) = (pixels, in_flight, None);
-        if config.method == Method::Vpl {
-            // This pass's virtual point lights: vpl.count light subpaths in batches of the
-            // path slots, appending to one shared set.
+        let mut submit =
+            |f: GpuFrame, phase: &Phase, chunks: u32, stats: &mut RenderStats| -> Result<()> {
+                ctx.queue
+                    .write_buffer(&bufs.frame, 0, bytemuck::bytes_of(&f));
+                let t = Instant::now();
+                self.record(
+                    ctx,
+                    scene,
+                    bufs,
+                    f.path_count,
+                    config,
+                    phase,
+                    chunks,
+                    profiler.as_mut(),
+                )?;
+                ctx.wait()?;
+                if let Some(p) = profiler.as_mut() {
+                    p.collect(ctx)?;
+                }
+                stats.render_s += t.elapsed().as_secs_f64();
+                Ok(())
+            };
+        let (mut light_paths, mut camera_batch, mut chunks) = (pixels, in_flight, 0);
+        if let Some(lights) = &plan.per_pass {
+            // This pass's shared light vertices: vpl.count light subpaths in batches of the
+            // path slots, appending to one set.
             light_paths = config.vpl.count;
             ctx.queue
                 .write_buffer(&bufs.counters, COUNT_VPLS * 4, &0u32.to_le_bytes());
             let mut offset = 0u32;
             while offset < light_paths {
                 let count = (light_paths - offset).min(in_flight);
-                let lights = technique::CONNECT | technique::VPL | technique::NO_MIS;
                 submit(
-                    frame(offset, count, light_paths, lights),
-                    Phase::VplLights,
+                    frame(offset, count, light_paths, lights.techniques),
+                    lights,
+                    0,
                     stats,
                 )?;
                 offset += count;
             }
-            let c: Vec<u32> = ctx.read_buffer(&bufs.counters)?;
-            let stored = c[COUNT_VPLS as usize];
-            vpls = Some(stored);
+            let c = ctx.read_buffer::<GpuCounters>(&bufs.counters)?[0];
+            let stored = c.vpls;
             stats.virtual_point_lights += u64::from(stored);
+            chunks = stored.div_ceil(VPL_CHUNK);
             // Bound one submission's gather work (at least 64 camera paths, or all the slots
             // when there are fewer: an image of under 64 pixels).
             camera_batch = (VPL_CONNECTIONS_PER_SUBMISSION / u64::from(stored).max(1))
                 .max(64)
                 .min(u64::from(in_flight)) as u32;
         }
-        let phase = vpls.map_or(Phase::Full, Phase::VplCamera);
+        let phase = &plan.sub_pass;
         let mut offset = 0u32;
         while offset < pixels {
             let count = (pixels - offset).min(camera_batch);
             submit(
-                frame(offset, count, light_paths, state.techniques),
+                frame(offset, count, light_paths, phase.techniques),
                 phase,
+                chunks,
                 stats,
             )?;
             stats.paths += u64::from(count);
@@ -519,183 +519,144 @@ impl Wavefront {
     /// The render's counts and timings so far (reads the GPU counters).
     pub(crate) fn stats(&self, ctx: &GpuContext, state: &RenderState) -> Result<RenderStats> {
         let mut stats = state.stats.clone();
-        let c: Vec<u32> = ctx.read_buffer(&state.bufs.counters)?;
-        stats.extension_rays = u64::from(c[3]);
-        stats.shadow_rays = u64::from(c[4]);
-        stats.nan_samples_discarded = u64::from(c[5]);
-        stats.russian_roulette_kills = u64::from(c[6]);
-        stats.traversals_cut_short = u64::from(c[COUNT_CUT_SHORT as usize]);
+        let c = ctx.read_buffer::<GpuCounters>(&state.bufs.counters)?[0];
+        stats.extension_rays = u64::from(c.extension_rays);
+        stats.shadow_rays = u64::from(c.shadow_rays);
+        stats.nan_samples_discarded = u64::from(c.nan_samples);
+        stats.russian_roulette_kills = u64::from(c.russian_roulette);
+        stats.traversals_cut_short = u64::from(c.cut_short);
         stats.paths_in_flight = state.in_flight;
         stats.path_state_bytes = state.bufs.memory.bytes();
+        stats.pipelines = self.compiled_pipelines() as u32;
         if let Some(p) = &state.profiler {
             stats.stage_seconds = p.totals.iter().map(|(s, t)| (s.to_string(), *t)).collect();
         }
         Ok(stats)
     }
 
-    /// Encodes and submits one sub-pass of `phase` over `count` path slots (the frame's
-    /// `path_count`, just written).
+    /// Records `phase` over `count` path slots (the frame's `path_count`, just written) and
+    /// submits it; `chunks`: the virtual point light gather's chunks.
     #[allow(clippy::too_many_arguments)]
-    fn submit_sub_pass(
+    fn record(
         &self,
         ctx: &GpuContext,
         scene: &SceneBuffers,
         bufs: &PathBuffers,
         count: u32,
         config: &RenderConfig,
-        phase: Phase,
+        phase: &Phase,
+        chunks: u32,
         mut profiler: Option<&mut Profiler>,
-    ) {
+    ) -> Result<()> {
         let (gx, gy, _) = grid_2d(ctx, count, WORKGROUP);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        // Each stage is its own compute pass (timestamped when profiling); wgpu orders them.
-        let mut stage = |enc: &mut wgpu::CommandEncoder,
-                         name: &'static str,
-                         pipeline: &wgpu::ComputePipeline,
-                         group: &wgpu::BindGroup,
-                         dispatch: Dispatch| {
-            let timestamp_writes = profiler.as_mut().and_then(|p| p.writes(name));
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some(name),
-                timestamp_writes,
-            });
-            pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, &scene.bind_group, &[]);
-            pass.set_bind_group(1, group, &[]);
-            pass.set_bind_group(2, &bufs.args_group, &[]);
-            match dispatch {
-                Dispatch::Direct(x, y) => pass.dispatch_workgroups(x, y, 1),
-                Dispatch::Indirect(offset) => {
-                    pass.dispatch_workgroups_indirect(&bufs.dispatch_args, offset)
+        // Generation appends to queue A, bind group 1's "next" queue; a phase's last stages
+        // (the gather, accumulation) read the slots, in either group.
+        let gen_group = &bufs.bind_groups[1];
+        for step in &phase.steps {
+            match *step {
+                Step::ClearCounter(c) => enc.clear_buffer(&bufs.counters, c * 4, Some(4)),
+                Step::OverPaths(k) => {
+                    let group = if k == Kernel::Accumulate {
+                        &bufs.bind_groups[0]
+                    } else {
+                        gen_group
+                    };
+                    let p = self.pipeline(ctx, scene, k)?;
+                    let d = Dispatch::Direct(gx, gy);
+                    self.stage(&mut enc, scene, bufs, &mut profiler, k, p, group, d);
                 }
-                Dispatch::Chunked(x, y, chunks) => {
-                    for _ in 0..chunks {
-                        pass.set_pipeline(pipeline);
-                        pass.dispatch_workgroups(x, y, 1);
-                        pass.set_pipeline(&self.vpl_next_chunk);
-                        pass.dispatch_workgroups(1, 1, 1);
+                Step::Bounces { shade, shadow } => {
+                    let setup = self.pipeline(ctx, scene, Kernel::QueueSetupExtend)?;
+                    let extend = self.pipeline(ctx, scene, Kernel::Extend)?;
+                    let shade_p = self.pipeline(ctx, scene, shade)?;
+                    let shadow_p = match shadow {
+                        Some(k) => Some((
+                            k,
+                            self.pipeline(ctx, scene, Kernel::QueueSetupShadow)?,
+                            self.pipeline(ctx, scene, k)?,
+                        )),
+                        None => None,
+                    };
+                    for bounce in 0..config.max_depth {
+                        let g = &bufs.bind_groups[(bounce % 2) as usize];
+                        let mut stage =
+                            |k, p, d| self.stage(&mut enc, scene, bufs, &mut profiler, k, p, g, d);
+                        stage(Kernel::QueueSetupExtend, setup, Dispatch::Direct(1, 1));
+                        stage(Kernel::Extend, extend, Dispatch::Indirect(ARGS_EXTEND));
+                        stage(shade, shade_p, Dispatch::Indirect(ARGS_EXTEND));
+                        if let Some((k, setup_shadow, shadow_p)) = shadow_p {
+                            let s = Kernel::QueueSetupShadow;
+                            stage(s, setup_shadow, Dispatch::Direct(1, 1));
+                            stage(k, shadow_p, Dispatch::Indirect(ARGS_SHADOW));
+                        }
                     }
                 }
-            }
-        };
-        let bounces = |enc: &mut wgpu::CommandEncoder,
-                       stage: &mut dyn FnMut(
-            &mut wgpu::CommandEncoder,
-            &'static str,
-            &wgpu::ComputePipeline,
-            &wgpu::BindGroup,
-            Dispatch,
-        ),
-                       shade: (&'static str, &wgpu::ComputePipeline),
-                       shadow: (&'static str, &wgpu::ComputePipeline)| {
-            for bounce in 0..config.max_depth {
-                let g = &bufs.bind_groups[(bounce % 2) as usize];
-                stage(
-                    enc,
-                    "queue_setup_extend",
-                    &self.setup_extend,
-                    g,
-                    Dispatch::Direct(1, 1),
-                );
-                stage(enc, "extend", &self.extend, g, Dispatch::Indirect(0));
-                stage(enc, shade.0, shade.1, g, Dispatch::Indirect(0));
-                stage(
-                    enc,
-                    "queue_setup_shadow",
-                    &self.setup_shadow,
-                    g,
-                    Dispatch::Direct(1, 1),
-                );
-                stage(enc, shadow.0, shadow.1, g, Dispatch::Indirect(12));
-            }
-        };
-        // Generation appends to queue A, bind group 1's "next" queue; the next-queue counter
-        // is cleared first (light generation appends with atomics).
-        let gen_group = &bufs.bind_groups[1];
-        let lights = match phase {
-            Phase::Full => config.method != Method::Pt,
-            Phase::VplLights => true,
-            Phase::VplCamera(_) => false,
-        };
-        if lights {
-            enc.clear_buffer(&bufs.counters, 4, Some(4));
-            if config.method == Method::Bpt && config.light_vertices == LightVertices::Cache {
-                // This sub-pass's light vertex cache starts empty.
-                enc.clear_buffer(&bufs.counters, COUNT_VPLS * 4, Some(4));
-            }
-            stage(
-                &mut enc,
-                "light_generate",
-                &self.light_generate,
-                gen_group,
-                Dispatch::Direct(gx, gy),
-            );
-            bounces(
-                &mut enc,
-                &mut stage,
-                ("light_shade", &self.light_shade),
-                ("splat_shadow", &self.splat_shadow),
-            );
-        }
-        let camera = match phase {
-            Phase::Full => config.method != Method::Lt,
-            Phase::VplLights => false,
-            Phase::VplCamera(_) => true,
-        };
-        if camera {
-            stage(
-                &mut enc,
-                "camera_generate",
-                &self.camera_generate,
-                gen_group,
-                Dispatch::Direct(gx, gy),
-            );
-            match config.method {
-                Method::Pt => bounces(
-                    &mut enc,
-                    &mut stage,
-                    ("camera_shade", &self.camera_shade),
-                    ("shadow", &self.shadow),
-                ),
-                Method::Vpl => {
-                    bounces(
-                        &mut enc,
-                        &mut stage,
-                        ("camera_shade", &self.camera_shade),
-                        ("shadow", &self.shadow),
-                    );
-                    // In chunks of VPL_CHUNK lights, from the first.
-                    let vpls = match phase {
-                        Phase::VplCamera(vpls) => vpls,
-                        _ => 0,
-                    };
-                    enc.clear_buffer(&bufs.counters, COUNT_GATHER * 4, Some(4));
-                    stage(
-                        &mut enc,
-                        "vpl_gather",
-                        &self.vpl_gather,
-                        &bufs.bind_groups[0],
-                        Dispatch::Chunked(gx, gy, vpls.div_ceil(VPL_CHUNK)),
-                    );
+                Step::GatherChunks => {
+                    // In chunks of VPL_CHUNK lights, from the first, in one compute pass.
+                    let gather = self.pipeline(ctx, scene, Kernel::VplGather)?;
+                    let next = self.pipeline(ctx, scene, Kernel::VplNextChunk)?;
+                    let g = &bufs.bind_groups[0];
+                    let k = Kernel::VplGather;
+                    let d = Dispatch::Chunked(gx, gy, chunks, next);
+                    self.stage(&mut enc, scene, bufs, &mut profiler, k, gather, g, d);
                 }
-                Method::Bpt | Method::Lt => bounces(
-                    &mut enc,
-                    &mut stage,
-                    ("bpt_shade", &self.bpt_shade),
-                    ("splat_shadow", &self.splat_shadow),
-                ),
             }
-            stage(
-                &mut enc,
-                "accumulate",
-                &self.accumulate,
-                &bufs.bind_groups[0],
-                Dispatch::Direct(gx, gy),
-            );
         }
         if let Some(p) = profiler {
             p.resolve(&mut enc);
         }
         ctx.queue.submit([enc.finish()]);
+        Ok(())
     }
+
+    /// One stage: its own compute pass (timestamped when profiling) with the scene, the path
+    /// state `group` and the dispatch arguments bound, then `pipeline` dispatched.
+    #[allow(clippy::too_many_arguments)]
+    fn stage(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        scene: &SceneBuffers,
+        bufs: &PathBuffers,
+        profiler: &mut Option<&mut Profiler>,
+        kernel: Kernel,
+        pipeline: &wgpu::ComputePipeline,
+        group: &wgpu::BindGroup,
+        dispatch: Dispatch,
+    ) {
+        let timestamp_writes = profiler.as_mut().and_then(|p| p.writes(kernel.label()));
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(kernel.label()),
+            timestamp_writes,
+        });
+        pass.set_bind_group(0, &scene.bind_group, &[]);
+        pass.set_bind_group(1, group, &[]);
+        pass.set_bind_group(2, &bufs.args_group, &[]);
+        pass.set_pipeline(pipeline);
+        match dispatch {
+            Dispatch::Direct(x, y) => pass.dispatch_workgroups(x, y, 1),
+            Dispatch::Indirect(offset) => {
+                pass.dispatch_workgroups_indirect(&bufs.dispatch_args, offset)
+            }
+            Dispatch::Chunked(x, y, chunks, next) => {
+                for _ in 0..chunks {
+                    pass.set_pipeline(pipeline);
+                    pass.dispatch_workgroups(x, y, 1);
+                    pass.set_pipeline(next);
+                    pass.dispatch_workgroups(1, 1, 1);
+                }
+            }
+        }
+    }
+}
+
+/// How a stage is dispatched.
+#[derive(Clone, Copy)]
+enum Dispatch<'a> {
+    /// (x, y) workgroups.
+    Direct(u32, u32),
+    /// The indirect arguments at this byte offset of the dispatch-argument buffer.
+    Indirect(u64),
+    /// `(x, y, chunks, next)`: `chunks` dispatches of (x, y), each followed by one of `next`.
+    Chunked(u32, u32, u32, &'a wgpu::ComputePipeline),
 }

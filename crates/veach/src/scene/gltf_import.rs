@@ -290,7 +290,7 @@ impl<'d, 'b> Importer<'d, 'b> {
         }
     }
 
-    /// Converts a glTF material (DESIGN.md §5), warning once per texture kind it uses.
+    /// Converts a glTF material (docs/architecture.md, Conventions), warning once per texture kind it uses.
     fn material(&mut self, m: &gltf::Material) -> Result<Material> {
         let label = match (m.index(), m.name()) {
             (Some(i), Some(name)) => format!("material {i} \"{name}\""),
@@ -676,7 +676,7 @@ impl<'d, 'b> Importer<'d, 'b> {
                     .to_owned()
             });
         }
-        // Radiometric as it stands (DESIGN.md §5): no 683 lm/W.
+        // Radiometric as it stands (docs/architecture.md, Conventions): no 683 lm/W.
         let intensity = colour * strength;
         let position = world.transform_point3(Vec3::ZERO);
         let direction = world.transform_vector3(Vec3::NEG_Z).normalize_or_zero();

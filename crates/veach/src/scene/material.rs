@@ -2,7 +2,7 @@
 
 use glam::Vec3;
 
-/// A glTF 2.0 metallic-roughness material (DESIGN.md §5), factors only.
+/// A glTF 2.0 metallic-roughness material (docs/architecture.md, Conventions), factors only.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Material {
     /// Name from the glTF file, if any.

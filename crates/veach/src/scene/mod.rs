@@ -16,7 +16,7 @@ use glam::{Mat4, Vec3};
 
 /// A punctual light from `KHR_lights_punctual`, in world space.
 ///
-/// Intensities are radiometric as they stand (DESIGN.md §5): point and spot lights give radiant
+/// Intensities are radiometric as they stand (docs/architecture.md, Conventions): point and spot lights give radiant
 /// intensity in W/sr per RGB channel, directional lights irradiance in W/m².
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum PunctualLight {

@@ -14,14 +14,14 @@
 // Reads: scene, frame, queue_cur, paths, path_rays, path_hits, path_mis.
 // Writes: paths, path_rays, path_mis, light_vertices, queue_next, shadow_queue, counters.
 #import bpt
+#import shade
 #import lights
 #import bsdf
 #import rng
 #import math
 
-override HAS_TRANSMISSION: bool = true;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let q = queue_entry(gid, groups, COUNT_CUR);
     if q == NO_ENTRY {
@@ -34,27 +34,24 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     var st = paths[pi];
     let ray = path_rays[pi];
-    var rng = Rng(st.info.w);
-    let bounce = st.info.y;
+    var rng = Rng(st.rng);
+    let bounce = st.bounce;
     var beta = st.throughput.xyz;
-    var pm = path_mis[pi];
-    let light_flags = bitcast<u32>(pm.w);
-    var stored = bitcast<u32>(pm.z);
+    let pm = load_path_mis(pi);
+    let light_flags = pm.light_flags;
+    var stored = pm.stored;
 
-    let sp = surface_point(h);
-    var m = scene_material(sp.material);
-    if !HAS_TRANSMISSION {
-        m.params.z = 0.0;
-    }
-    let wo = -ray.direction.xyz; // unit: light subpath rays are unit length
-    let ns = select(-sp.ns, sp.ns, dot(sp.ns, sp.ng) >= 0.0);
+    let sp = shading_point(h, ray); // light subpath rays are unit length
+    let m = sp.m;
+    let wo = sp.wo;
+    let ns = sp.ns;
     let finite = (light_flags & LIGHT_PATH_FINITE) != 0u;
-    var mq = mis_after_hit(pm.xy, h.t, abs(dot(ns, wo)), bounce > 0u || finite);
+    var mq = mis_after_hit(vec2<f32>(pm.dvcm, pm.dvc), h.t, abs(dot(ns, wo)), bounce > 0u || finite);
     let edges = bounce + 1u;
 
     if !bsdf_is_delta(m) {
         // Store the vertex for connections from camera vertices.
-        if (frame.techniques & TECHNIQUE_CONNECT) != 0u && edges + 2u <= frame.max_depth && stored < frame.max_depth {
+        if frame.light_store != LIGHT_STORE_NONE && edges + 2u <= frame.max_depth && stored < frame.max_depth {
             let v = LightVertex(
                 vec4<f32>(sp.p, bitcast<f32>(sp.material)),
                 vec4<f32>(ns, mq.x),
@@ -62,11 +59,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 vec4<f32>(wo, bitcast<f32>(edges)),
                 vec4<f32>(beta, 0.0),
             );
-            if (frame.techniques & TECHNIQUE_CACHE) != 0u {
+            if frame.light_store == LIGHT_STORE_CACHE {
                 // The light vertex cache's size (an integer sum: the same in any order).
                 atomicAdd(&counters[COUNT_VPLS], 1u);
             }
-            if (frame.techniques & TECHNIQUE_VPL) != 0u {
+            if frame.light_store == LIGHT_STORE_SHARED {
                 // One shared set: the buffer holds path_count · max_depth vertices, and a
                 // light subpath stores at most max_depth − 2 of them.
                 light_vertices[atomicAdd(&counters[COUNT_VPLS], 1u)] = v;
@@ -84,12 +81,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 let w = weight_camera(mq, cc.image_to_surface, rev_pdf);
                 let contrib = beta * f * (w * cc.image_to_surface / f32(frame.light_paths));
                 if max3(contrib) > 0.0 {
-                    let s = atomicAdd(&counters[COUNT_SHADOW], 1u);
-                    shadow_queue[s] = ShadowRay(cc.ray, vec4<f32>(contrib, bitcast<f32>(cc.pixel)));
-                    let tag = technique_tag(edges + 1u, edges + 1u);
-                    if tag != NO_TAG {
-                        shadow_extra[s] = vec4<f32>(w, bitcast<f32>(tag), 0.0, 0.0);
-                    }
+                    enqueue_shadow(cc.ray, contrib, cc.pixel, w, technique_tag(edges + 1u, edges + 1u));
                 }
             }
         }
@@ -99,27 +91,17 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if edges + 2u <= frame.max_depth {
         let u = vec3<f32>(rng_next_f32(&rng), rng_next_f32(&rng), rng_next_f32(&rng));
         let bs = bsdf_sample(m, ns, wo, u, BSDF_IMPORTANCE);
-        if bs.pdf_w > 0.0 && max3(bs.weight) > 0.0 && sides_agree(ns, sp.ng, wo, bs.wi) {
-            beta *= bs.weight * shading_correction(wo, bs.wi, ns, sp.ng);
-            let delta = (bs.flags & BSDF_DELTA) != 0u;
-            var rev_pdf = bs.pdf_w;
-            if !delta {
-                rev_pdf = bsdf_pdf(m, ns, bs.wi, wo);
-            }
-            mq = mis_after_scatter(mq, abs(dot(ns, bs.wi)), bs.pdf_w, rev_pdf, delta);
-            let alive = russian_roulette(&beta, &rng, bounce);
-            if alive && max3(beta) > 0.0 {
-                path_rays[pi] = spawn_ray(sp.p, sp.ng, bs.wi);
-                st.throughput = vec4<f32>(beta, 0.0);
-                st.info = vec4<u32>(st.info.x, bounce + 1u, 0u, rng.state);
-                paths[pi] = st;
-                path_mis[pi] = vec4<f32>(mq, bitcast<f32>(stored), pm.w);
-                append_next(pi);
-                return;
-            }
+        if scatter(sp, bs, true, pi, bounce, &beta, &mq, &rng) {
+            st.throughput = vec4<f32>(beta, 0.0);
+            st.bounce = bounce + 1u;
+            st.flags = 0u;
+            st.rng = rng.state;
+            paths[pi] = st;
+            store_path_mis(pi, PathMis(mq.x, mq.y, stored, light_flags));
+            return;
         }
     }
-    st.info.w = rng.state;
+    st.rng = rng.state;
     paths[pi] = st;
-    path_mis[pi] = vec4<f32>(mq, bitcast<f32>(stored), pm.w);
+    store_path_mis(pi, PathMis(mq.x, mq.y, stored, light_flags));
 }

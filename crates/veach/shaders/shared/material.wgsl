@@ -1,5 +1,5 @@
 // Materials (in the shading texture of scene.wgsl): the glTF metallic-roughness model with the extensions
-// Veach implements (DESIGN.md §5). Mirrors GpuMaterial in crates/veach/src/gpu/layout.rs.
+// Veach implements (docs/architecture.md, Conventions). Mirrors GpuMaterial in crates/veach/src/gpu/layout.rs.
 struct Material {
     // rgb = baseColorFactor, w = metallicFactor.
     base_color: vec4<f32>,

@@ -5,7 +5,7 @@
 #import intersect
 #import cut_short
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let q = queue_entry(gid, groups, COUNT_CUR);
     if q == NO_ENTRY {

@@ -1,5 +1,5 @@
 // The glTF 2.0 metallic-roughness BSDF (Appendix B) with KHR_materials_specular, _ior and
-// _transmission, as DESIGN.md §5 states it, with importance sampling.
+// _transmission, as docs/architecture.md, Conventions states it, with importance sampling.
 //
 //   f = metallic · f_metal + (1 − metallic) · ((1 − transmission) · f_opaque + transmission · f_glass)
 //
@@ -35,6 +35,9 @@
 // - The glTF model is not energy conserving for dielectrics: the Lambert term is weighted by
 //   1 − F(v·h), which does not account for all the energy the specular layer reflects at grazing
 //   wo, so a white dielectric can reflect more than it receives there. Implemented as printed.
+//
+// Glass code is between `#if HAS_TRANSMISSION` and `#endif`: a kernel built for a scene
+// without transmissive materials contains none of it (shader.rs), and its w_glass is 0.
 //
 // Conventions (world space): n is the unit shading normal; wo and wi are unit vectors pointing
 // away from the surface, on either side of n. Reflection lobes use n flipped to wo's side and
@@ -93,7 +96,11 @@ fn bsdf_params(m: Material) -> BsdfParams {
     var p: BsdfParams;
     p.base = max(m.base_color.rgb, vec3<f32>(0.0));
     let metallic = clamp(m.base_color.w, 0.0, 1.0);
+#if HAS_TRANSMISSION
     let transmission = clamp(m.params.z, 0.0, 1.0);
+#else
+    let transmission = 0.0;
+#endif
     let roughness = clamp(m.params.x, 0.0, 1.0);
     p.alpha = roughness * roughness;
     p.is_smooth = p.alpha < BSDF_SMOOTH_ALPHA;
@@ -143,12 +150,16 @@ fn fresnel_dielectric(cos_i: f32, eta: f32) -> f32 {
 // Reflectance of the glass interface seen from wo (cos_o ≥ 0 with the normal on wo's side;
 // outside = wo on the front of the geometric orientation of n).
 fn glass_reflectance(p: BsdfParams, cos_o: f32, outside: bool) -> f32 {
+#if HAS_TRANSMISSION
     if p.thin {
         let r = fresnel_dielectric(cos_o, p.ior);
         return 2.0 * r / (1.0 + r);
     }
     let eta = select(1.0 / p.ior, p.ior, outside);
     return fresnel_dielectric(cos_o, eta);
+#else
+    return 0.0;
+#endif
 }
 
 // Lobe selection probabilities. The glass interface as a whole gets probability proportional to
@@ -247,6 +258,7 @@ fn bsdf_eval_pdf(m: Material, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>, mode: 
             f += p.w_opaque * fresnel_schlick(p.spec_f0, p.spec_f90, v_h) * spec;
             pdf += probs.spec * refl_pdf;
         }
+#if HAS_TRANSMISSION
         if p.w_glass > 0.0 {
             // min(F_r(n·wo), F_r(n·wi)): symmetric, the smooth limit F_r(n·wo) as α → 0, and
             // never more than the F_r(n·wo) the transmission leaves over (see the header).
@@ -254,6 +266,7 @@ fn bsdf_eval_pdf(m: Material, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>, mode: 
             f += vec3<f32>(p.w_glass * fr * spec);
             pdf += probs.glass_r * refl_pdf;
         }
+#endif
     }
     if p.w_opaque > 0.0 {
         let fd = max3(fresnel_schlick(p.spec_f0, p.spec_f90, v_h));
@@ -313,6 +326,7 @@ fn bsdf_sample(m: Material, n: vec3<f32>, wo: vec3<f32>, u: vec3<f32>, mode: u32
     }
     let prob = pr[lobe];
     let mirror = 2.0 * cos_o * nf - wo;
+#if HAS_TRANSMISSION
     if lobe == 4u {
         // Glass transmission: a smooth interface whatever the roughness (delta).
         var wi: vec3<f32>;
@@ -336,6 +350,7 @@ fn bsdf_sample(m: Material, n: vec3<f32>, wo: vec3<f32>, u: vec3<f32>, mode: u32
         let weight = p.w_glass * (1.0 - side.fr_glass) * p.base * (scale / prob);
         return BsdfSample(wi, weight, prob, BSDF_DELTA | BSDF_TRANSMISSION);
     }
+#endif
     if p.is_smooth && lobe != 2u {
         // Perfect mirror of the metal, specular or glass lobe.
         var fr: vec3<f32>;
@@ -372,8 +387,7 @@ fn bsdf_sample(m: Material, n: vec3<f32>, wo: vec3<f32>, u: vec3<f32>, mode: u32
         return bsdf_failed();
     }
     let weight = fp.rgb * (cos_i / fp.a);
-    if is_non_finite(weight.x) || is_non_finite(weight.y) || is_non_finite(weight.z)
-        || is_non_finite(fp.a) {
+    if is_non_finite3(weight) || is_non_finite(fp.a) {
         return bsdf_failed();
     }
     return BsdfSample(wi, weight, fp.a, 0u);

@@ -12,5 +12,5 @@ fn main() {
     atomicStore(&counters[COUNT_NEXT], 0u);
     atomicStore(&counters[COUNT_SHADOW], 0u);
     atomicAdd(&counters[COUNT_EXT_RAYS], n);
-    write_dispatch(0u, n);
+    write_dispatch(ARGS_EXTEND, n);
 }

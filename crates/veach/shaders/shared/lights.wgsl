@@ -1,6 +1,7 @@
 // Lights (in the shading texture of scene.wgsl): emissive triangles and KHR_lights_punctual lights in one
 // table, chosen by power through a CDF; a triangle light's point is uniform by area.
-// Mirrors GpuLight in crates/veach/src/gpu/layout.rs.
+// Mirrors GpuLight in crates/veach/src/gpu/layout.rs. Punctual lights' code is between
+// `#if HAS_PUNCTUAL` and `#endif`: a kernel built for a scene without them has none of it.
 #import scene
 #import sampling
 #import math
@@ -138,6 +139,7 @@ fn sample_light(index: u32, p: vec3<f32>, u: vec2<f32>) -> LightSample {
         s.valid = true;
         return s;
     }
+#if HAS_PUNCTUAL
     if l.kind == LIGHT_DIRECTIONAL {
         s.wi = -l.direction.xyz;
         s.dist = F32_MAX;
@@ -170,6 +172,7 @@ fn sample_light(index: u32, p: vec3<f32>, u: vec2<f32>) -> LightSample {
     s.point = l.position.xyz;
     s.n = -s.wi;
     s.valid = max(li.x, max(li.y, li.z)) > 0.0;
+#endif
     return s;
 }
 
@@ -243,6 +246,7 @@ fn sample_emission(index: u32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32) 
         e.valid = local.z > 1e-7;
         return e;
     }
+#if HAS_PUNCTUAL
     if l.kind == LIGHT_DIRECTIONAL {
         // A disk of the scene's bounding radius, facing the light, pushed back beyond the scene.
         let d = l.direction.xyz;
@@ -269,5 +273,6 @@ fn sample_emission(index: u32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32) 
         e.emission_pdf_w = l.pick_pdf * uniform_sphere_pdf();
     }
     e.valid = max(e.le.x, max(e.le.y, e.le.z)) > 0.0;
+#endif
     return e;
 }

@@ -6,7 +6,7 @@
 #import path
 #import math
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let i = grid_index(gid, groups);
     if i >= frame.path_count {
@@ -14,11 +14,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     let st = paths[i];
     var v = st.radiance.xyz;
-    if is_non_finite(v.x) || is_non_finite(v.y) || is_non_finite(v.z) {
+    if is_non_finite3(v) {
         atomicAdd(&counters[COUNT_NAN], 1u);
         v = vec3<f32>(0.0);
     }
-    let pixel = st.info.x;
+    let pixel = st.pixel;
     // A finite sample that would overflow the pixel's sums is discarded the same way.
     let sum = film_sum[pixel].xyz + v;
     let sq = film_sq[pixel].xyz + v * v;

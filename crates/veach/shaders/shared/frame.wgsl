@@ -22,9 +22,11 @@ struct Frame {
     // Virtual point lights: the largest connection term (max rgb of f · G · f) kept
     // (F32_MAX: no clamping).
     vpl_clamp: f32,
+    // Per-technique images up to this path length (0: none; bpt.wgsl).
+    technique_depth: u32,
+    // Where light subpaths store their vertices (LIGHT_STORE_*; bpt.wgsl).
+    light_store: u32,
     pad0: u32,
-    pad1: u32,
-    pad2: u32,
 }
 
 @group(1) @binding(0) var<uniform> frame: Frame;

@@ -4,6 +4,7 @@
 // group 2 (queue.wgsl), bound only by the setup kernels: a buffer may not be bound for
 // writing in the dispatch that reads it as indirect arguments.
 // Mirrors GpuPathState / GpuShadowRay in crates/veach/src/gpu/layout.rs.
+#import constants
 #import scene
 #import frame
 #import math
@@ -14,8 +15,14 @@ struct PathState {
     throughput: vec4<f32>,
     // rgb = radiance gathered so far.
     radiance: vec4<f32>,
-    // (pixel, bounce, flags, rng state).
-    info: vec4<u32>,
+    // The pixel (camera subpaths) or the slot (light subpaths) the path belongs to.
+    pixel: u32,
+    // Bounces so far.
+    bounce: u32,
+    // PATH_* flags.
+    flags: u32,
+    // The random number generator's state.
+    rng: u32,
 }
 
 struct ShadowRay {
@@ -24,32 +31,17 @@ struct ShadowRay {
     contribution: vec4<f32>,
 }
 
-// PathState.info.z flags.
+// PathState.flags flags.
 // The path stopped at a vertex that the vpl_gather stage connects to the virtual point lights.
 const PATH_GATHER: u32 = 2u;
 
-// Counters: [0] = current queue length, [1] = next queue length, [2] = shadow queue length,
-// [3] = extension rays traced (total), [4] = shadow rays traced (total), [5] = NaN/Inf samples
-// discarded, [6] = paths ended by Russian roulette, [7] = virtual point lights stored, [8] =
-// the first virtual point light of the vpl_gather chunk (vpl_next_chunk advances it), [9] =
-// traversals (and gather loops) that the driver's loop limit cut short (intersect.wgsl).
-const COUNT_CUR: u32 = 0u;
-const COUNT_NEXT: u32 = 1u;
-const COUNT_SHADOW: u32 = 2u;
-const COUNT_EXT_RAYS: u32 = 3u;
-const COUNT_SHADOW_RAYS: u32 = 4u;
-const COUNT_NAN: u32 = 5u;
-const COUNT_RR: u32 = 6u;
-const COUNT_VPLS: u32 = 7u;
-const COUNT_GATHER: u32 = 8u;
-const COUNT_CUT_SHORT: u32 = 9u;
-
-// Virtual point lights per vpl_gather dispatch (wavefront::VPL_CHUNK). lavapipe ends every
-// loop of an invocation once all its loops together have run 65535 iterations
-// (LP_MAX_TGSI_LOOP_ITERATIONS, one budget per shader): a gather over thousands of lights
-// with a traversal loop for each would stop early and silently darken the image. A chunk
-// of 128 connections keeps within the budget for traversals of up to 500 iterations.
-const VPL_CHUNK: u32 = 128u;
+// Counters (`GpuCounters` in crates/veach/src/gpu/layout.rs), indexed by COUNT_* of the
+// generated `constants` module: the current, next and shadow queue lengths, extension and
+// shadow rays traced, NaN/Inf samples discarded, paths ended by Russian roulette, light
+// vertices stored in a count (the cache, the virtual point lights), the first virtual point
+// light of the vpl_gather chunk (vpl_next_chunk advances it), and traversals (and gather
+// loops) that the driver's loop limit cut short (intersect.wgsl). VPL_CHUNK (lights per
+// vpl_gather dispatch) is explained where it is defined, in integrators/wavefront.rs.
 
 @group(1) @binding(1) var<storage, read_write> paths: array<PathState>;
 @group(1) @binding(2) var<storage, read_write> path_rays: array<Ray>;
@@ -57,14 +49,14 @@ const VPL_CHUNK: u32 = 128u;
 @group(1) @binding(4) var<storage, read_write> queue_cur: array<u32>;
 @group(1) @binding(5) var<storage, read_write> queue_next: array<u32>;
 @group(1) @binding(6) var<storage, read_write> shadow_queue: array<ShadowRay>;
-@group(1) @binding(7) var<storage, read_write> counters: array<atomic<u32>, 12>;
+@group(1) @binding(7) var<storage, read_write> counters: array<atomic<u32>, COUNTERS>;
 // Film: per pixel rgb sums and sample count (w), and rgb sums of squares.
 @group(1) @binding(9) var<storage, read_write> film_sum: array<vec4<f32>>;
 @group(1) @binding(10) var<storage, read_write> film_sq: array<vec4<f32>>;
 
 // The 1D index of an invocation in a 2D indirect grid of 64-wide workgroups.
 fn grid_index(gid: vec3<u32>, groups: vec3<u32>) -> u32 {
-    return gid.y * groups.x * 64u + gid.x;
+    return gid.y * groups.x * WORKGROUP + gid.x;
 }
 
 const NO_ENTRY: u32 = 0xffffffffu;

@@ -7,5 +7,5 @@
 fn main() {
     let n = atomicLoad(&counters[COUNT_SHADOW]);
     atomicAdd(&counters[COUNT_SHADOW_RAYS], n);
-    write_dispatch(3u, n);
+    write_dispatch(ARGS_SHADOW, n);
 }

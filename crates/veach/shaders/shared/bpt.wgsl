@@ -7,30 +7,13 @@
 #import path
 #import math
 
-// Techniques on (Frame.techniques).
-// s = 0: a camera subpath hits an emitter.
-const TECHNIQUE_EMISSION: u32 = 1u;
-// s = 1: next-event estimation (light sampling) from a camera vertex.
-const TECHNIQUE_NEE: u32 = 2u;
-// t = 1: a light vertex connected to the camera (light tracing, splatted).
-const TECHNIQUE_CAMERA: u32 = 4u;
-// s ≥ 2, t ≥ 2: a light vertex connected to a camera vertex.
-const TECHNIQUE_CONNECT: u32 = 8u;
-// Weights: no MIS (each technique alone), else the balance or power heuristic.
-const TECHNIQUE_NO_MIS: u32 = 16u;
-const TECHNIQUE_BALANCE: u32 = 32u;
-// Virtual point lights: light subpaths store their vertices in one shared, compact set
-// (appended at counters[COUNT_VPLS]) for every camera path; camera subpaths stop at their
-// first non-delta vertex, which the vpl_gather stage connects to every stored vertex.
-const TECHNIQUE_VPL: u32 = 64u;
-// s = 1, t = 1: a point on an area light connected to the camera (light tracing's view of the
-// emitters; bpt has s = 0 for that path length instead).
-const TECHNIQUE_LIGHT_CAMERA: u32 = 128u;
-// Bidirectional with a light vertex cache (after Davidovič et al. 2014): each camera vertex
-// connects to a few vertices drawn from all the sub-pass's light subpaths (their slots, with
-// the total counted in counters[COUNT_VPLS]) instead of to its own light subpath's. (Bits
-// 8-15 hold the technique-image depth.)
-const TECHNIQUE_CACHE: u32 = 65536u;
+// Techniques on (Frame.techniques: TECHNIQUE_* flags of the generated `constants` module,
+// defined with their meaning in crates/veach/src/integrators/plan.rs): EMISSION (s = 0),
+// NEE (s = 1), CAMERA (t = 1, splatted), CONNECT (s ≥ 2, t ≥ 2), NO_MIS (each technique alone),
+// BALANCE (the balance heuristic), LIGHT_CAMERA (s = 1, t = 1: an area light's point connected
+// to the camera). Where light subpaths store their vertices is Frame.light_store (LIGHT_STORE_*:
+// none, per path slot, per slot and counted for the light vertex cache of Davidovič et al.
+// 2014, or appended to one shared set, the virtual point lights).
 
 struct LightVertex {
     // xyz = position, w = material (u32 bits).
@@ -48,20 +31,52 @@ struct LightVertex {
 // Light vertices of light subpath slot i are at [i * frame.max_depth, i * frame.max_depth + n)
 // (bidirectional), or all in [0, counters[COUNT_VPLS]) (virtual point lights).
 @group(1) @binding(11) var<storage, read_write> light_vertices: array<LightVertex>;
-// Per path slot: (dVCM, dVC, stored light vertex count (u32 bits), light flags (u32 bits)).
-@group(1) @binding(12) var<storage, read_write> path_mis: array<vec4<f32>>;
+// Per path slot: the subpath's MIS quantities and its light subpath's bookkeeping.
+struct PathMis {
+    // dVCM and dVC after the subpath's last hit or scatter.
+    dvcm: f32,
+    dvc: f32,
+    // Light vertices this slot's light subpath stored (read by the light vertex cache's draws).
+    stored: u32,
+    // LIGHT_PATH_* flags of the slot's light subpath.
+    light_flags: u32,
+}
+
+// Stored as one vec4 per slot (the u32 fields as bits), read and written through the functions
+// below: on lavapipe a store at a lane-dependent index is a loop over the lanes per stored
+// value, so one vec4 is cheaper than a struct of four scalars.
+@group(1) @binding(12) var<storage, read_write> path_mis_words: array<vec4<f32>>;
+
+fn load_path_mis(i: u32) -> PathMis {
+    let v = path_mis_words[i];
+    return PathMis(v.x, v.y, bitcast<u32>(v.z), bitcast<u32>(v.w));
+}
+
+fn store_path_mis(i: u32, m: PathMis) {
+    path_mis_words[i] = vec4<f32>(m.dvcm, m.dvc, bitcast<f32>(m.stored), bitcast<f32>(m.light_flags));
+}
+
+// Only the MIS quantities (dVCM, dVC) of slot i: other invocations may be reading its stored
+// light vertex count.
+fn store_path_mis_quantities(i: u32, mq: vec2<f32>) {
+    path_mis_words[i].x = mq.x;
+    path_mis_words[i].y = mq.y;
+}
+
+// The light vertices slot i's light subpath stored.
+fn path_mis_stored(i: u32) -> u32 {
+    return bitcast<u32>(path_mis_words[i].z);
+}
 
 // Per shadow-queue entry, for per-technique images: (MIS weight, technique tag (u32 bits)).
 @group(1) @binding(14) var<storage, read_write> shadow_extra: array<vec4<f32>>;
 
-// Per-technique images: Frame.techniques bits 8-15 hold the largest path length K recorded
-// (0: off). Technique (s, t) of length k = s + t − 1 ≤ K has tag (k − 1)(k + 2)/2 + s.
-const TECHNIQUE_DEPTH_SHIFT: u32 = 8u;
+// Per-technique images: Frame.technique_depth is the largest path length K recorded (0: off).
+// Technique (s, t) of length k = s + t − 1 ≤ K has tag (k − 1)(k + 2)/2 + s.
 const NO_TAG: u32 = 0xffffffffu;
 
 fn technique_tag(s: u32, k: u32) -> u32 {
-    let depth = (frame.techniques >> TECHNIQUE_DEPTH_SHIFT) & 0xffu;
-    if k == 0u || k > depth {
+    if k == 0u || k > frame.technique_depth {
         return NO_TAG;
     }
     return (k - 1u) * (k + 2u) / 2u + s;

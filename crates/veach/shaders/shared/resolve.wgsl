@@ -6,7 +6,9 @@ struct ResolveParams {
     width: u32,
     height: u32,
     passes: u32,
-    pad: u32,
+    // 1 if the film has a splat image (light tracing, bidirectional), else 0: its binding is
+    // then a placeholder, not read.
+    splats: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: ResolveParams;
@@ -18,7 +20,10 @@ struct ResolveParams {
 // The mean of pixel i (rgb).
 fn resolved(i: u32) -> vec3<f32> {
     let s = resolve_sum[i];
-    var v = vec3<f32>(resolve_splat[3u * i], resolve_splat[3u * i + 1u], resolve_splat[3u * i + 2u]) / f32(max(params.passes, 1u));
+    var v = vec3<f32>(0.0);
+    if params.splats != 0u {
+        v = vec3<f32>(resolve_splat[3u * i], resolve_splat[3u * i + 1u], resolve_splat[3u * i + 2u]) / f32(max(params.passes, 1u));
+    }
     if s.w > 0.0 {
         v += s.xyz / s.w;
     }

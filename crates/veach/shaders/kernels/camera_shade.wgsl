@@ -1,5 +1,6 @@
 // Camera subpath shading stage of every method with camera subpaths (pt, bpt, vpl — each a set
-// of techniques in Frame.techniques): at each hit of a camera
+// of techniques in Frame.techniques; its variants are fixed by the pipeline constants below,
+// which the method's plan picks: integrators/plan.rs): at each hit of a camera
 // subpath, the MIS quantities are updated and every enabled technique that ends here is
 // evaluated, then the BSDF is sampled to continue. With t = bounce + 2 camera vertices here
 // (the pinhole counts) and path length k = s + t − 1 edges:
@@ -17,31 +18,21 @@
 // Reads: scene, lights, frame, queue_cur, paths, path_rays, path_hits, path_mis,
 // light_vertices. Writes: paths, path_rays, path_mis, queue_next, shadow_queue, counters.
 #import connect
+#import shade
 #import splat
 #import lights
 #import bsdf
 #import rng
 #import math
 
-override HAS_TRANSMISSION: bool = true;
-override HAS_PUNCTUAL: bool = true;
-// False in the pipeline for path tracing and virtual point lights, which never connect to
-// stored light vertices here: the connection loop is compiled out.
+// Connections to stored light vertices (s ≥ 2: bpt). Off for path tracing and virtual point
+// lights: the connection loop is compiled out.
 override CONNECTIONS: bool = true;
-
-fn queue_shadow(from_p: vec3<f32>, ng: vec3<f32>, to_p: vec3<f32>, to_n: vec3<f32>, end_offset: bool, contrib: vec3<f32>, pixel: u32, w: f32, tag: u32) {
-    let ng_out = select(-ng, ng, dot(ng, to_p - from_p) > 0.0);
-    let o = offset_ray_origin(from_p, ng_out);
-    var end = to_p;
-    if end_offset {
-        end = offset_ray_origin(to_p, select(-to_n, to_n, dot(to_n, from_p - to_p) > 0.0));
-    }
-    let s = atomicAdd(&counters[COUNT_SHADOW], 1u);
-    shadow_queue[s] = ShadowRay(Ray(vec4<f32>(o, 0.0), vec4<f32>(end - o, 1.0)), vec4<f32>(contrib, bitcast<f32>(pixel)));
-    if tag != NO_TAG {
-        shadow_extra[s] = vec4<f32>(w, bitcast<f32>(tag), 0.0, 0.0);
-    }
-}
+// Shadow rays add to the path's own radiance through the `shadow` stage (pt, vpl: at most one
+// per path and bounce), else to the pixel's splat through `splat_shadow` (bpt: several).
+override SHADOW_TO_PATH: bool = false;
+// Paths stop at their first non-delta vertex for the virtual point light gather (vpl).
+override GATHER: bool = false;
 
 // What a connection needs of the camera vertex: material, position, shading normal (on the
 // geometric normal's side of wo), geometric normal, direction back along the subpath, MIS
@@ -68,11 +59,11 @@ fn connect_to_light_vertex(cv: CameraVertex, lv: LightVertex, scale: f32) {
     let c = connect_vertices(cv.m, cv.p, cv.ns, cv.ng, cv.wo, cv.mq, lv);
     let contrib = cv.beta * lv.throughput.xyz * c.term * (c.w * scale);
     if c.valid && max3(contrib) > 0.0 {
-        queue_shadow(cv.p, cv.ng, lv.position.xyz, lv.geo_normal.xyz, true, contrib, cv.pixel, c.w, technique_tag(light_edges + 1u, light_edges + 1u + cv.edges));
+        enqueue_shadow_between(cv.p, cv.ng, lv.position.xyz, lv.geo_normal.xyz, true, contrib, cv.pixel, c.w, technique_tag(light_edges + 1u, light_edges + 1u + cv.edges));
     }
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let q = queue_entry(gid, groups, COUNT_CUR);
     if q == NO_ENTRY {
@@ -85,21 +76,18 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     var st = paths[pi];
     let ray = path_rays[pi];
-    var rng = Rng(st.info.w);
-    let bounce = st.info.y;
-    let pixel = st.info.x;
+    var rng = Rng(st.rng);
+    let bounce = st.bounce;
+    let pixel = st.pixel;
     var beta = st.throughput.xyz;
     var radiance = st.radiance.xyz;
-    let pm = path_mis[pi];
+    let pm = load_path_mis(pi);
 
-    let sp = surface_point(h);
-    var m = scene_material(sp.material);
-    if !HAS_TRANSMISSION {
-        m.params.z = 0.0;
-    }
-    let wo = -ray.direction.xyz; // unit
-    let ns = select(-sp.ns, sp.ns, dot(sp.ns, sp.ng) >= 0.0);
-    var mq = mis_after_hit(pm.xy, h.t, abs(dot(ns, wo)), true);
+    let sp = shading_point(h, ray);
+    let m = sp.m;
+    let wo = sp.wo;
+    let ns = sp.ns;
+    var mq = mis_after_hit(vec2<f32>(pm.dvcm, pm.dvc), h.t, abs(dot(ns, wo)), true);
     let edges = bounce + 1u;
 
     // s = 0: emission.
@@ -116,16 +104,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
 
     let non_delta = !bsdf_is_delta(m);
-    let vpl = (frame.techniques & TECHNIQUE_VPL) != 0u;
-    // Shadow rays add to the pixel's splat (bpt: several per path), or, with only the
-    // camera-side techniques on (pt, vpl: at most one per path and bounce), to the path's own
-    // radiance through the `shadow` stage.
-    let shadow_to = select(pixel, pi, camera_side_only());
+    let shadow_to = select(pixel, pi, SHADOW_TO_PATH);
     // s = 1: light sampling.
     if (frame.techniques & TECHNIQUE_NEE) != 0u && non_delta && edges + 1u <= frame.max_depth && frame.light_count > 0u {
         let li = pick_light(rng_next_f32(&rng), frame.light_count);
         let ls = sample_light(li, sp.p, rng_next_2d(&rng));
-        if ls.valid && (HAS_PUNCTUAL || !ls.is_delta) {
+        if ls.valid {
             let ep = bsdf_eval_pdf(m, ns, wo, ls.wi, BSDF_RADIANCE);
             if max3(ep.xyz) > 0.0 && sides_agree(ns, sp.ng, wo, ls.wi) {
                 let cos_v = abs(dot(ns, ls.wi));
@@ -133,16 +117,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 let w = weight_nee(mq, ep.w, rev, ls.pdf_w, ls.emission_pdf_w, cos_v, ls.cos_light, ls.is_delta);
                 let contrib = beta * ep.xyz * ls.li * (w * cos_v / ls.pdf_w);
                 if max3(contrib) > 0.0 {
+                    let tag = technique_tag(1u, edges + 1u);
                     if ls.dist >= F32_MAX {
+                        // A directional light: an unbounded ray towards it.
                         let o = offset_ray_origin(sp.p, select(-sp.ng, sp.ng, dot(sp.ng, ls.wi) > 0.0));
-                        let s = atomicAdd(&counters[COUNT_SHADOW], 1u);
-                        shadow_queue[s] = ShadowRay(Ray(vec4<f32>(o, 0.0), vec4<f32>(ls.wi, F32_MAX)), vec4<f32>(contrib, bitcast<f32>(shadow_to)));
-                        let tag = technique_tag(1u, edges + 1u);
-                        if tag != NO_TAG {
-                            shadow_extra[s] = vec4<f32>(w, bitcast<f32>(tag), 0.0, 0.0);
-                        }
+                        enqueue_shadow(Ray(vec4<f32>(o, 0.0), vec4<f32>(ls.wi, F32_MAX)), contrib, shadow_to, w, tag);
                     } else {
-                        queue_shadow(sp.p, sp.ng, ls.point, ls.n, !ls.is_delta, contrib, shadow_to, w, technique_tag(1u, edges + 1u));
+                        enqueue_shadow_between(sp.p, sp.ng, ls.point, ls.n, !ls.is_delta, contrib, shadow_to, w, tag);
                     }
                 }
             }
@@ -151,9 +132,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
 
     // s ≥ 2: connections to the stored vertices of this slot's light subpath, or to vertices
     // drawn from the light vertex cache.
-    if CONNECTIONS && (frame.techniques & TECHNIQUE_CONNECT) != 0u && non_delta {
+    if CONNECTIONS && non_delta {
         let cv = CameraVertex(m, sp.p, ns, sp.ng, wo, mq, beta, pixel, edges);
-        if (frame.techniques & TECHNIQUE_CACHE) != 0u {
+        if frame.light_store == LIGHT_STORE_CACHE {
             // The cache is every slot's stored vertices (V of them, counted in
             // counters[COUNT_VPLS], from N = path_count light subpaths). Each of `picks` draws
             // takes a slot j uniformly and one of its c_j vertices uniformly, so c_j times the
@@ -169,7 +150,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 let picks = clamp(u32(round(f32(cached) / f32(n))), 1u, frame.max_depth);
                 for (var d = 0u; d < picks; d++) {
                     let j = rng_next_u32(&rng) % n;
-                    let c = bitcast<u32>(path_mis[j].z);
+                    let c = path_mis_stored(j);
                     if c > 0u {
                         let k = rng_next_u32(&rng) % c;
                         connect_to_light_vertex(cv, light_vertices[j * frame.max_depth + k], f32(c) / f32(picks));
@@ -177,7 +158,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 }
             }
         } else {
-            let count = bitcast<u32>(pm.z);
+            let count = pm.stored;
             for (var k = 0u; k < count; k++) {
                 connect_to_light_vertex(cv, light_vertices[pi * frame.max_depth + k], 1.0);
             }
@@ -197,44 +178,33 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     // split by the lobe the sample chose: a delta lobe continues the path (its weight is that
     // lobe's share), a non-delta one stops it for the gather with the throughput over the
     // probability 1 − p_delta of that choice. Both parts are then estimated without bias.
-    if vpl && non_delta && (bs.flags & BSDF_DELTA) == 0u {
+    if GATHER && non_delta && (bs.flags & BSDF_DELTA) == 0u {
         var p_non_delta = 1.0;
         if edges + 1u <= frame.max_depth && bsdf_has_delta(m) {
             p_non_delta = 1.0 - bsdf_delta_probability(m, ns, wo);
         }
         st.throughput = vec4<f32>(beta / p_non_delta, 0.0);
         st.radiance = vec4<f32>(radiance, 0.0);
-        st.info = vec4<u32>(pixel, bounce, st.info.z | PATH_GATHER, rng.state);
+        st.flags |= PATH_GATHER;
+        st.rng = rng.state;
         paths[pi] = st;
         return;
     }
 
-    if bs.pdf_w > 0.0 && max3(bs.weight) > 0.0 && sides_agree(ns, sp.ng, wo, bs.wi) {
-        beta *= bs.weight;
-        let delta = (bs.flags & BSDF_DELTA) != 0u;
-        var rev = bs.pdf_w;
-        if !delta {
-            rev = bsdf_pdf(m, ns, bs.wi, wo);
-        }
-        mq = mis_after_scatter(mq, abs(dot(ns, bs.wi)), bs.pdf_w, rev, delta);
-        let alive = russian_roulette(&beta, &rng, bounce);
-        if alive {
-            path_rays[pi] = spawn_ray(sp.p, sp.ng, bs.wi);
-            st.throughput = vec4<f32>(beta, 0.0);
-            st.info = vec4<u32>(pixel, bounce + 1u, 0u, rng.state);
-            st.radiance = vec4<f32>(radiance, 0.0);
-            paths[pi] = st;
-            path_mis[pi].x = mq.x;
-            path_mis[pi].y = mq.y;
-            append_next(pi);
-            return;
-        }
+    if scatter(sp, bs, false, pi, bounce, &beta, &mq, &rng) {
+        st.throughput = vec4<f32>(beta, 0.0);
+        st.bounce = bounce + 1u;
+        st.flags = 0u;
+        st.rng = rng.state;
+        st.radiance = vec4<f32>(radiance, 0.0);
+        paths[pi] = st;
+        store_path_mis_quantities(pi, mq);
+        return;
     }
     st.radiance = vec4<f32>(radiance, 0.0);
-    st.info.w = rng.state;
+    st.rng = rng.state;
     paths[pi] = st;
     // Only the MIS quantities: other invocations read the slot's stored light vertex count
-    // (z) for the light vertex cache.
-    path_mis[pi].x = mq.x;
-    path_mis[pi].y = mq.y;
+    // for the light vertex cache.
+    store_path_mis_quantities(pi, mq);
 }

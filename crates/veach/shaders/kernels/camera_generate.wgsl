@@ -9,7 +9,7 @@
 #import rng
 #import math
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let i = grid_index(gid, groups);
     if i == 0u {
@@ -25,10 +25,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let jitter = rng_next_2d(&rng);
     let dir = camera_ray_direction(vec2<f32>(f32(x), f32(y)) + jitter);
     path_rays[i] = Ray(vec4<f32>(camera_position(), 0.0), vec4<f32>(dir, F32_MAX));
-    paths[i] = PathState(vec4<f32>(1.0, 1.0, 1.0, 0.0), vec4<f32>(0.0), vec4<u32>(pixel, 0u, 0u, rng.state));
+    paths[i] = PathState(vec4<f32>(1.0, 1.0, 1.0, 0.0), vec4<f32>(0.0), pixel, 0u, 0u, rng.state);
     queue_next[i] = i;
     let cos_cam = dot(dir, camera_forward());
     let d_img = image_plane_distance() / cos_cam;
     let pdf_camera_w = d_img * d_img / cos_cam;
-    path_mis[i] = vec4<f32>(mis(f32(frame.light_paths) / pdf_camera_w), 0.0, path_mis[i].z, 0.0);
+    store_path_mis(i, PathMis(mis(f32(frame.light_paths) / pdf_camera_w), 0.0, path_mis_stored(i), 0u));
 }

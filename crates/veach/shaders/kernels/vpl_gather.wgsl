@@ -13,35 +13,31 @@
 // counters[COUNT_GATHER].
 // Writes: paths[].radiance, film_loss, counters[COUNT_SHADOW_RAYS], counters[COUNT_CUT_SHORT].
 #import connect
+#import shade
 #import intersect
 #import cut_short
 #import math
 
-override HAS_TRANSMISSION: bool = true;
 
 // Per pixel: rgb sum over passes of the contribution removed by clamping.
 @group(1) @binding(16) var<storage, read_write> film_loss: array<vec4<f32>>;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let i = grid_index(gid, groups);
     if i >= frame.path_count {
         return;
     }
     var st = paths[i];
-    if (st.info.z & PATH_GATHER) == 0u {
+    if (st.flags & PATH_GATHER) == 0u {
         return;
     }
-    let h = path_hits[i];
-    let sp = surface_point(h);
-    var m = scene_material(sp.material);
-    if !HAS_TRANSMISSION {
-        m.params.z = 0.0;
-    }
-    let wo = -path_rays[i].direction.xyz;
-    let ns = select(-sp.ns, sp.ns, dot(sp.ns, sp.ng) >= 0.0);
+    let sp = shading_point(path_hits[i], path_rays[i]);
+    let m = sp.m;
+    let wo = sp.wo;
+    let ns = sp.ns;
     let beta = st.throughput.xyz * (1.0 / f32(frame.light_paths));
-    let edges = st.info.y + 1u;
+    let edges = st.bounce + 1u;
     let first = atomicLoad(&counters[COUNT_GATHER]);
     let end = min(atomicLoad(&counters[COUNT_VPLS]), first + VPL_CHUNK);
     var sum = vec3<f32>(0.0);
@@ -78,7 +74,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     st.radiance = vec4<f32>(st.radiance.xyz + sum, 0.0);
     paths[i] = st;
     if max3(loss) > 0.0 && !is_non_finite(loss.x + loss.y + loss.z) {
-        let pixel = st.info.x;
+        let pixel = st.pixel;
         film_loss[pixel] += vec4<f32>(loss, 0.0);
     }
 }

@@ -21,3 +21,8 @@ fn offset_ray_origin(p: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
 fn is_non_finite(x: f32) -> bool {
     return (bitcast<u32>(x) & 0x7f800000u) == 0x7f800000u;
 }
+
+// The NaN/Inf screen of every sample before it reaches the film: any component non-finite.
+fn is_non_finite3(v: vec3<f32>) -> bool {
+    return is_non_finite(v.x) || is_non_finite(v.y) || is_non_finite(v.z);
+}

@@ -1,5 +1,5 @@
 // The connection of a camera vertex to a stored light vertex (s ≥ 2, t ≥ 2): the one routine
-// behind bidirectional path tracing's inner techniques and virtual point lights (DESIGN.md §1).
+// behind bidirectional path tracing's inner techniques and virtual point lights (docs/architecture.md).
 // It evaluates both BSDFs (the light vertex's adjoint BSDF, shading-normal corrected), the
 // geometry term and the MIS weight of the technique; the caller multiplies by the two
 // subpaths' throughputs and traces the shadow ray.

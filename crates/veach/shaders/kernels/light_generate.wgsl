@@ -17,7 +17,7 @@
 #import rng
 #import math
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let i = grid_index(gid, groups);
     if i >= frame.path_count {
@@ -26,15 +26,15 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let slot_id = frame.pixel_offset + i;
     // A stream apart from the camera paths' (which are keyed by pixel).
     var rng = rng_new(slot_id, frame.pass_index, frame.seed ^ 0x9e3779b9u);
-    paths[i] = PathState(vec4<f32>(0.0), vec4<f32>(0.0), vec4<u32>(slot_id, 0u, 0u, rng.state));
-    path_mis[i] = vec4<f32>(0.0, 0.0, bitcast<f32>(0u), bitcast<f32>(0u));
+    paths[i] = PathState(vec4<f32>(0.0), vec4<f32>(0.0), slot_id, 0u, 0u, rng.state);
+    store_path_mis(i, PathMis(0.0, 0.0, 0u, 0u));
     if frame.light_count == 0u {
         return;
     }
     let li = pick_light(rng_next_f32(&rng), frame.light_count);
     let e = sample_emission(li, rng_next_2d(&rng), rng_next_2d(&rng), rng_next_f32(&rng));
     if !e.valid || e.emission_pdf_w <= 0.0 {
-        paths[i].info.w = rng.state;
+        paths[i].rng = rng.state;
         return;
     }
     if (frame.techniques & TECHNIQUE_LIGHT_CAMERA) != 0u && !e.is_delta {
@@ -48,8 +48,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         o = offset_ray_origin(e.origin, e.n);
     }
     path_rays[i] = Ray(vec4<f32>(o, 0.0), vec4<f32>(e.dir, F32_MAX));
-    paths[i] = PathState(vec4<f32>(beta, 0.0), vec4<f32>(0.0), vec4<u32>(slot_id, 0u, 0u, rng.state));
-    path_mis[i] = vec4<f32>(dvcm, dvc, bitcast<f32>(0u), bitcast<f32>(select(0u, LIGHT_PATH_FINITE, e.is_finite)));
+    paths[i] = PathState(vec4<f32>(beta, 0.0), vec4<f32>(0.0), slot_id, 0u, 0u, rng.state);
+    store_path_mis(i, PathMis(dvcm, dvc, 0u, select(0u, LIGHT_PATH_FINITE, e.is_finite)));
     append_next(i);
 }
 
@@ -65,7 +65,7 @@ fn connect_light_to_camera(li: u32, e: EmissionSample) {
     }
     let contrib = le * (cc.image_to_surface / (e.direct_pdf_a * f32(frame.light_paths)));
     atomicAdd(&counters[COUNT_SHADOW_RAYS], 1u);
-    if is_non_finite(contrib.x) || is_non_finite(contrib.y) || is_non_finite(contrib.z) {
+    if is_non_finite3(contrib) {
         atomicAdd(&counters[COUNT_NAN], 1u);
         return;
     }

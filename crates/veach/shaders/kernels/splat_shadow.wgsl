@@ -13,7 +13,7 @@
 #import bpt
 #import math
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let q = queue_entry(gid, groups, COUNT_SHADOW);
     if q == NO_ENTRY {
@@ -21,7 +21,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     let s = shadow_queue[q];
     let c = s.contribution.xyz;
-    if is_non_finite(c.x) || is_non_finite(c.y) || is_non_finite(c.z) {
+    if is_non_finite3(c) {
         // Screened by bit pattern and counted; never splatted.
         atomicAdd(&counters[COUNT_NAN], 1u);
         return;
@@ -29,7 +29,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if !trace_any(s.ray) {
         let pixel = bitcast<u32>(s.contribution.w);
         splat_add(pixel, s.contribution.xyz);
-        if (frame.techniques >> TECHNIQUE_DEPTH_SHIFT) != 0u {
+        if frame.technique_depth != 0u {
             let extra = shadow_extra[q];
             technique_add(bitcast<u32>(extra.y), pixel, s.contribution.xyz, extra.x);
         }

@@ -1,0 +1,274 @@
+//! A method's render plan as data: the techniques it evaluates, the per-path state it needs,
+//! and the ordered stages of its phases, which the scheduler ([`super::wavefront`]) records
+//! and submits. Each method's plan is written out in its own file (`pt.rs`, `lt.rs`,
+//! `bpt.rs`, `vpl.rs`); reading one tells what that method runs.
+
+use crate::gpu::layout::GpuLightVertex;
+
+/// A wavefront kernel variant: a WGSL kernel of `shaders/kernels/` with the values of the
+/// pipeline constants that fix its role. Only the kernels of a render's plan are compiled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(crate) enum Kernel {
+    /// One primary ray per pixel of the sub-pass; starts camera subpaths.
+    CameraGenerate,
+    /// One emitted ray per light subpath; starts light subpaths.
+    LightGenerate,
+    /// Turns the next-queue counter into the current queue and the indirect arguments.
+    QueueSetupExtend,
+    /// Closest hit of every queued extension ray.
+    Extend,
+    /// Light subpath vertices: store, connect to the camera (t = 1), scatter.
+    LightShade,
+    /// Camera subpath vertices with connections to stored light vertices (s ≥ 2), shadow
+    /// rays splatted at the pixel.
+    CameraShadeConnect,
+    /// Camera subpath vertices with emission and light sampling only (s ≤ 1), shadow rays
+    /// adding to the path's own radiance.
+    CameraShade,
+    /// [`Kernel::CameraShade`] whose paths stop at their first non-delta vertex (split by
+    /// the sampled lobe at a layered material) for the virtual point light gather.
+    CameraShadeGather,
+    /// Turns the shadow-queue counter into indirect arguments.
+    QueueSetupShadow,
+    /// Any hit of every queued shadow ray, adding to its path's radiance.
+    Shadow,
+    /// Any hit of every queued shadow ray, splatting at its pixel.
+    SplatShadow,
+    /// Adds every camera path's radiance to the film.
+    Accumulate,
+    /// Connects paths stopped for the gather to one chunk of virtual point lights.
+    VplGather,
+    /// Advances the gather to the next chunk.
+    VplNextChunk,
+}
+
+/// Every kernel variant (the scheduler's pipeline slots are indexed by position here).
+pub(crate) const KERNELS: [Kernel; 14] = [
+    Kernel::CameraGenerate,
+    Kernel::LightGenerate,
+    Kernel::QueueSetupExtend,
+    Kernel::Extend,
+    Kernel::LightShade,
+    Kernel::CameraShadeConnect,
+    Kernel::CameraShade,
+    Kernel::CameraShadeGather,
+    Kernel::QueueSetupShadow,
+    Kernel::Shadow,
+    Kernel::SplatShadow,
+    Kernel::Accumulate,
+    Kernel::VplGather,
+    Kernel::VplNextChunk,
+];
+
+impl Kernel {
+    /// Position in [`KERNELS`].
+    pub(crate) fn index(self) -> usize {
+        KERNELS.iter().position(|&k| k == self).unwrap_or(0)
+    }
+
+    /// The WGSL file (`shaders/kernels/NAME.wgsl`).
+    pub(crate) fn source(self) -> &'static str {
+        match self {
+            Kernel::CameraGenerate => "camera_generate",
+            Kernel::LightGenerate => "light_generate",
+            Kernel::QueueSetupExtend => "queue_setup_extend",
+            Kernel::Extend => "extend",
+            Kernel::LightShade => "light_shade",
+            Kernel::CameraShadeConnect | Kernel::CameraShade | Kernel::CameraShadeGather => {
+                "camera_shade"
+            }
+            Kernel::QueueSetupShadow => "queue_setup_shadow",
+            Kernel::Shadow => "shadow",
+            Kernel::SplatShadow => "splat_shadow",
+            Kernel::Accumulate => "accumulate",
+            Kernel::VplGather => "vpl_gather",
+            Kernel::VplNextChunk => "vpl_next_chunk",
+        }
+    }
+
+    /// The stage's name in profiles (`RenderStats::stage_seconds`).
+    pub(crate) fn label(self) -> &'static str {
+        match self {
+            Kernel::CameraShadeConnect => "bpt_shade",
+            Kernel::CameraShade | Kernel::CameraShadeGather => "camera_shade",
+            k => k.source(),
+        }
+    }
+
+    /// Whether the kernel writes indirect dispatch arguments (it binds group 2).
+    pub(crate) fn sets_up_queue(self) -> bool {
+        matches!(self, Kernel::QueueSetupExtend | Kernel::QueueSetupShadow)
+    }
+
+    /// The pipeline constants that make this variant (besides the scene's features).
+    pub(crate) fn role_constants(self) -> &'static [(&'static str, f64)] {
+        match self {
+            Kernel::CameraShadeConnect => &[
+                ("CONNECTIONS", 1.0),
+                ("SHADOW_TO_PATH", 0.0),
+                ("GATHER", 0.0),
+            ],
+            Kernel::CameraShade => &[
+                ("CONNECTIONS", 0.0),
+                ("SHADOW_TO_PATH", 1.0),
+                ("GATHER", 0.0),
+            ],
+            Kernel::CameraShadeGather => &[
+                ("CONNECTIONS", 0.0),
+                ("SHADOW_TO_PATH", 1.0),
+                ("GATHER", 1.0),
+            ],
+            _ => &[],
+        }
+    }
+}
+
+/// Technique flags of `Frame.techniques` (`TECHNIQUE_*` in the generated WGSL constants).
+pub(crate) mod technique {
+    /// s = 0: a camera subpath hits an emitter.
+    pub const EMISSION: u32 = 1;
+    /// s = 1: light sampling from a camera vertex.
+    pub const NEE: u32 = 2;
+    /// t = 1: a light vertex connected to the camera (splatted).
+    pub const CAMERA: u32 = 4;
+    /// s ≥ 2, t ≥ 2: a light vertex connected to a camera vertex.
+    pub const CONNECT: u32 = 8;
+    /// Every technique alone (weight 1), no MIS.
+    pub const NO_MIS: u32 = 16;
+    /// The balance heuristic instead of the power heuristic.
+    pub const BALANCE: u32 = 32;
+    /// s = 1, t = 1: a point on an area light connected to the camera.
+    pub const LIGHT_CAMERA: u32 = 128;
+}
+
+/// Where light subpaths store their vertices (`Frame.light_store`, `LIGHT_STORE_*`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum LightStore {
+    /// Nothing is stored.
+    None = 0,
+    /// In the slot of their light subpath, for its own camera subpath.
+    PerPath = 1,
+    /// In their slots, counted: a light vertex cache drawn from by every camera vertex.
+    Cache = 2,
+    /// Appended to one shared set (the pass's virtual point lights).
+    Shared = 3,
+}
+
+/// One step of a phase.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Step {
+    /// Zeroes counter `index` (`COUNT_*`).
+    ClearCounter(u64),
+    /// One dispatch of the kernel, one invocation per path slot of the sub-pass.
+    OverPaths(Kernel),
+    /// `max_depth` bounces, each: queue setup, extension rays, `shade` over the hits, and
+    /// unless `shadow` is `None` the shadow-queue setup and `shadow` over the shadow rays
+    /// (the extension queues ping-pong between two bind groups).
+    Bounces {
+        /// The shading kernel.
+        shade: Kernel,
+        /// The shadow-ray kernel, if the shading kernel queues shadow rays.
+        shadow: Option<Kernel>,
+    },
+    /// The virtual point light gather, over path slots, in chunks of `VPL_CHUNK` lights:
+    /// [`Kernel::VplGather`] alternating with [`Kernel::VplNextChunk`].
+    GatherChunks,
+}
+
+/// An ordered list of stages run once per submission over a batch of path slots.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Phase {
+    /// `Frame.techniques` while it runs.
+    pub techniques: u32,
+    /// The stages.
+    pub steps: Vec<Step>,
+}
+
+impl Phase {
+    /// The kernels the phase dispatches.
+    pub(crate) fn kernels(&self) -> Vec<Kernel> {
+        let mut out = Vec::new();
+        for s in &self.steps {
+            match *s {
+                Step::ClearCounter(_) => {}
+                Step::OverPaths(k) => out.push(k),
+                Step::Bounces { shade, shadow } => {
+                    out.extend([Kernel::QueueSetupExtend, Kernel::Extend, shade]);
+                    if let Some(shadow) = shadow {
+                        out.extend([Kernel::QueueSetupShadow, shadow]);
+                    }
+                }
+                Step::GatherChunks => out.extend([Kernel::VplGather, Kernel::VplNextChunk]),
+            }
+        }
+        out
+    }
+
+    /// Stages (compute passes) of one submission at `max_depth`.
+    pub(crate) fn stages(&self, max_depth: u32) -> u32 {
+        self.steps
+            .iter()
+            .map(|s| match s {
+                Step::ClearCounter(_) => 0,
+                Step::OverPaths(_) => 1,
+                Step::Bounces { shadow, .. } => max_depth * if shadow.is_some() { 5 } else { 3 },
+                Step::GatherChunks => 1,
+            })
+            .sum()
+    }
+}
+
+/// A method's plan for one render.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Plan {
+    /// Once per pass, before the image's sub-passes: `vpl.count` light subpaths, in batches
+    /// of the path slots, storing their vertices in one shared set (virtual point lights).
+    pub per_pass: Option<Phase>,
+    /// Once per sub-pass (a batch of the image's pixels, one path each).
+    pub sub_pass: Phase,
+    /// Where light subpaths store their vertices.
+    pub light_store: LightStore,
+    /// Shadow rays a path may queue per bounce.
+    pub shadow_rays_per_bounce: u64,
+    /// Whether any stage splats at pixels (the film's splat buffer).
+    pub splats: bool,
+    /// Whether the film keeps what clamping removed (clamped virtual point lights).
+    pub clamp_loss: bool,
+}
+
+impl Plan {
+    /// Every kernel the plan dispatches, each once.
+    pub(crate) fn kernels(&self) -> Vec<Kernel> {
+        let mut all = self
+            .per_pass
+            .iter()
+            .flat_map(Phase::kernels)
+            .collect::<Vec<_>>();
+        all.extend(self.sub_pass.kernels());
+        let mut out = Vec::new();
+        for k in all {
+            if !out.contains(&k) {
+                out.push(k);
+            }
+        }
+        out
+    }
+
+    /// Light vertices stored per path slot (per-path and cache stores), or in all (shared).
+    pub(crate) fn light_vertex_bytes(&self, max_depth: u32, paths: u32, shared_paths: u32) -> u64 {
+        let v = std::mem::size_of::<GpuLightVertex>() as u64 * u64::from(max_depth);
+        match self.light_store {
+            LightStore::None => 0,
+            LightStore::PerPath | LightStore::Cache => v * u64::from(paths),
+            LightStore::Shared => v * u64::from(shared_paths),
+        }
+    }
+
+    /// Light vertices a path slot may store (what bounds the paths in flight).
+    pub(crate) fn light_vertices_per_slot(&self, max_depth: u32) -> u64 {
+        match self.light_store {
+            LightStore::PerPath | LightStore::Cache => u64::from(max_depth),
+            LightStore::None | LightStore::Shared => 0,
+        }
+    }
+}

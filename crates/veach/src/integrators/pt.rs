@@ -1,0 +1,39 @@
+//! Path tracing: camera subpaths with emission where they hit a light (s = 0) and light
+//! sampling at every non-delta vertex (s = 1), combined by MIS.
+//!
+//! ```text
+//! per sub-pass:  camera_generate
+//!                max_depth × (queue_setup_extend, extend, camera_shade, queue_setup_shadow, shadow)
+//!                accumulate
+//! ```
+//! No light subpaths: no light vertex store, no splat film, no light kernels.
+
+use super::RenderConfig;
+use super::plan::{Kernel, LightStore, Phase, Plan, Step, technique};
+
+/// The plan of [`super::Method::Pt`].
+pub(crate) fn plan(config: &RenderConfig) -> Plan {
+    let balance = if config.balance_heuristic {
+        technique::BALANCE
+    } else {
+        0
+    };
+    Plan {
+        per_pass: None,
+        sub_pass: Phase {
+            techniques: technique::EMISSION | technique::NEE | balance,
+            steps: vec![
+                Step::OverPaths(Kernel::CameraGenerate),
+                Step::Bounces {
+                    shade: Kernel::CameraShade,
+                    shadow: Some(Kernel::Shadow),
+                },
+                Step::OverPaths(Kernel::Accumulate),
+            ],
+        },
+        light_store: LightStore::None,
+        shadow_rays_per_bounce: 1,
+        splats: false,
+        clamp_loss: false,
+    }
+}
