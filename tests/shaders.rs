@@ -166,3 +166,121 @@ fn feature_blocks_nest_and_unbalanced_ones_are_errors() {
         );
     }
 }
+
+/// The names of a kernel header's `Reads:`, `Writes:` or `Reads/writes:` list: the first word
+/// of each comma-separated item (notes in parentheses and brackets, and `[].field`, ignored),
+/// up to the next list or the end of the comment block.
+fn header_lists(src: &str) -> [Vec<String>; 3] {
+    let header: String = src
+        .lines()
+        .take_while(|l| l.starts_with("//"))
+        .map(|l| l.trim_start_matches("//").trim())
+        .collect::<Vec<_>>()
+        .join(" ");
+    // Drop parenthesised and bracketed notes.
+    let mut text = String::new();
+    let mut depth = 0;
+    for ch in header.chars() {
+        match ch {
+            '(' | '[' => depth += 1,
+            ')' | ']' => depth -= 1,
+            _ if depth == 0 => text.push(ch),
+            _ => {}
+        }
+    }
+    let mut lists: [Vec<String>; 3] = Default::default();
+    for (k, label) in ["Reads:", "Writes:", "Reads/writes:"].iter().enumerate() {
+        let mut rest = text.as_str();
+        while let Some(at) = rest.find(label) {
+            // "Reads:" must not match inside "Reads/writes:".
+            let after = &rest[at + label.len()..];
+            rest = after;
+            let end = ["Reads:", "Writes:", "Reads/writes:", ". "]
+                .iter()
+                .filter_map(|l| after.find(l))
+                .min()
+                .unwrap_or(after.len());
+            for item in after[..end].split(',') {
+                let word: String = item
+                    .trim()
+                    .chars()
+                    .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                    .collect();
+                if !word.is_empty() {
+                    lists[k].push(word);
+                }
+            }
+        }
+    }
+    lists
+}
+
+/// Each kernel's header names exactly the bindings its entry point reads and writes (naga's
+/// analysis of the assembled WGSL, called functions included): `Reads:` the ones only read,
+/// `Writes:` (or `Reads/writes:`) the ones written; `scene` stands for bind group 0's
+/// textures and uniform. A header that drifts from the code fails here.
+#[test]
+fn kernel_headers_name_the_bindings_they_read_and_write() {
+    let scene = ["bvh_texels", "shading_info", "shading_texels"];
+    let mut problems = Vec::new();
+    for (name, body) in KERNELS.iter().chain(BENCH_KERNELS) {
+        let src = kernel_source(name).unwrap();
+        let module = naga::front::wgsl::parse_str(&src).unwrap();
+        let info = naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .unwrap();
+        let ep = info.get_entry_point(0);
+        let (mut reads, mut writes) = (Vec::new(), Vec::new());
+        for (h, var) in module.global_variables.iter() {
+            let used = ep[h];
+            // Bindings only, not the module's private variables.
+            let (Some(var_name), Some(_)) = (var.name.clone(), var.binding.as_ref()) else {
+                continue;
+            };
+            let var_name = if scene.contains(&var_name.as_str()) {
+                "scene".to_string()
+            } else {
+                var_name
+            };
+            let written = used.contains(naga::valid::GlobalUse::WRITE);
+            if written && !writes.contains(&var_name) {
+                writes.push(var_name);
+            } else if !written
+                && used.contains(naga::valid::GlobalUse::READ)
+                && !reads.contains(&var_name)
+            {
+                reads.push(var_name);
+            }
+        }
+        let [r, w, rw] = header_lists(body);
+        let listed_write = |v: &String| w.contains(v) || rw.contains(v);
+        for v in &writes {
+            if !listed_write(v) {
+                problems.push(format!("{name}: writes {v}, not in its header's Writes"));
+            }
+        }
+        for v in &reads {
+            if !r.contains(v) && !rw.contains(v) {
+                problems.push(format!("{name}: reads {v}, not in its header's Reads"));
+            }
+        }
+        for v in r.iter() {
+            if !reads.contains(v) && !writes.contains(v) {
+                problems.push(format!(
+                    "{name}: its header's Reads names {v}, which it does not use"
+                ));
+            }
+        }
+        for v in w.iter().chain(&rw) {
+            if !writes.contains(v) {
+                problems.push(format!(
+                    "{name}: its header's Writes names {v}, which it does not write"
+                ));
+            }
+        }
+    }
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+}

@@ -2,7 +2,7 @@
 // sub-pass, so no atomics). Samples with a NaN or Inf component (tested on the bit pattern)
 // are discarded — counted, and added as zero so the estimator stays a mean over all samples.
 // Dispatch: one invocation per path slot (frame.path_count), 2D grid of 64-wide workgroups.
-// Reads: paths. Writes: film_sum, film_sq, counters[COUNT_NAN].
+// Reads: frame, paths. Writes: film_sum, film_sq, counters (COUNT_NAN).
 #import path
 #import math
 

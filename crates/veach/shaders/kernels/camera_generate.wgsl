@@ -4,7 +4,8 @@
 // It also starts the MIS quantities (SmallVCM's
 // GenerateCameraSample): dVCM = mis(light_paths / pdf_camera_w), pdf_camera_w = d_img² / cos³,
 // dVC = 0, keeping the slot's stored light vertex count.
-// Reads: frame. Writes: paths, path_rays, path_mis, queue_next, counters[COUNT_NEXT].
+// Reads: frame. Writes: paths, path_rays, path_mis (keeping the stored light vertex count),
+// queue_next, counters (COUNT_NEXT).
 #import bpt
 #import rng
 #import math

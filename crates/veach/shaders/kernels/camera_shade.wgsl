@@ -15,8 +15,9 @@
 // Emission goes to the path's radiance; shadow-ray contributions are splatted at the path's
 // pixel (a path queues several per bounce).
 // Dispatch: indirect, one invocation per entry of queue_cur (counters[COUNT_CUR]).
-// Reads: scene, lights, frame, queue_cur, paths, path_rays, path_hits, path_mis,
-// light_vertices. Writes: paths, path_rays, path_mis, queue_next, shadow_queue, counters.
+// Reads: scene (with its lights), frame, queue_cur, path_hits, light_vertices.
+// Writes: paths, path_rays, path_mis, queue_next, shadow_queue, shadow_extra,
+// film_techniques (these two with per-technique images), counters.
 #import connect
 #import shade
 #import splat

@@ -2,9 +2,9 @@
 // k casts rays k, k + stride, k + 2 stride, ..., starting the next as soon as one is done.
 // Dispatch: raycast::persistent_invocations(count) invocations (params.stride of them,
 // rounded up to whole rows) in a 2D grid of 64-wide workgroups.
-// Reads: scene (group 0), params, rays (cast_rays.wgsl). Writes: occluded (1 if blocked, else
-// 0); occluded[count], one slot past the rays', gets CUT_SHORT if the driver's loop limit
-// ended an invocation's loop with rays left (cast_closest.wgsl).
+// Reads: scene (group 0), params, ray_texels (the rays, cast_rays.wgsl). Writes: occluded (1
+// if blocked, else 0; occluded[count], one slot past the rays', gets CUT_SHORT if the driver's
+// loop limit ended an invocation's loop with rays left, as in cast_closest.wgsl).
 #import intersect
 #import cast
 #import cast_rays

@@ -4,10 +4,10 @@
 // lavapipe's lanes idled on incoherent rays).
 // Dispatch: raycast::persistent_invocations(count) invocations (params.stride of them,
 // rounded up to whole rows) in a 2D grid of 64-wide workgroups.
-// Reads: scene (group 0), params, rays (cast_rays.wgsl). Writes: hits; hits[count], one slot
-// past the rays', gets prim = CUT_SHORT if the driver's loop limit ended an invocation's loop
-// with rays left (intersect.wgsl), so that the host fails the cast instead of returning
-// unwritten hits.
+// Reads: scene (group 0), params, ray_texels (the rays, cast_rays.wgsl). Writes: hits (and
+// hits[count], one slot past the rays': prim = CUT_SHORT if the driver's loop limit ended an
+// invocation's loop with rays left, intersect.wgsl, so that the host fails the cast instead
+// of returning unwritten hits).
 #import intersect
 #import cast
 #import cast_rays

@@ -2,9 +2,9 @@
 // the barycentrics, offset it with offset_ray_origin along the geometric normal towards the
 // side given by the ray's second direction, and trace that spawned ray.
 // Dispatch: one invocation per ray, 2D grid of 64-wide workgroups.
-// Reads: scene, params, rays (pairs: the primary ray, then a ray whose direction is the
-// spawned ray's; the side is the one that direction points to).
-// Writes: results (first hit, spawned hit).
+// Reads: scene, params, ray_texels (the rays in pairs: the primary ray, then a ray whose
+// direction is the spawned ray's; the side is the one that direction points to).
+// Writes: hits (per pair: the first hit, the spawned ray's hit).
 #import intersect
 #import cast
 #import cast_rays

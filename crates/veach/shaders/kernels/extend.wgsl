@@ -1,6 +1,6 @@
 // Extension stage: the closest hit of every queued path's ray.
 // Dispatch: indirect, one invocation per entry of queue_cur (counters[COUNT_CUR]).
-// Reads: scene, queue_cur, path_rays. Writes: path_hits, counters[COUNT_CUT_SHORT].
+// Reads: scene, queue_cur, path_rays. Writes: path_hits, counters (COUNT_CUT_SHORT).
 #import path
 #import intersect
 #import cut_short

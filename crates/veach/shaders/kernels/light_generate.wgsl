@@ -7,8 +7,8 @@
 // the camera (s = 1, t = 1), its shadow ray traced here and the result splatted:
 //   contribution = Le(y0 → camera) · image_to_surface / (pdf_a(y0) · light_paths).
 // Dispatch: one invocation per path slot (frame.path_count), 2D grid of 64-wide workgroups.
-// Reads: frame, lights, scene. Writes: paths, path_rays, path_mis, queue_next,
-// counters[COUNT_NEXT], film_splat, counters[COUNT_CUT_SHORT].
+// Reads: frame, scene (its lights). Writes: paths, path_rays, path_mis, queue_next, film_splat,
+// counters (COUNT_NEXT, COUNT_SHADOW_RAYS, COUNT_NAN, COUNT_CUT_SHORT).
 #import bpt
 #import splat
 #import intersect

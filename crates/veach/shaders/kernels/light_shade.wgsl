@@ -11,8 +11,9 @@
 //   contribution = w · β · f · image_to_surface / light_paths
 //   w = 1 / (1 + mis(image_to_surface / light_paths) · (dVCM + dVC · mis(pdf_rev)))
 // Dispatch: indirect, one invocation per entry of queue_cur (counters[COUNT_CUR]).
-// Reads: scene, frame, queue_cur, paths, path_rays, path_hits, path_mis.
-// Writes: paths, path_rays, path_mis, light_vertices, queue_next, shadow_queue, counters.
+// Reads: scene, frame, queue_cur, path_hits.
+// Writes: paths, path_rays, path_mis, light_vertices, queue_next, shadow_queue, shadow_extra
+// (with per-technique images), counters.
 #import bpt
 #import shade
 #import lights

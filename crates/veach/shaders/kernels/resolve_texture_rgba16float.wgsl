@@ -1,6 +1,7 @@
 // Writes the film's mean image into a caller's rgba16float storage texture (rgb, a = 1).
 // Dispatch: one invocation per pixel, workgroups of 8×8 over width × height.
-// Reads: resolve params, film sums, film splats. Writes: resolve_texture.
+// Reads: params, resolve_sum (the film's sums), resolve_splat (its splats).
+// Writes: resolve_texture.
 #import resolve
 
 @group(0) @binding(3) var resolve_texture: texture_storage_2d<rgba16float, write>;

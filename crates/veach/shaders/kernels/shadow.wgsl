@@ -1,7 +1,7 @@
 // Shadow stage: every queued shadow ray that nothing blocks adds its contribution to its
 // path's radiance (a path queues at most one shadow ray per bounce, so no atomics are needed).
 // Dispatch: indirect, one invocation per entry of shadow_queue (counters[COUNT_SHADOW]).
-// Reads: scene, shadow_queue. Writes: paths[].radiance, counters[COUNT_CUT_SHORT].
+// Reads: scene, shadow_queue. Writes: paths (their radiance), counters (COUNT_CUT_SHORT).
 #import path
 #import intersect
 #import cut_short

@@ -3,9 +3,9 @@
 // tracing's anywhere on the image, hence atomics).
 // Dispatch: indirect, one invocation per entry of shadow_queue (counters[COUNT_SHADOW]).
 // Contributions with a NaN/Inf component are discarded (counted in counters[COUNT_NAN]).
-// Reads: scene, shadow_queue (contribution.w = pixel, u32 bits), shadow_extra.
-// Writes: film_splat, film_techniques (per-technique images, when on), counters[COUNT_NAN],
-// counters[COUNT_CUT_SHORT].
+// Reads: scene, frame, shadow_queue (contribution.w = pixel, u32 bits), shadow_extra.
+// Writes: film_splat, film_techniques (per-technique images, when on), counters (COUNT_NAN,
+// COUNT_CUT_SHORT).
 #import path
 #import intersect
 #import cut_short

@@ -45,27 +45,27 @@ struct PathMis {
 // Stored as one vec4 per slot (the u32 fields as bits), read and written through the functions
 // below: on lavapipe a store at a lane-dependent index is a loop over the lanes per stored
 // value, so one vec4 is cheaper than a struct of four scalars.
-@group(1) @binding(12) var<storage, read_write> path_mis_words: array<vec4<f32>>;
+@group(1) @binding(12) var<storage, read_write> path_mis: array<vec4<f32>>;
 
 fn load_path_mis(i: u32) -> PathMis {
-    let v = path_mis_words[i];
+    let v = path_mis[i];
     return PathMis(v.x, v.y, bitcast<u32>(v.z), bitcast<u32>(v.w));
 }
 
 fn store_path_mis(i: u32, m: PathMis) {
-    path_mis_words[i] = vec4<f32>(m.dvcm, m.dvc, bitcast<f32>(m.stored), bitcast<f32>(m.light_flags));
+    path_mis[i] = vec4<f32>(m.dvcm, m.dvc, bitcast<f32>(m.stored), bitcast<f32>(m.light_flags));
 }
 
 // Only the MIS quantities (dVCM, dVC) of slot i: other invocations may be reading its stored
 // light vertex count.
 fn store_path_mis_quantities(i: u32, mq: vec2<f32>) {
-    path_mis_words[i].x = mq.x;
-    path_mis_words[i].y = mq.y;
+    path_mis[i].x = mq.x;
+    path_mis[i].y = mq.y;
 }
 
 // The light vertices slot i's light subpath stored.
 fn path_mis_stored(i: u32) -> u32 {
-    return bitcast<u32>(path_mis_words[i].z);
+    return bitcast<u32>(path_mis[i].z);
 }
 
 // Per shadow-queue entry, for per-technique images: (MIS weight, technique tag (u32 bits)).

@@ -60,7 +60,7 @@ pub const WIDE: usize = 4;
 
 /// A node of the 4-wide tree that the GPU traverses, collapsed from the binary SAH tree, in
 /// full precision on the host: the boxes of up to four children, one component per child, and
-/// each child's reference. Not a byte mirror of a WGSL struct (so not in [`all_layouts`]): the
+/// each child's reference. Not a byte mirror of a WGSL struct (so not in `gpu::layout::all_layouts`): the
 /// GPU reads it compressed, from the texels of `scene_buffers::bvh_texels`, and decodes it into
 /// WGSL `WideNode` (`shaders/shared/scene.wgsl`). A count of 0 means the
 /// child is the interior node at that index, otherwise a leaf of `count` triangles starting at

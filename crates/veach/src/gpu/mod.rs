@@ -13,11 +13,11 @@ pub use raycast::ReferenceCaster;
 pub use scene_buffers::{LightTable, SceneBuffers, SceneFeatures};
 
 use crate::error::Result;
-use wgpu::util::DeviceExt;
 
 /// Creates a storage buffer initialised with `data` (padded with zeros to at least 256 bytes:
 /// empty bindings are not allowed, and a binding must hold at least one element of its WGSL
 /// struct), usable as a copy source and destination.
+#[cfg(feature = "bench-reference")]
 pub(crate) fn storage_buffer<T: bytemuck::Pod>(
     ctx: &GpuContext,
     label: &str,
@@ -34,6 +34,7 @@ pub(crate) fn storage_buffer<T: bytemuck::Pod>(
         bytes
     };
     ctx.scoped(|| {
+        use wgpu::util::DeviceExt;
         ctx.device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some(label),

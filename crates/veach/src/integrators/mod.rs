@@ -1,6 +1,6 @@
 //! Rendering methods. Each is a set of techniques built from the same wavefront stages
 //! (docs/architecture.md): start subpaths, extend them, connect them. Each method's
-//! [`plan`] — its techniques, per-path state and ordered stages — is written in its own file
+//! plan — its techniques, per-path state and ordered stages — is written in its own file
 //! (`pt.rs`, `lt.rs`, `bpt.rs`, `vpl.rs`) and run by one scheduler (`wavefront.rs`).
 //!
 //! - [`Method::Pt`]: path tracing — camera subpaths with emission hits (s = 0) and next-event
