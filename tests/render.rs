@@ -570,3 +570,39 @@ fn resolve_into_a_caller_buffer_and_texture_equals_the_read_back() {
         ));
     }
 }
+
+/// A renderer compiles only the kernels of the plans it runs, and a render allocates only the
+/// film its method needs: path tracing compiles its 7 kernels (no light kernel, no
+/// connections) and keeps no splat or clamp-loss image (2 images of 16 bytes per pixel and
+/// three 256-byte placeholders); bidirectional then adds its light kernels and the
+/// connecting camera_shade variant (9 kernels, 5 of them pt's: 11 in all) and a splat image of
+/// 12 bytes per pixel; clamped virtual point lights add their 3 (the gathering camera_shade
+/// variant, the gather and its next-chunk kernel: 14) and a clamp-loss image.
+#[test]
+fn a_renderer_compiles_and_allocates_only_what_its_methods_use() {
+    let scene = veach_tests::cornell();
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    let (w, h) = (16u32, 8u32);
+    let px = u64::from(w * h);
+    let cfg = |method| RenderConfig {
+        method,
+        width: w,
+        height: h,
+        spp: 1,
+        max_depth: 3,
+        vpl: veach::VplOptions {
+            count: 16,
+            clamp: Some(0.5),
+        },
+        ..Default::default()
+    };
+    let pt = r.render(&cfg(veach::Method::Pt)).unwrap().stats;
+    assert_eq!(pt.pipelines, 7);
+    assert_eq!(pt.film_bytes, 2 * 16 * px + 3 * 256);
+    let bpt = r.render(&cfg(veach::Method::Bpt)).unwrap().stats;
+    assert_eq!(bpt.pipelines, 11);
+    assert_eq!(bpt.film_bytes, 2 * 16 * px + 12 * px + 2 * 256);
+    let vpl = r.render(&cfg(veach::Method::Vpl)).unwrap().stats;
+    assert_eq!(vpl.pipelines, 14);
+    assert_eq!(vpl.film_bytes, 3 * 16 * px + 2 * 256);
+}
