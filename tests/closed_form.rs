@@ -1,0 +1,435 @@
+//! Closed-form scenes rendered by every method (pt, lt, bpt, vpl), per pixel and per channel,
+//! against references computed here on the CPU from the scene description alone (the camera,
+//! the lights and the Lambertian BRDF written out from the glTF specification, sharing no
+//! code with the kernels):
+//! - a diffuse plane under a point, a spot (with the specification's smooth cone falloff) and
+//!   a directional light, max depth 2;
+//! - a double-sided emitter above a diffuse plane, facing it with its front and with its back
+//!   (both faces emit; light subpaths must leave either face with the right pdf);
+//! - the furnace's geometric series for every max depth.
+//!
+//! Images are 48×32 (not square: a swapped aspect ratio fails), and the light scenes render
+//! with 500 paths in flight, so that each pass is 4 sub-passes and the splats of light
+//! tracing and bidirectional connections are normalised across them.
+//!
+//! Statistics: each method renders 16 independent batches (seeds); per pixel and channel
+//! z = (mean − reference) / SE, SE from the batch spread (Student's t with 15 degrees of
+//! freedom), plus a relative floor of 2e-3 of the reference for the CPU reference's own
+//! integration error (8×8 stratified points per pixel against the GPU's jittered samples).
+//! At least 99% of the pixel-channels must lie within 3.89 (two-sided p = 1e-4 for a normal,
+//! 1.4e-3 for t15: about 7 expected outliers in 4608 tests, 46 allowed), none beyond 8 (a
+//! gross error), and each channel's image mean within 4 standard errors (the pixels are
+//! independent, so their variances add).
+
+use glam::{Vec3, Vec4Swizzles};
+use veach::scene::procedural::{quad, uv_sphere};
+use veach::{Camera, Material, Method, PunctualLight, RenderConfig, Renderer, Scene, VplOptions};
+use veach_tests::{batched_from, gpu};
+
+const METHODS: [Method; 4] = [Method::Pt, Method::Lt, Method::Bpt, Method::Vpl];
+const W: u32 = 48;
+const H: u32 = 32;
+const PI: f64 = std::f64::consts::PI;
+
+fn config(method: Method, spp: u32, max_depth: u32, in_flight: Option<u32>) -> RenderConfig {
+    RenderConfig {
+        method,
+        width: W,
+        height: H,
+        spp,
+        max_depth,
+        max_paths_in_flight: in_flight,
+        vpl: VplOptions {
+            count: 64,
+            clamp: None,
+        },
+        ..Default::default()
+    }
+}
+
+/// The primary ray through image point (fx, fy) in pixels (y down) of glTF's pinhole camera:
+/// looking down its local −Z, +Y up, vertical field of view `yfov`, aspect width / height.
+fn camera_ray(cam: &Camera, fx: f64, fy: f64) -> (Vec3, Vec3) {
+    let tan = (f64::from(cam.yfov) * 0.5).tan();
+    let aspect = f64::from(W) / f64::from(H);
+    let ndc_x = 2.0 * fx / f64::from(W) - 1.0;
+    let ndc_y = 1.0 - 2.0 * fy / f64::from(H);
+    let d = glam::Vec4::new(
+        (ndc_x * tan * aspect) as f32,
+        (ndc_y * tan) as f32,
+        -1.0,
+        0.0,
+    );
+    let d = (cam.world_from_camera * d).xyz().normalize();
+    (cam.position(), d)
+}
+
+/// A per-pixel reference; `None` for a pixel near an edge (its points, or those of a
+/// neighbouring pixel, do not all see the same surface: a sliver of a bright emitter between
+/// the 8×8 points would be missed), where the stratified average and the renderer's jittered
+/// one differ by a coverage error that is not the renderer's.
+type Reference = Vec<Option<[f64; 3]>>;
+
+/// Per pixel: the mean of `radiance(origin, direction)` (a value and the id of the surface
+/// seen) over 8×8 stratified points of the pixel.
+fn reference(cam: &Camera, radiance: impl Fn(Vec3, Vec3) -> ([f64; 3], u32)) -> Reference {
+    let k = 8;
+    let mut out = vec![None; (W * H) as usize];
+    // The surface every point of a pixel sees, or u32::MAX where they differ.
+    let mut seen = vec![u32::MAX; (W * H) as usize];
+    for y in 0..H {
+        for x in 0..W {
+            let mut acc = [0.0; 3];
+            let mut ids = Vec::new();
+            for sy in 0..k {
+                for sx in 0..k {
+                    let fx = f64::from(x) + (f64::from(sx) + 0.5) / f64::from(k);
+                    let fy = f64::from(y) + (f64::from(sy) + 0.5) / f64::from(k);
+                    let (o, d) = camera_ray(cam, fx, fy);
+                    let (l, id) = radiance(o, d);
+                    ids.push(id);
+                    for c in 0..3 {
+                        acc[c] += l[c];
+                    }
+                }
+            }
+            if ids.iter().all(|&i| i == ids[0]) {
+                seen[(y * W + x) as usize] = ids[0];
+                out[(y * W + x) as usize] = Some(acc.map(|v| v / f64::from(k * k)));
+            }
+        }
+    }
+    for y in 0..H as i32 {
+        for x in 0..W as i32 {
+            let me = seen[(y as u32 * W + x as u32) as usize];
+            let near_edge = (-1..=1).any(|dy| {
+                (-1..=1).any(|dx| {
+                    let (nx, ny) = (x + dx, y + dy);
+                    nx >= 0
+                        && ny >= 0
+                        && nx < W as i32
+                        && ny < H as i32
+                        && seen[(ny as u32 * W + nx as u32) as usize] != me
+                })
+            });
+            if me == u32::MAX || near_edge {
+                out[(y as u32 * W + x as u32) as usize] = None;
+            }
+        }
+    }
+    out
+}
+
+/// Where the ray (o, d) meets the plane z = 0 inside |x|, |y| < half, if it does.
+fn hit_plane(o: Vec3, d: Vec3, half: f32) -> Option<Vec3> {
+    if d.z >= 0.0 {
+        return None;
+    }
+    let t = -o.z / d.z;
+    let q = o + d * t;
+    (q.x.abs() < half && q.y.abs() < half).then_some(q)
+}
+
+/// The per-pixel, per-channel test of the module's header.
+fn assert_matches(name: &str, mean: &[[f64; 3]], var: &[[f64; 3]], reference: &Reference) {
+    let (mut tests, mut outliers, mut worst) = (0usize, 0usize, 0.0f64);
+    let (mut sum_d, mut sum_var) = ([0.0f64; 3], [0.0f64; 3]);
+    let peak = reference
+        .iter()
+        .flatten()
+        .flatten()
+        .fold(0.0f64, |a, &b| a.max(b));
+    let edges = reference.iter().filter(|r| r.is_none()).count();
+    assert!(edges * 5 < reference.len(), "{name}: {edges} edge pixels");
+    for i in 0..mean.len() {
+        let Some(reference) = reference[i] else {
+            continue;
+        };
+        for c in 0..3 {
+            let d = mean[i][c] - reference[c];
+            // The reference's integration error, and an absolute floor where the image is
+            // almost black (a spot's cone edge), far below any error worth finding.
+            let floor = 2e-3 * reference[c].abs() + 1e-4 * peak;
+            let z = d.abs() / (var[i][c].sqrt() + floor);
+            sum_d[c] += d;
+            sum_var[c] += var[i][c] + floor * floor;
+            tests += 1;
+            worst = worst.max(z);
+            if z > 3.89 {
+                outliers += 1;
+                if std::env::var("VEACH_DEBUG_Z").is_ok() {
+                    eprintln!(
+                        "  {name}: pixel ({}, {}) channel {c}: {:.5} ± {:.5} vs {:.5} (z {z:.1})",
+                        i as u32 % W,
+                        i as u32 / W,
+                        mean[i][c],
+                        var[i][c].sqrt(),
+                        reference[c]
+                    );
+                }
+            }
+        }
+    }
+    let z_mean = [0, 1, 2].map(|c| sum_d[c] / sum_var[c].sqrt());
+    eprintln!(
+        "{name}: {outliers} of {tests} pixel-channels beyond 3.89σ ({edges} edge pixels \
+         skipped), worst {worst:.2}σ, image-mean z {z_mean:.2?}"
+    );
+    assert!(
+        outliers * 100 <= tests,
+        "{name}: {outliers} of {tests} pixel-channels beyond 3.89σ"
+    );
+    assert!(worst <= 8.0, "{name}: a pixel-channel is {worst:.2}σ off");
+    for (c, z) in z_mean.iter().enumerate() {
+        assert!(
+            z.abs() <= 4.0,
+            "{name}: channel {c}'s image mean is {z:.2}σ off"
+        );
+    }
+}
+
+/// Renders `scene` with every method (16 batches of `spp`; light tracing, whose splats land
+/// anywhere, 16 × `spp`, so that every pixel gets hits in every batch) and compares each with
+/// `reference`.
+fn every_method_matches(
+    label: &str,
+    scene: &Scene,
+    spp: u32,
+    max_depth: u32,
+    reference: &Reference,
+) {
+    let r = Renderer::new(gpu(), scene).unwrap();
+    for (k, method) in METHODS.into_iter().enumerate() {
+        let spp = if method == Method::Lt { 16 * spp } else { spp };
+        let cfg = config(method, spp, max_depth, Some(500));
+        let (mean, var) = batched_from(&r, &cfg, 16, 3000 + 100 * k as u32);
+        assert_matches(&format!("{label}, {method}"), &mean, &var, reference);
+    }
+}
+
+const RHO: f32 = 0.6;
+
+/// A 10 × 10 diffuse plane z = 0 of albedo RHO, seen obliquely.
+fn plane_scene() -> Scene {
+    let mut scene = Scene::new();
+    let m = scene.add_material(Material::diffuse(Vec3::splat(RHO)));
+    let (p, t) = quad(Vec3::ZERO, Vec3::X * 5.0, Vec3::Y * 5.0);
+    scene.add_mesh(&p, &[], &t, m).unwrap();
+    scene.camera = Camera::look_at(
+        Vec3::new(0.4, -2.0, 1.6),
+        Vec3::new(0.0, 0.2, 0.0),
+        Vec3::Z,
+        0.9,
+    );
+    scene
+}
+
+/// Radiance of the Lambertian plane point q (normal +Z) under irradiance `e` (per channel).
+fn lambert(e: [f64; 3]) -> [f64; 3] {
+    e.map(|v| v * f64::from(RHO) / PI)
+}
+
+#[test]
+fn a_plane_under_a_point_light_matches_its_closed_form_for_every_method() {
+    let mut scene = plane_scene();
+    let (pos, intensity) = (Vec3::new(0.3, -0.2, 1.0), Vec3::new(2.0, 1.0, 0.5));
+    scene.add_light(PunctualLight::Point {
+        position: pos,
+        intensity,
+    });
+    let reference = reference(&scene.camera, |o, d| {
+        let Some(q) = hit_plane(o, d, 5.0) else {
+            return ([0.0; 3], 0);
+        };
+        let r = (pos - q).as_dvec3();
+        let r2 = r.length_squared();
+        // E = I cos θ / r², cos θ = h / r.
+        let e = [0, 1, 2].map(|c| f64::from(intensity[c]) * r.z / (r2 * r2.sqrt()));
+        (lambert(e), 1)
+    });
+    every_method_matches("point light", &scene, 4, 2, &reference);
+}
+
+#[test]
+fn a_plane_under_a_spot_light_matches_its_closed_form_for_every_method() {
+    let mut scene = plane_scene();
+    let pos = Vec3::new(0.2, 0.3, 1.2);
+    let axis = Vec3::new(0.3, -0.1, -1.0).normalize();
+    let intensity = Vec3::new(3.0, 2.0, 1.0);
+    let (inner, outer) = (0.3f32, 0.6f32);
+    scene.add_light(PunctualLight::Spot {
+        position: pos,
+        direction: axis,
+        intensity,
+        inner_cone: inner,
+        outer_cone: outer,
+    });
+    // KHR_lights_punctual's recommended falloff: the square of
+    // t = clamp((cos θ − cos outer) / (cos inner − cos outer), 0, 1).
+    let falloff = |cos_theta: f64| {
+        let (ci, co) = (f64::from(inner.cos()), f64::from(outer.cos()));
+        let t = ((cos_theta - co) / (ci - co)).clamp(0.0, 1.0);
+        t * t
+    };
+    let reference = reference(&scene.camera, |o, d| {
+        let Some(q) = hit_plane(o, d, 5.0) else {
+            return ([0.0; 3], 0);
+        };
+        let r = (pos - q).as_dvec3();
+        let r2 = r.length_squared();
+        let dist = r2.sqrt();
+        let f = falloff(-r.dot(axis.as_dvec3()) / dist);
+        let e = [0, 1, 2].map(|c| f64::from(intensity[c]) * f * r.z / (r2 * dist));
+        (lambert(e), 1)
+    });
+    every_method_matches("spot light", &scene, 4, 2, &reference);
+}
+
+#[test]
+fn a_plane_under_a_directional_light_matches_its_closed_form_for_every_method() {
+    let mut scene = plane_scene();
+    let dir = Vec3::new(0.4, 0.3, -1.0).normalize();
+    let irradiance = Vec3::new(1.5, 1.0, 0.25);
+    scene.add_light(PunctualLight::Directional {
+        direction: dir,
+        irradiance,
+    });
+    let reference = reference(&scene.camera, |o, d| {
+        let Some(_) = hit_plane(o, d, 5.0) else {
+            return ([0.0; 3], 0);
+        };
+        // E = E⊥ cos θ with cos θ = −dir · n.
+        let cos = f64::from(-dir.z);
+        (
+            lambert([0, 1, 2].map(|c| f64::from(irradiance[c]) * cos)),
+            1,
+        )
+    });
+    every_method_matches("directional light", &scene, 4, 2, &reference);
+}
+
+/// A double-sided emissive square (radiance LE, side 0.6, at height 0.5) above the diffuse
+/// plane, the camera seeing both; the plane's irradiance by 24×24-point quadrature over the
+/// square (E = LE ∫ cos θ_x cos θ_e / r² dA), and the square itself LE where seen, from
+/// either side.
+fn double_sided_scene(front_down: bool) -> (Scene, Reference) {
+    let le = Vec3::new(2.0, 1.5, 1.0);
+    let (centre, half, height) = (Vec3::new(0.1, 0.2, 0.5), 0.3f32, 0.5f32);
+    let mut scene = plane_scene();
+    let mut emitter = Material::emissive(Vec3::ZERO, le);
+    emitter.double_sided = true;
+    let m = scene.add_material(emitter);
+    // quad(c, u, v) faces u × v: +Z for (X, Y), −Z for (Y, X).
+    let (p, t) = if front_down {
+        quad(centre, Vec3::Y * half, Vec3::X * half)
+    } else {
+        quad(centre, Vec3::X * half, Vec3::Y * half)
+    };
+    scene.add_mesh(&p, &[], &t, m).unwrap();
+    let n = 24;
+    let cell = f64::from(2.0 * half) / f64::from(n);
+    let irradiance = |q: Vec3| -> f64 {
+        let mut e = 0.0;
+        for j in 0..n {
+            for i in 0..n {
+                let s = glam::DVec3::new(
+                    f64::from(centre.x - half) + (f64::from(i) + 0.5) * cell,
+                    f64::from(centre.y - half) + (f64::from(j) + 0.5) * cell,
+                    f64::from(height),
+                );
+                let r = s - q.as_dvec3();
+                let r2 = r.length_squared();
+                // cos at the plane (normal +Z) and at the emitter (facing down).
+                let cos = r.z / r2.sqrt();
+                e += cos * cos / r2 * cell * cell;
+            }
+        }
+        e
+    };
+    let reference = reference(&scene.camera, |o, d| {
+        // The emitter first (it is in front of the plane wherever both are hit).
+        if d.z.abs() > 1e-9 {
+            let t = (height - o.z) / d.z;
+            let q = o + d * t;
+            if t > 0.0 && (q.x - centre.x).abs() < half && (q.y - centre.y).abs() < half {
+                return ([0, 1, 2].map(|c| f64::from(le[c])), 2);
+            }
+        }
+        let Some(q) = hit_plane(o, d, 5.0) else {
+            return ([0.0; 3], 0);
+        };
+        let e = irradiance(q);
+        (lambert([0, 1, 2].map(|c| f64::from(le[c]) * e)), 1)
+    });
+    (scene, reference)
+}
+
+#[test]
+fn a_double_sided_emitter_lights_the_plane_from_either_face_for_every_method() {
+    for front_down in [true, false] {
+        let (scene, reference) = double_sided_scene(front_down);
+        let label = if front_down {
+            "double-sided emitter, front face down"
+        } else {
+            "double-sided emitter, back face down"
+        };
+        every_method_matches(label, &scene, 8, 2, &reference);
+    }
+}
+
+/// The furnace of tests/render.rs (a closed sphere emitting Le and reflecting with albedo ρ,
+/// seen from inside): every path of length j + 1 carries Le ρ^j, so with max depth k every
+/// pixel is Le Σ_{j<k} ρ^j, for every method. The image mean of each of 16 batches is one
+/// sample; their mean must be within 4 standard errors (of the batch spread, plus 1e-4
+/// relative for f32 sums) of the series.
+#[test]
+fn the_furnace_equals_its_geometric_series_for_every_method() {
+    let albedo = Vec3::new(0.5, 0.8, 0.2);
+    let le = Vec3::new(1.0, 0.5, 2.0);
+    let mut scene = Scene::new();
+    let m = scene.add_material(Material::emissive(albedo, le));
+    let (p, _, t) = uv_sphere(Vec3::ZERO, 1.0, 12, 24);
+    let soup: Vec<Vec3> = t
+        .iter()
+        .flat_map(|t| [p[t[0] as usize], p[t[2] as usize], p[t[1] as usize]])
+        .collect();
+    let tris: Vec<[u32; 3]> = (0..t.len() as u32)
+        .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+        .collect();
+    scene.add_mesh(&soup, &[], &tris, m).unwrap();
+    scene.camera = Camera::look_at(Vec3::ZERO, Vec3::new(0.3, 0.1, -1.0), Vec3::Y, 1.2);
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    for method in METHODS {
+        for max_depth in [2u32, 4] {
+            let cfg = config(method, 2, max_depth, None);
+            let batches = 16;
+            let means: Vec<[f64; 3]> = (0..batches)
+                .map(|k| {
+                    let out = r
+                        .render(&RenderConfig {
+                            seed: 7000 + k,
+                            ..cfg.clone()
+                        })
+                        .unwrap();
+                    out.film.mean.channel_means()
+                })
+                .collect();
+            for c in 0..3 {
+                let rho = f64::from(albedo[c]);
+                let expected =
+                    f64::from(le[c]) * (0..max_depth).map(|j| rho.powi(j as i32)).sum::<f64>();
+                let b = f64::from(batches);
+                let m = means.iter().map(|v| v[c]).sum::<f64>() / b;
+                let var = means.iter().map(|v| (v[c] - m).powi(2)).sum::<f64>() / (b - 1.0);
+                let se = (var / b).sqrt() + 1e-4 * expected;
+                eprintln!(
+                    "furnace {method} depth {max_depth} channel {c}: {m:.5} vs {expected:.5} (SE {se:.2e})"
+                );
+                assert!(
+                    (m - expected).abs() <= 4.0 * se,
+                    "furnace, {method}, max depth {max_depth}, channel {c}: {m} vs {expected} (SE {se})"
+                );
+            }
+        }
+    }
+}
