@@ -20,8 +20,10 @@ if ! command -v cargo >/dev/null 2>&1; then
 fi
 
 have_vulkan_adapter() {
-  # Any ICD manifest plus the loader is enough for wgpu to enumerate an adapter.
-  ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1 && ldconfig -p 2>/dev/null | grep -q libvulkan.so.1
+  # Any ICD manifest plus the loader is enough for wgpu to enumerate an adapter. (grep reads
+  # all of ldconfig's output: `grep -q` would exit early, and under pipefail ldconfig's
+  # SIGPIPE would fail the check.)
+  ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1 && ldconfig -p 2>/dev/null | grep libvulkan.so.1 >/dev/null
 }
 if ! have_vulkan_adapter; then
   echo "setup: no Vulkan driver found; installing Mesa's (lavapipe)" >&2
