@@ -42,6 +42,7 @@ fn config(method: Method, spp: u32, max_depth: u32, in_flight: Option<u32>) -> R
         vpl: VplOptions {
             count: 64,
             clamp: None,
+            ..Default::default()
         },
         ..Default::default()
     }

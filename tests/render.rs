@@ -410,6 +410,7 @@ fn invalid_configurations_are_typed_errors() {
             vpl: veach::VplOptions {
                 count: 0,
                 clamp: None,
+                ..Default::default()
             },
             ..Default::default()
         },
@@ -418,6 +419,7 @@ fn invalid_configurations_are_typed_errors() {
             vpl: veach::VplOptions {
                 count: 64,
                 clamp: Some(f32::NAN),
+                ..Default::default()
             },
             ..Default::default()
         },
@@ -593,6 +595,7 @@ fn a_renderer_compiles_and_allocates_only_what_its_methods_use() {
         vpl: veach::VplOptions {
             count: 16,
             clamp: Some(0.5),
+            ..Default::default()
         },
         ..Default::default()
     };

@@ -309,6 +309,7 @@ fn a_scene_built_to_provoke_nan_never_puts_one_on_the_film() {
                 vpl: veach::VplOptions {
                     count: 64,
                     clamp: None,
+                    ..Default::default()
                 },
                 light_vertices,
                 ..Default::default()
@@ -362,6 +363,7 @@ fn overflowing_contributions_are_screened_and_counted_and_nan_materials_rejected
                 vpl: veach::VplOptions {
                     count: 16,
                     clamp: None,
+                    ..Default::default()
                 },
                 ..Default::default()
             })

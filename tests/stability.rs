@@ -11,24 +11,31 @@
 //!   dominate at 8 spp (see `base_spp`).
 //! - Where a method provably cannot render part of a scene, the failure is asserted, so that a
 //!   change in behaviour is noticed: at 4× the samples, averaged over the seeds, at least 3
-//!   pixels brighter than 0.05 in the reference stay below half of it:
+//!   pixels (1 for vpl) brighter than 0.05 in the reference stay below half of it; and so that a
+//!   method rendering nothing cannot pass as "missing light", the rest must be rendered: at
+//!   most a quarter of the bright pixels dark, and the sum over the pixels that are not dark
+//!   within 10% of the reference's:
 //!   - `pt` on caustic-point: the caustic under the glass sphere is lit by a point light
 //!     through specular surfaces (L S S D E); light sampling is blocked by the glass and BSDF
 //!     sampling cannot hit a point.
 //!   - `lt` on cornell-specular and caustic-point: the mirror and glass spheres seen by the
 //!     camera (… S E) — a light vertex on a specular surface cannot be connected to the
 //!     pinhole.
-//!   - `vpl` on caustic-point: the caustic seen directly (L S S D E) — the camera path stops
-//!     at its first diffuse vertex, where neither light sampling (blocked by the glass) nor a
-//!     VPL (which needs a diffuse vertex before the specular chain) reaches. (It misses the
-//!     area light's caustic on cornell-specular for the same reason, but that one is below the
-//!     noise at this size.)
+//!   - `vpl` on caustic-point: the caustic seen through the glass sphere (L S S D S S E) — the
+//!     camera path stops at its first diffuse vertex behind the glass, where neither light
+//!     sampling (blocked by the glass), a VPL (which needs a diffuse vertex before the specular
+//!     chain) nor the caustic splats (which reach the camera directly, not through glass)
+//!     reach. The caustic seen directly (L S S D E) it renders, with its caustic splats.
 //! - Where a method is unbiased but its error is dominated by rare, huge samples at the
 //!   suite's budget, that is asserted too (the error does not fall at the 1/n rate: ratio
 //!   ≥ 0.35): `vpl` on indirect-room and veach-mis (connections to VPLs close to the shading
 //!   point and on glossy plates: the 1/d² and glossy-lobe singularities of the unsampled
 //!   connecting edge), `lt` on veach-mis (the small lights' reflections in the
-//!   glossy plates, which light tracing reaches only by chance).
+//!   glossy plates, which light tracing reaches only by chance). So that an estimator that
+//!   renders nothing, or twice the light, cannot pass as heavy-tailed, its mean over the image
+//!   (averaged over the seeds at 4×) must be within 50% of the reference's: at this budget the
+//!   rare huge samples have not all averaged in (measured: vpl 0.1% off on indirect-room, 31%
+//!   on veach-mis; lt 10% on veach-mis).
 //! - Intended bias is measured: clamped `vpl` (clamp 0.1) is darker than unclamped `vpl` with
 //!   the same seed by exactly the energy it reports (1e-4 relative), on every scene.
 
@@ -47,12 +54,13 @@ const SCENES: [&str; 7] = [
 
 const METHODS: [Method; 4] = [Method::Pt, Method::Lt, Method::Bpt, Method::Vpl];
 
-/// (method, scene) pairs that cannot render part of the scene (see the module docs).
-const MISSES_LIGHT: [(Method, &str); 4] = [
-    (Method::Pt, "caustic-point"),
-    (Method::Lt, "cornell-specular"),
-    (Method::Lt, "caustic-point"),
-    (Method::Vpl, "caustic-point"),
+/// (method, scene, dark pixels at least) of the methods that cannot render part of a scene
+/// (see the module docs).
+const MISSES_LIGHT: [(Method, &str, usize); 4] = [
+    (Method::Pt, "caustic-point", 3),
+    (Method::Lt, "cornell-specular", 3),
+    (Method::Lt, "caustic-point", 3),
+    (Method::Vpl, "caustic-point", 1),
 ];
 
 /// (method, scene) pairs whose error is dominated by rare, huge samples at this budget, so
@@ -98,6 +106,7 @@ fn config(method: Method, spp: u32, seed: u32) -> RenderConfig {
         vpl: VplOptions {
             count: 32,
             clamp: None,
+            ..Default::default()
         },
         ..Default::default()
     }
@@ -174,10 +183,32 @@ fn every_method_is_finite_converges_or_fails_as_documented(name: &str) {
             }
             let ratio = four / one.max(1e-30);
             let dark = dark_pixels(&mean, &reference);
-            let misses = MISSES_LIGHT.contains(&(method, name));
+            let bright = reference
+                .pixels
+                .iter()
+                .filter(|p| luminance(&p.map(f64::from)) > 0.05)
+                .count();
+            // Luminance sums over the pixels that are not dark, and over the whole image.
+            let (mut lit, mut lit_ref, mut all, mut all_ref) = (0.0, 0.0, 0.0, 0.0);
+            for (a, b) in mean.iter().zip(&reference.pixels) {
+                let (la, lb) = (luminance(a), luminance(&b.map(f64::from)));
+                all += la;
+                all_ref += lb;
+                if !(lb > 0.05 && la < 0.5 * lb) {
+                    lit += la;
+                    lit_ref += lb;
+                }
+            }
+            let lit_error = (lit / lit_ref.max(1e-30) - 1.0).abs();
+            let mean_error = (all / all_ref.max(1e-30) - 1.0).abs();
+            let min_dark = MISSES_LIGHT
+                .iter()
+                .find(|(m, s, _)| *m == method && *s == name)
+                .map(|e| e.2);
+            let misses = min_dark.is_some();
             let heavy = HEAVY_TAILED.contains(&(method, name));
             report.push(format!(
-                "{what:<28} relMSE {spp} spp {:.3e}, {} spp {:.3e}, ratio {ratio:.3}, dark pixels {dark}{}",
+                "{what:<28} relMSE {spp} spp {:.3e}, {} spp {:.3e}, ratio {ratio:.3}, dark pixels {dark} of {bright}, lit pixels off by {lit_error:.3}, image mean off by {mean_error:.3}{}",
                 one / f64::from(SEEDS),
                 4 * spp,
                 four / f64::from(SEEDS),
@@ -189,14 +220,26 @@ fn every_method_is_finite_converges_or_fails_as_documented(name: &str) {
                     ""
                 }
             ));
-            if misses && dark < 3 {
-                problems.push(format!(
-                    "{what}: documented to miss light, but only {dark} pixels are dark"
-                ));
+            if let Some(min_dark) = min_dark {
+                if dark < min_dark {
+                    problems.push(format!(
+                        "{what}: documented to miss light, but only {dark} pixels are dark"
+                    ));
+                }
+                if dark * 4 > bright || lit_error > 0.1 {
+                    problems.push(format!(
+                        "{what}: misses more than documented: {dark} of {bright} bright pixels dark, the others off by {lit_error:.3}"
+                    ));
+                }
             }
             if heavy && ratio < 0.35 {
                 problems.push(format!(
                     "{what}: documented as heavy-tailed, but its error fell at the 1/n rate (ratio {ratio:.3})"
+                ));
+            }
+            if heavy && mean_error > 0.5 {
+                problems.push(format!(
+                    "{what}: documented as heavy-tailed, but its image mean is off by {mean_error:.3}"
                 ));
             }
             if !misses && !heavy && ratio >= 0.35 {

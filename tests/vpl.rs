@@ -27,7 +27,11 @@ fn vpl_config(
         height: h,
         spp: passes,
         max_depth: depth,
-        vpl: VplOptions { count, clamp },
+        vpl: VplOptions {
+            count,
+            clamp,
+            ..Default::default()
+        },
         ..Default::default()
     }
 }
@@ -225,6 +229,15 @@ fn agreement_of(
         worst = worst.max(z.abs());
         if z.abs() > 3.89 {
             failed += 1;
+            if std::env::var("VEACH_DEBUG_Z").is_ok() {
+                eprintln!(
+                    "  {name}: pixel {i}: {:.5} ± {:.5} vs {:.5} ± {:.5} (z {z:.2})",
+                    lum3(&a[i]),
+                    lvar(&va[i]).sqrt(),
+                    lum3(&b[i]),
+                    lvar(&vb[i]).sqrt()
+                );
+            }
         }
     }
     eprintln!("{name}: {failed} pixels beyond 3.89σ, worst |z| {worst:.2}");
@@ -345,4 +358,126 @@ fn vpl_on_a_glossy_corner_stays_finite_and_converges() {
         "glossy corner vpl relMSE summed over seeds: 16 passes {short:.4}, 64 passes {long:.4}"
     );
     assert!(long < 0.5 * short, "relMSE {long} at 4× passes vs {short}");
+}
+
+/// The pixels of a `w`×`h` image of `scene` where some of 4×4 primary rays first hit a
+/// mirror or glass (roughness 0 metal, or transmissive), and their neighbours (a sliver of a
+/// sphere between the 4×4 rays): what they show includes specular–diffuse–specular light,
+/// which vpl cannot sample.
+fn specular_pixels(scene: &Scene, w: u32, h: u32) -> Vec<bool> {
+    use glam::Vec4Swizzles;
+    let cam = scene.camera;
+    let tan = (cam.yfov * 0.5).tan();
+    let aspect = w as f32 / h as f32;
+    let specular = |prim: u32| {
+        let m = &scene.materials[scene.triangle_materials[prim as usize] as usize];
+        m.roughness < 0.03 && (m.metallic > 0.99 || m.transmission > 0.0)
+    };
+    let seen: Vec<bool> = (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            (0..16).any(|s| {
+                let fx = x as f32 + ((s % 4) as f32 + 0.5) / 4.0;
+                let fy = y as f32 + ((s / 4) as f32 + 0.5) / 4.0;
+                let ndc = (2.0 * fx / w as f32 - 1.0, 1.0 - 2.0 * fy / h as f32);
+                let d = glam::Vec4::new(ndc.0 * tan * aspect, ndc.1 * tan, -1.0, 0.0);
+                let d = (cam.world_from_camera * d).xyz().normalize();
+                veach_tests::brute_force_closest(scene, cam.position(), d, f32::MAX)
+                    .is_some_and(|hit| specular(hit.prim))
+            })
+        })
+        .collect();
+    (0..w * h)
+        .map(|i| {
+            let (x, y) = ((i % w) as i32, (i / w) as i32);
+            (-1..=1).any(|dy| {
+                (-1..=1).any(|dx| {
+                    let (nx, ny) = (x + dx, y + dy);
+                    nx >= 0
+                        && ny >= 0
+                        && nx < w as i32
+                        && ny < h as i32
+                        && seen[(ny as u32 * w + nx as u32) as usize]
+                })
+            })
+        })
+        .collect()
+}
+
+/// vpl's caustic splats (light subpath vertices reached through a delta bounce, connected to
+/// the camera) complete its technique set for L S+ D E. Two scenes, 16×16, max depth 5, vpl
+/// 16 renders of 24 passes × 64 light subpaths, on the pixels that do not see a mirror or
+/// glass (those show specular–diffuse–specular light, which vpl cannot sample), with the
+/// per-pixel test of the tests above on luminance and on each channel:
+/// - caustic-point (a point light above a glass sphere: its caustic on the floor is light no
+///   other vpl technique reaches) against light tracing (32 batches of 64 passes), and with the
+///   splats off the same pixels' mean is far darker (the caustic is missing; measured −16σ);
+/// - cornell-specular (a mirror and a glass sphere under an area light) against the path
+///   tracer (8192 spp in 32 batches).
+#[test]
+fn vpl_with_caustic_splats_renders_the_caustics_seen_directly() {
+    let scenes = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/scenes/");
+    let (w, h, depth) = (16, 16, 5);
+    for (name, reference) in [
+        ("caustic-point", Method::Lt),
+        ("cornell-specular", Method::Pt),
+    ] {
+        let scene = Scene::from_gltf(format!("{scenes}{name}.gltf")).unwrap();
+        let r = Renderer::new(gpu(), &scene).unwrap();
+        let skip = specular_pixels(&scene, w, h);
+        let kept: Vec<usize> = (0..skip.len()).filter(|&i| !skip[i]).collect();
+        assert!(kept.len() > 120, "{name}: {} pixels left", kept.len());
+        let (rm, rv) = if reference == Method::Pt {
+            pt_reference(&r, w, h, depth, 8192)
+        } else {
+            let cfg = RenderConfig {
+                method: Method::Lt,
+                width: w,
+                height: h,
+                spp: 64,
+                max_depth: depth,
+                ..Default::default()
+            };
+            veach_tests::batched_from(&r, &cfg, 32, 20_000)
+        };
+        let vpl = |caustics: bool| {
+            let mut cfg = vpl_config(w, h, depth, 24, 64, None);
+            cfg.vpl.caustics = caustics;
+            veach_tests::batched_from(&r, &cfg, 16, 21_000)
+        };
+        let pick = |v: &[[f64; 3]]| -> Vec<[f64; 3]> { kept.iter().map(|&i| v[i]).collect() };
+        let (rm, rv) = (pick(&rm), pick(&rv));
+        let image_z = |m: &[[f64; 3]], v: &[[f64; 3]]| {
+            let d: f64 = m
+                .iter()
+                .zip(&rm)
+                .map(|(a, b)| luminance(a) - luminance(b))
+                .sum();
+            let var: f64 = v.iter().chain(&rv).map(luminance_variance).sum();
+            d / var.sqrt()
+        };
+        let (vm, vv) = vpl(true);
+        let (vm, vv) = (pick(&vm), pick(&vv));
+        let label = format!("{name}: vpl with caustics vs {reference}");
+        per_pixel_agreement(&label, &vm, &vv, &rm, &rv);
+        for c in 0..3 {
+            let label = format!("{label}, channel {}", ["r", "g", "b"][c]);
+            let channel = move |p: &[f64; 3]| p[c];
+            agreement_of(&label, &vm, &vv, &rm, &rv, channel, channel);
+        }
+        let with = image_z(&vm, &vv);
+        let (nm, nv) = vpl(false);
+        let without = image_z(&pick(&nm), &pick(&nv));
+        eprintln!("{label}: image mean z {with:.2}; without the splats {without:.2}");
+        assert!(
+            with.abs() <= 4.0,
+            "{label}: image means differ by {with:.2}σ"
+        );
+        if name == "caustic-point" {
+            assert!(
+                without < -10.0,
+                "{name}: without the splats z is only {without:.2}"
+            );
+        }
+    }
 }

@@ -324,6 +324,7 @@ fn bench_methods(
             vpl: veach::VplOptions {
                 count: vpl_paths,
                 clamp: None,
+                ..Default::default()
             },
             ..Default::default()
         };

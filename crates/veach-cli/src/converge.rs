@@ -164,6 +164,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
         vpl: veach::VplOptions {
             count: args.vpls,
             clamp: None,
+            ..Default::default()
         },
         ..Default::default()
     };

@@ -59,6 +59,10 @@ pub struct RenderArgs {
     /// energy removed is reported in the stats. Default: unclamped (unbiased).
     #[arg(long)]
     clamp: Option<f32>,
+    /// With --method vpl: leave out the caustic splats (light subpath vertices reached
+    /// through a mirror or glass connected to the camera), which are on by default.
+    #[arg(long)]
+    no_vpl_caustics: bool,
     /// With --method bpt: cache (the default: each camera vertex connects to vertices drawn
     /// from a light vertex cache shared by the sub-pass) or per-path (each camera subpath
     /// connects to every vertex of its own light subpath).
@@ -123,6 +127,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         vpl: veach::VplOptions {
             count: args.vpls,
             clamp: args.clamp,
+            caustics: !args.no_vpl_caustics,
         },
         light_vertices: args.light_vertices.unwrap_or_default(),
     };
@@ -131,6 +136,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     }
     if args.clamp.is_some() && args.method != Method::Vpl {
         bail!("--clamp needs --method vpl");
+    }
+    if args.no_vpl_caustics && args.method != Method::Vpl {
+        bail!("--no-vpl-caustics needs --method vpl");
     }
     if let Some(dir) = &args.techniques {
         if args.method != Method::Bpt {
@@ -254,6 +262,7 @@ fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
                 "film_bytes": s.film_bytes,
             },
             "pipelines": s.pipelines,
+            "cannot_sample": s.cannot_sample,
             "light_vertices": if config.method == Method::Bpt {
                 json!(config.light_vertices.to_string())
             } else {
@@ -263,6 +272,7 @@ fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
                 json!({
                     "light_paths_per_pass": config.vpl.count,
                     "clamp": config.vpl.clamp,
+                    "caustics": config.vpl.caustics,
                     "virtual_point_lights": s.virtual_point_lights,
                     "clamped_energy_fraction": s.vpl_clamped_energy,
                 })

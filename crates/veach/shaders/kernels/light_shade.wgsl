@@ -1,8 +1,9 @@
-// Light subpath shading stage (lt, bpt): at each hit of a light subpath, updates the MIS
+// Light subpath shading stage (lt, bpt, vpl): at each hit of a light subpath, updates the MIS
 // quantities, stores the vertex for connections (bpt: in its slot, counted for the light vertex
-// cache; vpl: in the shared set), connects it to the camera (t = 1,
-// light tracing: a shadow ray whose contribution is splatted at the vertex's pixel), and
-// samples the adjoint BSDF (importance transport, shading-normal corrected) to continue.
+// cache; vpl: in the shared set), connects it to the camera (t = 1, light tracing: a shadow
+// ray whose contribution is splatted at the vertex's pixel; vpl: only at vertices reached
+// through a delta bounce, the caustics no other vpl technique samples), and samples the
+// adjoint BSDF (importance transport, shading-normal corrected) to continue.
 // A vertex reached after b bounces is b + 1 edges from the light; connecting it to the camera
 // makes a path of b + 2 edges, so it is connected if b + 2 ≤ max_depth and extended if
 // b + 3 ≤ max_depth.
@@ -74,7 +75,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             stored += 1u;
         }
         // t = 1: connect to the camera.
-        if (frame.techniques & TECHNIQUE_CAMERA) != 0u && edges + 1u <= frame.max_depth {
+        // vpl: only the vertices reached through a delta bounce (L S+ D E: no other technique
+        // of it samples those paths, so no MIS).
+        let after_delta = (st.flags & PATH_AFTER_DELTA) != 0u;
+        let to_camera = (frame.techniques & TECHNIQUE_CAMERA) != 0u
+            || ((frame.techniques & TECHNIQUE_CAMERA_AFTER_DELTA) != 0u && after_delta);
+        if to_camera && edges + 1u <= frame.max_depth {
             let cc = connect_to_camera(sp.p, ns, sp.ng);
             if cc.valid && sides_agree(ns, sp.ng, wo, cc.wc) {
                 let f = bsdf_eval(m, ns, wo, cc.wc, BSDF_IMPORTANCE) * shading_correction(wo, cc.wc, ns, sp.ng);
@@ -95,7 +101,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         if scatter(sp, bs, true, pi, bounce, &beta, &mq, &rng) {
             st.throughput = vec4<f32>(beta, 0.0);
             st.bounce = bounce + 1u;
-            st.flags = 0u;
+            st.flags = select(0u, PATH_AFTER_DELTA, (bs.flags & BSDF_DELTA) != 0u);
             st.rng = rng.state;
             paths[pi] = st;
             store_path_mis(pi, PathMis(mq.x, mq.y, stored, light_flags));

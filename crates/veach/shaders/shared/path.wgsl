@@ -34,6 +34,9 @@ struct ShadowRay {
 // PathState.flags flags.
 // The path stopped at a vertex that the vpl_gather stage connects to the virtual point lights.
 const PATH_GATHER: u32 = 2u;
+// The last bounce sampled a delta lobe (light subpaths: the vertex is reached through a mirror
+// or glass).
+const PATH_AFTER_DELTA: u32 = 4u;
 
 // Counters (`GpuCounters` in crates/veach/src/gpu/layout.rs), indexed by COUNT_* of the
 // generated `constants` module: the current, next and shadow queue lengths, extension and

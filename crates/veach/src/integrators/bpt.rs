@@ -62,5 +62,7 @@ pub(crate) fn plan(config: &RenderConfig) -> Plan {
         shadow_rays_per_bounce: u64::from(config.max_depth) + 1,
         splats: true,
         clamp_loss: false,
+        // Every technique needs an edge between two non-delta vertices, or an area light hit.
+        cannot_sample: "L_δ S … S E with no two adjacent non-delta vertices: a point light's caustic seen in a mirror or through glass",
     }
 }

@@ -31,5 +31,7 @@ pub(crate) fn plan(_config: &RenderConfig) -> Plan {
         shadow_rays_per_bounce: 1,
         splats: true,
         clamp_loss: false,
+        // t = 1 connects a non-delta vertex to the pinhole, and nothing else reaches it.
+        cannot_sample: "… S E: paths seen by the camera in a mirror or through glass",
     }
 }

@@ -77,6 +77,13 @@ pub struct VplOptions {
     /// removes the splotches near corners at the price of a bias, which the render measures.
     /// `None`: unclamped, an unbiased estimator.
     pub clamp: Option<f32>,
+    /// Also connect the light subpaths' vertices reached through a delta bounce to the camera
+    /// (t = 1, splatted): the caustics L S+ D E (a mirror's or a glass sphere's reflection of
+    /// the light on a diffuse surface seen directly), which no other technique of vpl
+    /// samples. On by default: without it unclamped vpl misses that light entirely; it costs a
+    /// shadow-ray stage per bounce of the light subpaths, whose queue holds only vertices after
+    /// a delta bounce (empty in a scene without mirrors or glass).
+    pub caustics: bool,
 }
 
 impl Default for VplOptions {
@@ -84,6 +91,7 @@ impl Default for VplOptions {
         VplOptions {
             count: 2048,
             clamp: None,
+            caustics: true,
         }
     }
 }
@@ -277,6 +285,9 @@ pub struct RenderStats {
     /// GPU bytes of the film (sums, squares, and the splat, clamp-loss and technique buffers
     /// where the method has them).
     pub film_bytes: u64,
+    /// The light paths the method cannot sample, which its image is missing (Heckbert's
+    /// notation: L light, E camera, S delta vertex, D non-delta vertex).
+    pub cannot_sample: &'static str,
     /// Compute pipelines the renderer has compiled so far: those of the methods it has run
     /// (a kernel is compiled on its first use).
     pub pipelines: u32,

@@ -139,6 +139,8 @@ pub(crate) mod technique {
     pub const BALANCE: u32 = 32;
     /// s = 1, t = 1: a point on an area light connected to the camera.
     pub const LIGHT_CAMERA: u32 = 128;
+    /// t = 1 only at light vertices reached through a delta bounce (vpl's caustics).
+    pub const CAMERA_AFTER_DELTA: u32 = 256;
 }
 
 /// Where light subpaths store their vertices (`Frame.light_store`, `LIGHT_STORE_*`).
@@ -234,6 +236,10 @@ pub(crate) struct Plan {
     pub splats: bool,
     /// Whether the film keeps what clamping removed (clamped virtual point lights).
     pub clamp_loss: bool,
+    /// The light paths the method's techniques cannot sample (they are missing from its
+    /// image), in Heckbert's notation: L light, E camera, S a delta (specular) vertex, D a
+    /// non-delta one; L_δ a point, spot or directional light.
+    pub cannot_sample: &'static str,
 }
 
 impl Plan {

@@ -35,5 +35,8 @@ pub(crate) fn plan(config: &RenderConfig) -> Plan {
         shadow_rays_per_bounce: 1,
         splats: false,
         clamp_loss: false,
+        // Neither s = 0 (a delta light is never hit) nor s = 1 (light sampling needs a
+        // non-delta vertex) reaches a delta light behind a mirror or glass: point-light caustics.
+        cannot_sample: "L_δ S …: paths from a point, spot or directional light whose first bounce is specular (their caustics)",
     }
 }

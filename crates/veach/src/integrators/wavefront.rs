@@ -98,6 +98,7 @@ pub(crate) fn shared_constants() -> Vec<(&'static str, u32)> {
         ("TECHNIQUE_NO_MIS", t::NO_MIS),
         ("TECHNIQUE_BALANCE", t::BALANCE),
         ("TECHNIQUE_LIGHT_CAMERA", t::LIGHT_CAMERA),
+        ("TECHNIQUE_CAMERA_AFTER_DELTA", t::CAMERA_AFTER_DELTA),
         ("LIGHT_STORE_NONE", LightStore::None as u32),
         ("LIGHT_STORE_PER_PATH", LightStore::PerPath as u32),
         ("LIGHT_STORE_CACHE", LightStore::Cache as u32),
@@ -528,6 +529,7 @@ impl Wavefront {
         stats.paths_in_flight = state.in_flight;
         stats.path_state_bytes = state.bufs.memory.bytes();
         stats.pipelines = self.compiled_pipelines() as u32;
+        stats.cannot_sample = state.plan.cannot_sample;
         if let Some(p) = &state.profiler {
             stats.stage_seconds = p.totals.iter().map(|(s, t)| (s.to_string(), *t)).collect();
         }
