@@ -135,6 +135,7 @@ fn hit_plane(o: Vec3, d: Vec3, half: f32) -> Option<Vec3> {
 fn assert_matches(name: &str, mean: &[[f64; 3]], var: &[[f64; 3]], reference: &Reference) {
     let (mut tests, mut outliers, mut worst) = (0usize, 0usize, 0.0f64);
     let (mut sum_d, mut sum_var) = ([0.0f64; 3], [0.0f64; 3]);
+    let mut zs = vec![0.0f64; mean.len()];
     let peak = reference
         .iter()
         .flatten()
@@ -154,6 +155,7 @@ fn assert_matches(name: &str, mean: &[[f64; 3]], var: &[[f64; 3]], reference: &R
             let z = d.abs() / (var[i][c].sqrt() + floor);
             sum_d[c] += d;
             sum_var[c] += var[i][c] + floor * floor;
+            zs[i] = zs[i].max(z);
             tests += 1;
             worst = worst.max(z);
             if z > 3.89 {
@@ -176,15 +178,24 @@ fn assert_matches(name: &str, mean: &[[f64; 3]], var: &[[f64; 3]], reference: &R
         "{name}: {outliers} of {tests} pixel-channels beyond 3.89σ ({edges} edge pixels \
          skipped), worst {worst:.2}σ, image-mean z {z_mean:.2?}"
     );
+    let saved = if outliers * 100 > tests || worst > 8.0 || z_mean.iter().any(|z| z.abs() > 4.0) {
+        let reference: Vec<[f64; 3]> = reference.iter().map(|r| r.unwrap_or_default()).collect();
+        veach_tests::save_failure(name, (W, H), mean, &reference, &zs)
+    } else {
+        String::new()
+    };
     assert!(
         outliers * 100 <= tests,
-        "{name}: {outliers} of {tests} pixel-channels beyond 3.89σ"
+        "{name}: {outliers} of {tests} pixel-channels beyond 3.89σ {saved}"
     );
-    assert!(worst <= 8.0, "{name}: a pixel-channel is {worst:.2}σ off");
+    assert!(
+        worst <= 8.0,
+        "{name}: a pixel-channel is {worst:.2}σ off {saved}"
+    );
     for (c, z) in z_mean.iter().enumerate() {
         assert!(
             z.abs() <= 4.0,
-            "{name}: channel {c}'s image mean is {z:.2}σ off"
+            "{name}: channel {c}'s image mean is {z:.2}σ off {saved}"
         );
     }
 }

@@ -454,6 +454,7 @@ pub fn z_test_with(
     let mut failed = 0;
     let mut worst: f64 = 0.0;
     let (mut sum_d, mut sum_var) = (0.0, 0.0);
+    let mut zs = vec![0.0; a.len()];
     for i in 0..a.len() {
         if skip[i] {
             continue;
@@ -470,6 +471,7 @@ pub fn z_test_with(
             continue;
         }
         let z = d / var.sqrt();
+        zs[i] = z;
         compared += 1;
         worst = worst.max(z.abs());
         if z.abs() > 3.89 {
@@ -491,22 +493,30 @@ pub fn z_test_with(
     eprintln!(
         "{name}: {compared} pixels, {failed} beyond 3.89σ, worst |z| {worst:.2}, image-mean z {z_mean:.2}"
     );
+    let fails = z_mean.abs() > 4.0
+        || (per_pixel && (compared <= a.len() / 2 || failed * 100 > compared || worst > 5.0));
+    let saved = if fails {
+        let side = (a.len() as f64).sqrt() as u32;
+        save_failure(name, (side, side), a, b, &zs)
+    } else {
+        String::new()
+    };
     assert!(
         z_mean.abs() <= 4.0,
-        "{name}: the image means differ by {z_mean:.2}σ"
+        "{name}: the image means differ by {z_mean:.2}σ {saved}"
     );
     if !per_pixel {
         return;
     }
     assert!(
         compared > a.len() / 2,
-        "{name}: only {compared} pixels compared"
+        "{name}: only {compared} pixels compared {saved}"
     );
     assert!(
         failed * 100 <= compared,
-        "{name}: {failed} of {compared} pixels fail the z-test"
+        "{name}: {failed} of {compared} pixels fail the z-test {saved}"
     );
-    assert!(worst <= 5.0, "{name}: a pixel is {worst:.2}σ off");
+    assert!(worst <= 5.0, "{name}: a pixel is {worst:.2}σ off {saved}");
 }
 
 /// The path-traced reference: 32 batches (seeds apart from the other methods') of spp / 32,
@@ -527,4 +537,60 @@ pub fn pt_reference(
         ..Default::default()
     };
     batched_from(r, &cfg, 32, 90_000)
+}
+
+/// Writes a failing image comparison's images under `target/test-failures/<name>/` (or
+/// `$CARGO_TARGET_DIR/test-failures/`), as Mitsuba's render tests do: the test image, the
+/// reference and the z-map (|z| per pixel, in standard errors, grey), each as EXR (linear) and
+/// PNG, and returns a line naming them for the panic message. `w` × `h` is the image's size;
+/// a list of pixels that is not an image (a masked subset) is written as one row.
+pub fn save_failure(
+    name: &str,
+    (w, h): (u32, u32),
+    image: &[[f64; 3]],
+    reference: &[[f64; 3]],
+    z: &[f64],
+) -> String {
+    let (w, h) = if (w * h) as usize == image.len() {
+        (w, h)
+    } else {
+        (image.len() as u32, 1)
+    };
+    let target = std::env::var("CARGO_TARGET_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|_| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../target"));
+    let slug: String = name
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '-' })
+        .collect();
+    let dir = target.join("test-failures").join(slug);
+    if std::fs::create_dir_all(&dir).is_err() {
+        return format!("(could not create {})", dir.display());
+    }
+    let to_image = |px: &mut dyn Iterator<Item = [f32; 3]>| {
+        let mut img = veach::Image::new(w, h);
+        for (d, s) in img.pixels.iter_mut().zip(px) {
+            *d = s;
+        }
+        img
+    };
+    let f32s = |v: &[[f64; 3]]| v.iter().map(|p| p.map(|c| c as f32)).collect::<Vec<_>>();
+    let images = [
+        ("image", to_image(&mut f32s(image).into_iter())),
+        ("reference", to_image(&mut f32s(reference).into_iter())),
+        ("z", to_image(&mut z.iter().map(|&v| [v.abs() as f32; 3]))),
+    ];
+    for (what, img) in &images {
+        // PNGs: the images at an exposure that maps the reference's mean to mid-grey, the
+        // z-map with 5σ white.
+        let mean = reference.iter().flatten().sum::<f64>() / (3 * reference.len().max(1)) as f64;
+        let exposure = if *what == "z" {
+            0.2
+        } else {
+            (0.18 / mean.max(1e-12)) as f32
+        };
+        let _ = img.save(dir.join(format!("{what}.exr")), 1.0);
+        let _ = img.save(dir.join(format!("{what}.png")), exposure);
+    }
+    format!("(image, reference and z-map in {})", dir.display())
 }

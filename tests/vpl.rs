@@ -223,9 +223,11 @@ fn agreement_of(
 ) {
     let mut failed = 0;
     let mut worst: f64 = 0.0;
+    let mut zs = vec![0.0; a.len()];
     for i in 0..a.len() {
         let var = lvar(&va[i]) + lvar(&vb[i]);
         let z = (lum3(&a[i]) - lum3(&b[i])) / var.sqrt().max(1e-30);
+        zs[i] = z;
         worst = worst.max(z.abs());
         if z.abs() > 3.89 {
             failed += 1;
@@ -241,12 +243,17 @@ fn agreement_of(
         }
     }
     eprintln!("{name}: {failed} pixels beyond 3.89σ, worst |z| {worst:.2}");
+    let saved = if failed * 100 > a.len() || worst > 5.0 {
+        veach_tests::save_failure(name, (16, 16), a, b, &zs)
+    } else {
+        String::new()
+    };
     assert!(
         failed * 100 <= a.len(),
-        "{name}: {failed} of {} pixels beyond 3.89σ",
+        "{name}: {failed} of {} pixels beyond 3.89σ {saved}",
         a.len()
     );
-    assert!(worst <= 5.0, "{name}: a pixel is {worst:.2}σ off");
+    assert!(worst <= 5.0, "{name}: a pixel is {worst:.2}σ off {saved}");
 }
 
 /// Clamping is measured bias. With the same seed the clamped and unclamped renders draw the
