@@ -6,6 +6,8 @@
 //!   a directional light, max depth 2;
 //! - a double-sided emitter above a diffuse plane, facing it with its front and with its back
 //!   (both faces emit; light subpaths must leave either face with the right pdf);
+//! - a smooth-shaded tessellated sphere under a directional light (shading normals on a
+//!   non-delta surface, light tracing through its shading-normal correction);
 //! - the furnace's geometric series for every max depth.
 //!
 //! Images are 48×32 (not square: a swapped aspect ratio fails), and the light scenes render
@@ -444,4 +446,76 @@ fn the_furnace_equals_its_geometric_series_for_every_method() {
             }
         }
     }
+}
+
+/// Shading normals on a non-delta surface: a smooth-shaded tessellated sphere (vertex normals
+/// interpolated) under a directional light, nothing else in the scene, max depth 2 (direct
+/// light only; a convex object lights nothing of itself). The radiance at a hit is
+/// ρ/π · E⊥ · |n_s · l| where the light is unblocked by the facets (a shadow ray along l) and
+/// where the shading and geometric normals agree on the sides of the directions to the camera
+/// and to the light (as the renderer requires of every sample), n_s flipped to the geometric
+/// normal's side: the convention every method must share (light tracing through its
+/// shading-normal correction of the adjoint BSDF).
+#[test]
+fn a_smooth_shaded_sphere_matches_its_shading_normal_closed_form_for_every_method() {
+    let mut scene = Scene::new();
+    let m = scene.add_material(Material::diffuse(Vec3::splat(RHO)));
+    let (p, n, t) = uv_sphere(Vec3::ZERO, 1.0, 8, 12);
+    scene.add_mesh(&p, &n, &t, m).unwrap();
+    let l = Vec3::new(0.5, 0.4, 0.77).normalize();
+    let irradiance = Vec3::new(1.2, 1.0, 0.8);
+    scene.add_light(PunctualLight::Directional {
+        direction: -l,
+        irradiance,
+    });
+    scene.camera = Camera::look_at(Vec3::new(0.6, -3.2, 1.0), Vec3::ZERO, Vec3::Z, 0.75);
+    let tris: Vec<[glam::DVec3; 3]> = (0..scene.triangles.len())
+        .map(|i| scene.triangle_positions(i).map(|v| v.as_dvec3()))
+        .collect();
+    let closest = |o: glam::DVec3, d: glam::DVec3| -> Option<(f64, usize, f64, f64)> {
+        let mut best: Option<(f64, usize, f64, f64)> = None;
+        for (i, [a, b, c]) in tris.iter().enumerate() {
+            // Möller–Trumbore, with the barycentrics.
+            let (e1, e2) = (*b - *a, *c - *a);
+            let pv = d.cross(e2);
+            let det = e1.dot(pv);
+            if det.abs() < 1e-14 {
+                continue;
+            }
+            let tv = o - *a;
+            let u = tv.dot(pv) / det;
+            let q = tv.cross(e1);
+            let v = d.dot(q) / det;
+            let th = e2.dot(q) / det;
+            if u >= 0.0 && v >= 0.0 && u + v <= 1.0 && th > 1e-9 && best.is_none_or(|b| th < b.0) {
+                best = Some((th, i, u, v));
+            }
+        }
+        best
+    };
+    let ld = l.as_dvec3();
+    let reference = reference(&scene.camera, |o, d| {
+        let (o, d) = (o.as_dvec3(), d.as_dvec3());
+        let Some((th, i, u, v)) = closest(o, d) else {
+            return ([0.0; 3], 0);
+        };
+        let [a, b, c] = tris[i];
+        let ng = (b - a).cross(c - a).normalize();
+        let idx = scene.triangles[i];
+        let vn = |k: usize| scene.normals[idx[k] as usize].as_dvec3();
+        let mut ns = (vn(0) * (1.0 - u - v) + vn(1) * u + vn(2) * v).normalize();
+        if ns.dot(ng) < 0.0 {
+            ns = -ns;
+        }
+        let wo = -d;
+        let q = o + d * th;
+        let agree = (ns.dot(wo) * ns.dot(ld) > 0.0) == (ng.dot(wo) * ng.dot(ld) > 0.0);
+        // Lit: the light on wo's side of the shading normal, and nothing along l.
+        let lit = agree
+            && ns.dot(wo) * ns.dot(ld) > 0.0
+            && closest(q + ng * (1e-6 * ng.dot(ld).signum()), ld).is_none();
+        let e = if lit { ns.dot(ld).abs() } else { 0.0 };
+        (lambert([0, 1, 2].map(|c| f64::from(irradiance[c]) * e)), 1)
+    });
+    every_method_matches("smooth-shaded sphere", &scene, 4, 2, &reference);
 }
