@@ -13,7 +13,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SHADERS = os.path.join(ROOT, "crates", "veach", "shaders")
 # The suites, fastest first; a run stops at the first that fails.
 SUITES = [
-    ["--test", "lights", "--test", "render", "--test", "closed_form", "--test", "bsdf"],
+    ["--test", "lights", "--test", "render", "--test", "closed_form", "--test", "bsdf",
+     "--test", "reference"],
     ["--test", "vpl", "smooth_plastic"],
     ["--test", "bidirectional", "mis_weights"],
 ]

@@ -579,7 +579,8 @@ fn resolve_into_a_caller_buffer_and_texture_equals_the_read_back() {
 /// three 256-byte placeholders); bidirectional then adds its light kernels and the
 /// connecting camera_shade variant (9 kernels, 5 of them pt's: 11 in all) and a splat image of
 /// 12 bytes per pixel; clamped virtual point lights add their 3 (the gathering camera_shade
-/// variant, the gather and its next-chunk kernel: 14) and a clamp-loss image.
+/// variant, the gather and its next-chunk kernel: 14), a clamp-loss image and, for their
+/// caustic splats, a splat image.
 #[test]
 fn a_renderer_compiles_and_allocates_only_what_its_methods_use() {
     let scene = veach_tests::cornell();
@@ -607,5 +608,5 @@ fn a_renderer_compiles_and_allocates_only_what_its_methods_use() {
     assert_eq!(bpt.film_bytes, 2 * 16 * px + 12 * px + 2 * 256);
     let vpl = r.render(&cfg(veach::Method::Vpl)).unwrap().stats;
     assert_eq!(vpl.pipelines, 14);
-    assert_eq!(vpl.film_bytes, 3 * 16 * px + 2 * 256);
+    assert_eq!(vpl.film_bytes, 3 * 16 * px + 12 * px + 256);
 }
