@@ -102,22 +102,10 @@ fn reference(cam: &Camera, radiance: impl Fn(Vec3, Vec3) -> ([f64; 3], u32)) -> 
             }
         }
     }
-    for y in 0..H as i32 {
-        for x in 0..W as i32 {
-            let me = seen[(y as u32 * W + x as u32) as usize];
-            let near_edge = (-1..=1).any(|dy| {
-                (-1..=1).any(|dx| {
-                    let (nx, ny) = (x + dx, y + dy);
-                    nx >= 0
-                        && ny >= 0
-                        && nx < W as i32
-                        && ny < H as i32
-                        && seen[(ny as u32 * W + nx as u32) as usize] != me
-                })
-            });
-            if me == u32::MAX || near_edge {
-                out[(y as u32 * W + x as u32) as usize] = None;
-            }
+    for i in 0..out.len() {
+        let me = seen[i];
+        if me == u32::MAX || veach_tests::any_neighbour(W, H, i, |j| seen[j] != me) {
+            out[i] = None;
         }
     }
     out
@@ -400,18 +388,7 @@ fn a_double_sided_emitter_lights_the_plane_from_either_face_for_every_method() {
 fn the_furnace_equals_its_geometric_series_for_every_method() {
     let albedo = Vec3::new(0.5, 0.8, 0.2);
     let le = Vec3::new(1.0, 0.5, 2.0);
-    let mut scene = Scene::new();
-    let m = scene.add_material(Material::emissive(albedo, le));
-    let (p, _, t) = uv_sphere(Vec3::ZERO, 1.0, 12, 24);
-    let soup: Vec<Vec3> = t
-        .iter()
-        .flat_map(|t| [p[t[0] as usize], p[t[2] as usize], p[t[1] as usize]])
-        .collect();
-    let tris: Vec<[u32; 3]> = (0..t.len() as u32)
-        .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
-        .collect();
-    scene.add_mesh(&soup, &[], &tris, m).unwrap();
-    scene.camera = Camera::look_at(Vec3::ZERO, Vec3::new(0.3, 0.1, -1.0), Vec3::Y, 1.2);
+    let scene = veach_tests::furnace(albedo, le);
     let r = Renderer::new(gpu(), &scene).unwrap();
     for method in METHODS {
         for max_depth in [2u32, 4] {

@@ -594,3 +594,39 @@ pub fn save_failure(
     }
     format!("(image, reference and z-map in {})", dir.display())
 }
+
+/// Whether `f` holds for any pixel of the 3×3 neighbourhood (itself included, clipped to the
+/// image) of pixel `i` of a `w`×`h` image, `f` taking row-major pixel indices.
+pub fn any_neighbour(w: u32, h: u32, i: usize, f: impl Fn(usize) -> bool) -> bool {
+    let (x, y) = ((i as u32 % w) as i32, (i as u32 / w) as i32);
+    (-1..=1).any(|dy| {
+        (-1..=1).any(|dx| {
+            let (nx, ny) = (x + dx, y + dy);
+            (0..w as i32).contains(&nx)
+                && (0..h as i32).contains(&ny)
+                && f((ny as u32 * w + nx as u32) as usize)
+        })
+    })
+}
+
+/// A closed sphere whose inside faces emit `le` and reflect diffusely with albedo ρ, seen
+/// from its centre. Every path of length j + 1 carries Le ρ^j, so the pixel value with max
+/// depth k is Le Σ_{j<k} ρ^j. Flat facets (unshared vertices, generated normals = geometric
+/// normals): smooth shading normals would make the BSDF lose energy at the facets and spoil
+/// the closed form.
+pub fn furnace(albedo: glam::Vec3, le: glam::Vec3) -> Scene {
+    use glam::Vec3;
+    let mut s = Scene::new();
+    let m = s.add_material(veach::Material::emissive(albedo, le));
+    let (p, _, t) = veach::scene::procedural::uv_sphere(Vec3::ZERO, 1.0, 12, 24);
+    let soup: Vec<Vec3> = t
+        .iter()
+        .flat_map(|t| [p[t[0] as usize], p[t[2] as usize], p[t[1] as usize]])
+        .collect();
+    let tris: Vec<[u32; 3]> = (0..t.len() as u32)
+        .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+        .collect();
+    s.add_mesh(&soup, &[], &tris, m).unwrap();
+    s.camera = veach::Camera::look_at(Vec3::ZERO, Vec3::new(0.3, 0.1, -1.0), Vec3::Y, 1.2);
+    s
+}

@@ -469,18 +469,8 @@ fn sees_smooth(tracer: &Tracer) -> Vec<bool> {
             })
         })
         .collect();
-    (0..W * H)
-        .map(|i| {
-            let (x, y) = ((i % W) as i32, (i / W) as i32);
-            (-1..=1).any(|dy| {
-                (-1..=1).any(|dx| {
-                    let (nx, ny) = (x + dx, y + dy);
-                    (0..W as i32).contains(&nx)
-                        && (0..H as i32).contains(&ny)
-                        && seen[(ny as u32 * W + nx as u32) as usize]
-                })
-            })
-        })
+    (0..seen.len())
+        .map(|i| veach_tests::any_neighbour(W, H, i, |j| seen[j]))
         .collect()
 }
 

@@ -4,7 +4,7 @@
 
 use glam::{Vec3, Vec4Swizzles};
 use rayon::prelude::*;
-use veach::scene::procedural::{quad, uv_sphere};
+use veach::scene::procedural::quad;
 
 use veach::{Camera, Material, PunctualLight, RenderConfig, Renderer, Scene};
 use veach_tests::{Pcg, gpu, intersect_f64};
@@ -39,32 +39,11 @@ fn mean_and_se(out: &veach::RenderOutput, c: usize) -> (f64, f64) {
     (m, v.sqrt() / n)
 }
 
-/// A closed sphere whose inside faces emit Le and reflect diffusely with albedo ρ, seen from
-/// its centre. Every path of length j + 1 carries Le ρ^j, so the pixel value with max depth k
-/// is Le Σ_{j<k} ρ^j. NEE and BSDF sampling are both exercised (every triangle is a light).
-fn furnace(albedo: Vec3, le: Vec3) -> Scene {
-    let mut s = Scene::new();
-    let m = s.add_material(Material::emissive(albedo, le));
-    // Flat facets (unshared vertices, generated normals = geometric normals): smooth shading
-    // normals would make the BSDF lose energy at the facets and spoil the closed form.
-    let (p, _, t) = uv_sphere(Vec3::ZERO, 1.0, 12, 24);
-    let soup: Vec<Vec3> = t
-        .iter()
-        .flat_map(|t| [p[t[0] as usize], p[t[2] as usize], p[t[1] as usize]])
-        .collect();
-    let tris: Vec<[u32; 3]> = (0..t.len() as u32)
-        .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
-        .collect();
-    s.add_mesh(&soup, &[], &tris, m).unwrap();
-    s.camera = Camera::look_at(Vec3::ZERO, Vec3::new(0.3, 0.1, -1.0), Vec3::Y, 1.2);
-    s
-}
-
 #[test]
 fn furnace_mean_equals_the_geometric_series_for_each_max_depth() {
     let albedo = Vec3::new(0.5, 0.8, 0.2);
     let le = Vec3::new(1.0, 0.5, 2.0);
-    let scene = furnace(albedo, le);
+    let scene = veach_tests::furnace(albedo, le);
     for max_depth in [1u32, 2, 3, 5, 8] {
         let cfg = RenderConfig {
             width: 32,
@@ -386,7 +365,7 @@ fn a_scene_without_emitters_renders_black() {
 
 #[test]
 fn invalid_configurations_are_typed_errors() {
-    let scene = furnace(Vec3::splat(0.5), Vec3::ONE);
+    let scene = veach_tests::furnace(Vec3::splat(0.5), Vec3::ONE);
     let r = Renderer::new(gpu(), &scene).unwrap();
     for cfg in [
         RenderConfig {
@@ -434,7 +413,7 @@ fn invalid_configurations_are_typed_errors() {
 /// Cancelling from the progress callback returns promptly with what was rendered.
 #[test]
 fn cancelling_from_the_progress_callback_returns_what_was_rendered() {
-    let scene = furnace(Vec3::splat(0.5), Vec3::ONE);
+    let scene = veach_tests::furnace(Vec3::splat(0.5), Vec3::ONE);
     let r = Renderer::new(gpu(), &scene).unwrap();
     let cfg = RenderConfig {
         width: 16,
@@ -451,7 +430,7 @@ fn cancelling_from_the_progress_callback_returns_what_was_rendered() {
 
 #[test]
 fn a_time_budget_stops_the_render() {
-    let scene = furnace(Vec3::splat(0.5), Vec3::ONE);
+    let scene = veach_tests::furnace(Vec3::splat(0.5), Vec3::ONE);
     let r = Renderer::new(gpu(), &scene).unwrap();
     let cfg = RenderConfig {
         width: 16,

@@ -394,20 +394,8 @@ fn specular_pixels(scene: &Scene, w: u32, h: u32) -> Vec<bool> {
             })
         })
         .collect();
-    (0..w * h)
-        .map(|i| {
-            let (x, y) = ((i % w) as i32, (i / w) as i32);
-            (-1..=1).any(|dy| {
-                (-1..=1).any(|dx| {
-                    let (nx, ny) = (x + dx, y + dy);
-                    nx >= 0
-                        && ny >= 0
-                        && nx < w as i32
-                        && ny < h as i32
-                        && seen[(ny as u32 * w + nx as u32) as usize]
-                })
-            })
-        })
+    (0..seen.len())
+        .map(|i| veach_tests::any_neighbour(w, h, i, |j| seen[j]))
         .collect()
 }
 
