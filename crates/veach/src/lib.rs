@@ -64,14 +64,15 @@
 //!
 //! # Performance model
 //!
-//! The host uploads the scene once (triangles in BVH leaf order, a binned-SAH BVH with two
-//! child boxes per 64-byte node, materials, a power CDF over emitters), then dispatches a
-//! fixed plan of kernels per sample pass over a bounded number of paths in flight (read from
-//! the adapter's limits): generate, then per bounce extend (closest hit), shade (evaluate the
-//! techniques, queue shadow rays, sample the BSDF), shadow (any hit), and accumulate. Queues
-//! are compacted with atomics between stages and dispatched indirectly, so dead paths cost
-//! nothing. Kernels are specialised on what the scene holds (pipeline constants for
-//! transmission and punctual lights), so a diffuse-only scene does not pay for glass. Cost is
+//! The host uploads the scene once (triangles in BVH leaf order, a binned-SAH BVH collapsed
+//! into a 4-wide tree of compressed 64-byte nodes, materials, a power CDF over emitters), then
+//! dispatches its method's plan of kernels (`integrators/{pt,lt,bpt,vpl}.rs`) per sample pass
+//! over a bounded number of paths in flight (read from the adapter's limits): generate, then
+//! per bounce extend (closest hit), shade (evaluate the techniques, queue shadow rays, sample
+//! the BSDF), shadow (any hit), and accumulate. Queues are compacted with atomics between
+//! stages and dispatched indirectly, so dead paths cost nothing. Only the kernels a plan uses
+//! are compiled, and they are assembled without the code of what the scene lacks (glass,
+//! punctual lights), so a diffuse-only scene does not pay for glass. Cost is
 //! dominated by ray traversal: a pass of `pt` is about (1 + shadow) rays per bounce per pixel,
 //! `bpt` adds a light subpath and up to max depth connections per camera vertex, and `vpl`
 //! one shadow ray per pixel per virtual point light. `veach bench` measures all of it.
