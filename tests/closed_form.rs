@@ -8,7 +8,12 @@
 //!   (both faces emit; light subpaths must leave either face with the right pdf);
 //! - a smooth-shaded tessellated sphere under a directional light (shading normals on a
 //!   non-delta surface, light tracing through its shading-normal correction);
-//! - the furnace's geometric series for every max depth.
+//! - the furnace's geometric series for every max depth;
+//! - a diffuse plane under an environment with a sharp sun and a smooth sky, turned about +Y
+//!   (its irradiance by quadrature over the map's texels), and a flat-shaded sphere under a
+//!   constant sky, whose every point sees the whole hemisphere of sky: radiance ρ L. Where the
+//!   camera sees the environment itself, the reference is the map's texel (light tracing
+//!   cannot sample those paths: its reference leaves them out).
 //!
 //! Images are 48×32 (not square: a swapped aspect ratio fails), and the light scenes render
 //! with 500 paths in flight, so that each pass is 4 sub-passes and the splats of light
@@ -132,7 +137,6 @@ fn assert_matches(name: &str, mean: &[[f64; 3]], var: &[[f64; 3]], reference: &R
         .flatten()
         .fold(0.0f64, |a, &b| a.max(b));
     let edges = reference.iter().filter(|r| r.is_none()).count();
-    assert!(edges * 5 < reference.len(), "{name}: {edges} edge pixels");
     for i in 0..mean.len() {
         let Some(reference) = reference[i] else {
             continue;
@@ -200,11 +204,31 @@ fn every_method_matches(
     max_depth: u32,
     reference: &Reference,
 ) {
+    every_method_matches_with(label, scene, spp, max_depth, reference, reference);
+}
+
+/// [`every_method_matches`] with another reference for light tracing (one that leaves out
+/// the pixels where the camera sees the environment, which light tracing cannot sample).
+fn every_method_matches_with(
+    label: &str,
+    scene: &Scene,
+    spp: u32,
+    max_depth: u32,
+    reference: &Reference,
+    lt_reference: &Reference,
+) {
+    let edges = reference.iter().filter(|r| r.is_none()).count();
+    assert!(edges * 5 < reference.len(), "{label}: {edges} edge pixels");
     let r = Renderer::new(gpu(), scene).unwrap();
     for (k, method) in METHODS.into_iter().enumerate() {
         let spp = if method == Method::Lt { 16 * spp } else { spp };
         let cfg = config(method, spp, max_depth, Some(500));
         let (mean, var) = batched_from(&r, &cfg, 16, 3000 + 100 * k as u32);
+        let reference = if method == Method::Lt {
+            lt_reference
+        } else {
+            reference
+        };
         assert_matches(&format!("{label}, {method}"), &mean, &var, reference);
     }
 }
@@ -495,4 +519,135 @@ fn a_smooth_shaded_sphere_matches_its_shading_normal_closed_form_for_every_metho
         (lambert([0, 1, 2].map(|c| f64::from(irradiance[c]) * e)), 1)
     });
     every_method_matches("smooth-shaded sphere", &scene, 4, 2, &reference);
+}
+
+/// The irradiance of a surface of normal `n` under `env` with nothing in the way:
+/// ∫ L(ω) max(0, n · ω) dω by 8 × 8 points per texel, each the centre of its piece of the
+/// texel's cell in (φ, cos θ), weighted by that piece's solid angle.
+fn env_irradiance(env: &veach::Environment, n: glam::DVec3) -> [f64; 3] {
+    let (w, h, k) = (env.width, env.height, 8u32);
+    let mut e = [0.0; 3];
+    for j in 0..h * k {
+        let (c0, c1) = (
+            (PI * f64::from(j) / f64::from(h * k)).cos(),
+            (PI * f64::from(j + 1) / f64::from(h * k)).cos(),
+        );
+        let dw = 2.0 * PI / f64::from(w * k) * (c0 - c1);
+        let cos_t = 0.5 * (c0 + c1);
+        let sin_t = (1.0 - cos_t * cos_t).sqrt();
+        for i in 0..w * k {
+            let phi = 2.0 * PI * ((f64::from(i) + 0.5) / f64::from(w * k) - 0.5);
+            let m = glam::DVec3::new(sin_t * phi.sin(), cos_t, -sin_t * phi.cos());
+            let d = env.to_world(m.as_vec3()).as_dvec3();
+            let cos = n.dot(d);
+            if cos <= 0.0 {
+                continue;
+            }
+            let l = env.radiance[((j / k) * w + i / k) as usize] * env.strength;
+            for c in 0..3 {
+                e[c] += f64::from(l[c]) * cos * dw;
+            }
+        }
+    }
+    e
+}
+
+/// Per pixel the texel the camera sees, where no surface is in the way: its id is the
+/// texel's (so a pixel across two texels counts as an edge), offset past the surfaces' ids.
+fn sky(env: &veach::Environment, d: Vec3) -> ([f64; 3], u32) {
+    let (u, v) = env.uv(d);
+    let i = ((u * env.width as f32) as u32).min(env.width - 1);
+    let j = ((v * env.height as f32) as u32).min(env.height - 1);
+    let l = env.radiance_towards(d);
+    ([0, 1, 2].map(|c| f64::from(l[c])), 16 + j * env.width + i)
+}
+
+/// `reference` without the pixels whose centre sees no surface (`hits` false): the
+/// environment seen directly, which light tracing cannot sample (pixels across a silhouette
+/// are edges, already left out).
+fn only_surfaces(
+    cam: &Camera,
+    reference: &Reference,
+    hits: impl Fn(Vec3, Vec3) -> bool,
+) -> Reference {
+    reference
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let (x, y) = (i as u32 % W, i as u32 / W);
+            let (o, d) = camera_ray(cam, f64::from(x) + 0.5, f64::from(y) + 0.5);
+            r.filter(|_| hits(o, d))
+        })
+        .collect()
+}
+
+#[test]
+fn a_plane_under_a_sun_and_sky_environment_matches_its_closed_form_for_every_method() {
+    // The plane y = 0, facing +Y (the map's up, as glTF's), seen obliquely; the sun is 34°
+    // above it.
+    let mut scene = Scene::new();
+    let m = scene.add_material(Material::diffuse(Vec3::splat(RHO)));
+    let (p, t) = quad(Vec3::ZERO, Vec3::Z * 5.0, Vec3::X * 5.0);
+    scene.add_mesh(&p, &[], &t, m).unwrap();
+    scene.camera = Camera::look_at(
+        Vec3::new(0.4, 1.6, 2.0),
+        Vec3::new(0.0, 0.0, -0.2),
+        Vec3::Y,
+        0.9,
+    );
+    let env = veach_tests::sun_and_sky();
+    let e = env_irradiance(&env, glam::DVec3::Y);
+    scene.environment = Some(env.clone());
+    let hit = |o: Vec3, d: Vec3| {
+        let t = -o.y / d.y;
+        let q = o + d * t;
+        d.y < 0.0 && q.x.abs() < 5.0 && q.z.abs() < 5.0
+    };
+    let reference = reference(&scene.camera, |o, d| {
+        if hit(o, d) {
+            (lambert(e), 1)
+        } else {
+            sky(&env, d)
+        }
+    });
+    let lt_reference = only_surfaces(&scene.camera, &reference, hit);
+    every_method_matches_with("sun and sky", &scene, 4, 2, &reference, &lt_reference);
+}
+
+/// A flat-shaded sphere (no vertex normals: a convex polyhedron) of albedo ρ under a constant
+/// sky of radiance L: every point of it sees the whole hemisphere of sky, so its radiance is
+/// ρ L at every max depth; the sky itself is L.
+#[test]
+fn a_convex_object_under_a_constant_sky_has_radiance_albedo_times_sky_for_every_method() {
+    let albedo = Vec3::new(0.5, 0.8, 0.2);
+    let sky_l = Vec3::new(1.0, 0.5, 2.0);
+    let mut scene = Scene::new();
+    let m = scene.add_material(Material::diffuse(albedo));
+    // Every triangle its own vertices, so that the generated vertex normals are the facets'.
+    let (p, _, t) = uv_sphere(Vec3::ZERO, 1.0, 8, 12);
+    let flat: Vec<Vec3> = t
+        .iter()
+        .flat_map(|tri| tri.map(|i| p[i as usize]))
+        .collect();
+    let tris: Vec<[u32; 3]> = (0..t.len() as u32)
+        .map(|k| [3 * k, 3 * k + 1, 3 * k + 2])
+        .collect();
+    scene.add_mesh(&flat, &[], &tris, m).unwrap();
+    scene.camera = Camera::look_at(Vec3::new(0.6, -3.2, 1.0), Vec3::ZERO, Vec3::Z, 0.9);
+    scene.environment = Some(veach::Environment::constant(sky_l));
+    let tris: Vec<[Vec3; 3]> = (0..scene.triangles.len())
+        .map(|i| scene.triangle_positions(i))
+        .collect();
+    let hits = |o: Vec3, d: Vec3| {
+        tris.iter()
+            .any(|&tri| veach_tests::intersect_f64(o.as_dvec3(), d.as_dvec3(), tri).is_some())
+    };
+    let value = |on: bool| {
+        let l =
+            [0, 1, 2].map(|c| f64::from(sky_l[c]) * if on { f64::from(albedo[c]) } else { 1.0 });
+        (l, u32::from(on))
+    };
+    let reference = reference(&scene.camera, |o, d| value(hits(o, d)));
+    let lt_reference = only_surfaces(&scene.camera, &reference, hits);
+    every_method_matches_with("constant sky", &scene, 4, 3, &reference, &lt_reference);
 }

@@ -244,6 +244,10 @@ pub fn pearson(observed: &[f64], expected: &[f64]) -> Result<(f64, usize, f64), 
 /// modules of the library: sampling routines and MIS weights, run on the GPU.
 pub const TEST_KERNELS: &[(&str, &str)] = &[
     ("test_bsdf", include_str!("shaders/test_bsdf.wgsl")),
+    (
+        "test_environment",
+        include_str!("shaders/test_environment.wgsl"),
+    ),
     ("test_lights", include_str!("shaders/test_lights.wgsl")),
     ("test_mis", include_str!("shaders/test_mis.wgsl")),
 ];
@@ -629,4 +633,32 @@ pub fn furnace(albedo: glam::Vec3, le: glam::Vec3) -> Scene {
     s.add_mesh(&soup, &[], &tris, m).unwrap();
     s.camera = veach::Camera::look_at(Vec3::ZERO, Vec3::new(0.3, 0.1, -1.0), Vec3::Y, 1.2);
     s
+}
+
+/// An environment of a smooth sky (brighter and bluer towards the zenith, dim below the
+/// horizon) and a sharp sun (a 2 × 2 texel block 400 times brighter), 64 × 32 texels, turned
+/// by 30° about +Y: what the environment tests sample and render under.
+pub fn sun_and_sky() -> veach::Environment {
+    let (w, h) = (64u32, 32u32);
+    let mut px = Vec::with_capacity((w * h) as usize);
+    for j in 0..h {
+        for i in 0..w {
+            let v = (j as f32 + 0.5) / h as f32;
+            let u = (i as f32 + 0.5) / w as f32;
+            let sky = if v < 0.5 {
+                Vec3::new(0.3, 0.5, 0.9) * (1.2 - v) + Vec3::splat(0.1 * u)
+            } else {
+                Vec3::splat(0.05)
+            };
+            let sun = (20..22).contains(&i) && (9..11).contains(&j);
+            px.push(if sun {
+                Vec3::new(400.0, 380.0, 300.0)
+            } else {
+                sky
+            });
+        }
+    }
+    let mut env = veach::Environment::from_pixels(w, h, px).unwrap();
+    env.rotation_degrees = 30.0;
+    env
 }

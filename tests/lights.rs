@@ -209,3 +209,118 @@ fn chi_square_rejects_a_wrong_distribution() {
     let (_, _, p) = pearson(&observed, &observed).unwrap();
     assert!(p > 0.99, "{p}");
 }
+
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct EnvTestParams {
+    count: u32,
+    seed: u32,
+    row_pitch: u32,
+    pad: u32,
+}
+
+/// Environment sampling through the real WGSL (`env_sample` by way of `sample_light` and
+/// `sample_emission`) on a map with a sharp sun and a smooth sky (`sun_and_sky`, turned by
+/// 30°): the directions of light samples, and the reversed directions of light subpaths, are
+/// distributed as luminance × solid angle, checked by Pearson chi-square over cells of half a
+/// texel (128 × 64 cells, each expected N · L(texel) · Δω(cell) / ∫ L dω, computed here from the
+/// map's texels; 2^20 samples: a sky cell near the horizon expects ~50, polar cells are pooled),
+/// α = 0.01 each; each sample's radiance is the host's nearest-texel lookup of its direction
+/// (mapping and rotation agree), and its pdf equals the pdf `env_lookup` re-evaluates (what
+/// MIS uses when a BSDF sample escapes) and luminance / ∫ luminance dω — up to 1e-4 of the
+/// samples, those that land on a cell's edge in one computation and beside it in the other.
+#[test]
+fn the_environment_is_sampled_by_luminance_and_its_pdf_matches() {
+    use veach::scene::environment::{cell_solid_angle, luminance};
+    let env = veach_tests::sun_and_sky();
+    let mut s = Scene::new();
+    let m = s.add_material(Material::diffuse(Vec3::splat(0.5)));
+    let (p, t) = veach::scene::procedural::quad(Vec3::new(0.0, -10.0, 0.0), Vec3::X, Vec3::Z);
+    s.add_mesh(&p, &[], &t, m).unwrap();
+    s.environment = Some(env.clone());
+    let buffers = SceneBuffers::new(gpu(), &s).unwrap();
+    let n = 1usize << 20;
+    let params = EnvTestParams {
+        count: n as u32,
+        seed: 3,
+        row_pitch: 1024 * 64,
+        pad: 0,
+    };
+    let out: Vec<[f32; 4]> = run_test_kernel(
+        "test_environment",
+        &buffers,
+        &params,
+        3 * n,
+        (1024, (n / (1024 * 64)) as u32),
+    );
+    let (w, h) = (env.width, env.height);
+    let integral: f64 = (0..h)
+        .map(|j| {
+            (0..w)
+                .map(|i| f64::from(luminance(env.radiance[(j * w + i) as usize])))
+                .sum::<f64>()
+                * cell_solid_angle(j, w, h)
+        })
+        .sum();
+    let (bw, bh) = (2 * w, 2 * h);
+    let mut expected = vec![0.0; (bw * bh) as usize];
+    for j in 0..bh {
+        for i in 0..bw {
+            let texel = env.radiance[((j / 2) * w + i / 2) as usize];
+            expected[(j * bw + i) as usize] =
+                n as f64 * f64::from(luminance(texel)) * cell_solid_angle(j, bw, bh) / integral;
+        }
+    }
+    let bin = |d: Vec3| {
+        let (u, v) = env.uv(d);
+        let i = ((u * bw as f32) as u32).min(bw - 1);
+        let j = ((v * bh as f32) as u32).min(bh - 1);
+        (j * bw + i) as usize
+    };
+    let mut light = vec![0.0; expected.len()];
+    let mut emitted = vec![0.0; expected.len()];
+    let (mut mismatched, mut invalid) = (0usize, 0usize);
+    for k in 0..n {
+        let [dx, dy, dz, pdf] = out[3 * k];
+        let [pdf_back, r, g, b] = out[3 * k + 1];
+        let [ex, ey, ez, epdf] = out[3 * k + 2];
+        if pdf < 0.0 || epdf < 0.0 {
+            invalid += 1;
+            continue;
+        }
+        let d = Vec3::new(dx, dy, dz);
+        let e = -Vec3::new(ex, ey, ez);
+        assert!((d.length() - 1.0).abs() < 1e-4 && (e.length() - 1.0).abs() < 1e-4);
+        light[bin(d)] += 1.0;
+        emitted[bin(e)] += 1.0;
+        let host = env.radiance_towards(d);
+        let host_pdf = f64::from(luminance(host)) / integral;
+        let rel = |a: f64, b: f64| (a - b).abs() <= 1e-4 * b.abs().max(1e-12);
+        let host_epdf = f64::from(luminance(env.radiance_towards(e))) / integral;
+        if !(rel(f64::from(pdf), host_pdf)
+            && rel(f64::from(pdf_back), f64::from(pdf))
+            && rel(f64::from(r), f64::from(host.x))
+            && rel(f64::from(g), f64::from(host.y))
+            && rel(f64::from(b), f64::from(host.z))
+            && rel(f64::from(epdf), host_epdf))
+        {
+            mismatched += 1;
+        }
+    }
+    assert_eq!(
+        invalid, 0,
+        "samples of a map without black texels are valid"
+    );
+    assert!(
+        mismatched as f64 <= 1e-4 * n as f64,
+        "{mismatched} of {n} samples disagree with the host's lookup of their direction"
+    );
+    for (what, observed) in [("light samples", &light), ("light subpaths", &emitted)] {
+        let (stat, dof, p) = pearson(observed, &expected).unwrap();
+        eprintln!("{what}: chi-square {stat:.1} with {dof} dof: p = {p:.4}");
+        assert!(
+            p > 0.01,
+            "environment {what} fail chi-square: {stat:.1} with {dof} dof, p = {p:.2e}"
+        );
+    }
+}

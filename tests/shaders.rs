@@ -86,11 +86,12 @@ fn rust_gpu_structs_match_naga_reflection_of_wgsl() {
 }
 
 /// Specialisation removes code, not just skips it: the shading kernels assembled for a scene
-/// without transmissive materials and without punctual lights (what `SceneFeatures::absent`
-/// names for the Cornell box) contain no call of the glass interface's Fresnel term, no
-/// refraction and no punctual light sampling, while the full kernels do; both validate.
+/// without transmissive materials, punctual lights and environment (what
+/// `SceneFeatures::absent` names for the Cornell box) contain no call of the glass interface's
+/// Fresnel term, no refraction, no punctual light sampling and no environment map lookup or
+/// sampling, while the full kernels do; both validate.
 #[test]
-fn kernels_for_a_scene_without_glass_or_punctual_lights_contain_none_of_their_code() {
+fn kernels_for_a_scene_without_glass_punctual_lights_or_environment_contain_none_of_their_code() {
     let aliases = [("splat", "splat_f32")];
     let glass = [
         "return fresnel_dielectric(",
@@ -101,6 +102,7 @@ fn kernels_for_a_scene_without_glass_or_punctual_lights_contain_none_of_their_co
         "= sample_uniform_cone(",
         "= sample_uniform_sphere(u_dir)",
     ];
+    let environment = ["= env_sample(l, ", "env_luminance(le) * l.position.w"];
     for kernel in [
         "camera_shade",
         "light_shade",
@@ -111,7 +113,7 @@ fn kernels_for_a_scene_without_glass_or_punctual_lights_contain_none_of_their_co
         let lean = veach::shader::kernel_source_variant(
             kernel,
             &aliases,
-            &["HAS_TRANSMISSION", "HAS_PUNCTUAL"],
+            &["HAS_TRANSMISSION", "HAS_PUNCTUAL", "HAS_ENVIRONMENT"],
         )
         .unwrap();
         validate(kernel, &full).unwrap();
@@ -125,7 +127,7 @@ fn kernels_for_a_scene_without_glass_or_punctual_lights_contain_none_of_their_co
             );
             assert!(!lean.contains(needle), "{kernel}: lean kernel has {needle}");
         }
-        for needle in punctual.iter().filter(|_| uses_lights) {
+        for needle in punctual.iter().chain(&environment).filter(|_| uses_lights) {
             assert!(
                 full.contains(needle),
                 "{kernel}: full kernel lacks {needle}"
@@ -141,7 +143,7 @@ fn kernels_for_a_scene_without_glass_or_punctual_lights_contain_none_of_their_co
     .unwrap();
     assert_eq!(
         veach::gpu::SceneFeatures::of(&cornell).absent(),
-        ["HAS_TRANSMISSION", "HAS_PUNCTUAL"]
+        ["HAS_TRANSMISSION", "HAS_PUNCTUAL", "HAS_ENVIRONMENT"]
     );
 }
 

@@ -63,6 +63,8 @@ pub struct ConvergeArgs {
     /// Exposure of the PNG images.
     #[arg(long, default_value_t = 1.0)]
     exposure: f32,
+    #[command(flatten)]
+    environment: crate::environment::EnvironmentArgs,
 }
 
 /// One measurement of a method's error.
@@ -144,7 +146,8 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
         .scene
         .clone()
         .unwrap_or_else(|| PathBuf::from(crate::DEFAULT_SCENE));
-    let scene = Scene::from_gltf(&scene_path)?;
+    let mut scene = Scene::from_gltf(&scene_path)?;
+    args.environment.apply(&mut scene)?;
     for w in &scene.stats.warnings {
         eprintln!("warning: {w}");
     }

@@ -6,6 +6,7 @@
 
 mod bench;
 mod converge;
+mod environment;
 mod info;
 mod render;
 

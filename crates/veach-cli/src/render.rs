@@ -74,6 +74,8 @@ pub struct RenderArgs {
     /// Write render statistics as JSON to this file.
     #[arg(long)]
     stats: Option<PathBuf>,
+    #[command(flatten)]
+    environment: crate::environment::EnvironmentArgs,
 }
 
 /// Fails early (before rendering) if `path` cannot be written.
@@ -163,13 +165,17 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 }
 
 fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
-    let scene = Scene::from_gltf(path)?;
+    let mut scene = Scene::from_gltf(path)?;
+    args.environment.apply(&mut scene)?;
     for w in &scene.stats.warnings {
         eprintln!("warning: {w}");
     }
-    if scene.emissive_triangles().is_empty() && scene.lights.is_empty() {
+    if scene.emissive_triangles().is_empty()
+        && scene.lights.is_empty()
+        && scene.environment.is_none()
+    {
         eprintln!(
-            "warning: {} has no emitters (no emissive material, no punctual light): the image will be black",
+            "warning: {} has no emitters (no emissive material, no punctual light, no --environment or --background): the image will be black",
             path.display()
         );
     }

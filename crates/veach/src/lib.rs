@@ -94,4 +94,4 @@ pub use integrators::{
     LightVertices, Method, Progress, ProgressiveRender, RenderConfig, RenderOutput, RenderStats,
     Renderer, VplOptions,
 };
-pub use scene::{Camera, Material, PunctualLight, Scene};
+pub use scene::{Camera, Environment, Material, PunctualLight, Scene};

@@ -64,6 +64,35 @@ fn connect_to_light_vertex(cv: CameraVertex, lv: LightVertex, scale: f32) {
     }
 }
 
+#if HAS_ENVIRONMENT
+// s = 0 for a camera subpath that escaped: the environment's radiance along its ray, weighted
+// against light sampling (pdf_w) and light subpaths from the environment (pdf_w over the
+// area of their disk) with the MIS quantities of its last vertex, not updated for the escape
+// (an infinite light's pdfs are per solid angle: SmallVCM's background light). Seen directly
+// from the camera (bounce 0) it has weight 1: no other technique samples that path.
+fn escape_to_environment(pi: u32) {
+    if (frame.techniques & TECHNIQUE_EMISSION) == 0u {
+        return;
+    }
+    var st = paths[pi];
+    let l = environment_light();
+    let e = env_lookup(l, path_rays[pi].direction.xyz);
+    if max3(e.le) <= 0.0 {
+        return;
+    }
+    var w = 1.0;
+    if st.bounce > 0u {
+        let pm = load_path_mis(pi);
+        let direct = l.pick_pdf * e.pdf_w;
+        w = weight_emission(vec2<f32>(pm.dvcm, pm.dvc), direct, direct / (PI * l.area * l.area));
+    }
+    let c = st.throughput.xyz * e.le * w;
+    st.radiance = vec4<f32>(st.radiance.xyz + c, 0.0);
+    paths[pi] = st;
+    technique_add(technique_tag(0u, st.bounce + 1u), st.pixel, c, w);
+}
+#endif
+
 @compute @workgroup_size(WORKGROUP)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let q = queue_entry(gid, groups, COUNT_CUR);
@@ -73,6 +102,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let pi = queue_cur[q];
     let h = path_hits[pi];
     if h.prim == NO_HIT {
+#if HAS_ENVIRONMENT
+        escape_to_environment(pi);
+#endif
         return;
     }
     var st = paths[pi];

@@ -37,14 +37,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         paths[i].rng = rng.state;
         return;
     }
-    if (frame.techniques & TECHNIQUE_LIGHT_CAMERA) != 0u && !e.is_delta {
+    if (frame.techniques & TECHNIQUE_LIGHT_CAMERA) != 0u && !e.is_delta && e.is_finite {
         connect_light_to_camera(li, e);
     }
     let beta = e.le * (e.cos_light / e.emission_pdf_w);
     let dvcm = mis(e.direct_pdf_a / e.emission_pdf_w);
     let dvc = select(mis(e.cos_light / e.emission_pdf_w), 0.0, e.is_delta);
     var o = e.origin;
-    if !e.is_delta {
+    if !e.is_delta && e.is_finite {
         o = offset_ray_origin(e.origin, e.n);
     }
     path_rays[i] = Ray(vec4<f32>(o, 0.0), vec4<f32>(e.dir, F32_MAX));

@@ -1,7 +1,9 @@
-// Lights (in the shading texture of scene.wgsl): emissive triangles and KHR_lights_punctual lights in one
-// table, chosen by power through a CDF; a triangle light's point is uniform by area.
+// Lights (in the shading texture of scene.wgsl): emissive triangles, KHR_lights_punctual lights
+// and the environment in one table, chosen by power through a CDF; a triangle light's point is
+// uniform by area, the environment's direction by luminance × solid angle.
 // Mirrors GpuLight in crates/veach/src/gpu/layout.rs. Punctual lights' code is between
-// `#if HAS_PUNCTUAL` and `#endif`: a kernel built for a scene without them has none of it.
+// `#if HAS_PUNCTUAL` and `#endif`, the environment's between `#if HAS_ENVIRONMENT` and
+// `#endif`: a kernel built for a scene without them has none of it.
 #import scene
 #import sampling
 #import math
@@ -10,6 +12,7 @@ const LIGHT_TRIANGLE: u32 = 0u;
 const LIGHT_POINT: u32 = 1u;
 const LIGHT_SPOT: u32 = 2u;
 const LIGHT_DIRECTIONAL: u32 = 3u;
+const LIGHT_ENVIRONMENT: u32 = 4u;
 const NO_LIGHT: u32 = 0xffffffffu;
 
 struct Light {
@@ -101,6 +104,122 @@ fn triangle_emission(l: Light, ng: vec3<f32>, w: vec3<f32>) -> vec3<f32> {
     return select(vec3<f32>(0.0), l.emission.xyz, front || l.emission.w > 0.5);
 }
 
+
+#if HAS_ENVIRONMENT
+// ---- The environment (crates/veach/src/scene/environment.rs): an equirectangular map, +Y
+// up; the map's direction m = R_y(−rotation) d has u = 0.5 + atan2(m.x, −m.z) / 2π,
+// v = acos(m.y) / π, (0, 0) at the top-left. Texel (i, j) of the map is at
+// light.triangle + j·width + i: rgb radiance (with the strength), w the inclusive CDF of
+// luminance within row j; the marginal CDF over rows is at texel emission.x, 4 words a texel.
+// Each texel is constant over its cell, and sampling picks a cell by luminance × solid angle
+// and a direction uniform in solid angle within it, so pdf_w = luminance · position.w
+// (position.w = 1 / ∫ luminance dω).
+
+const INV_TWO_PI: f32 = 0.15915494309189533577;
+
+fn env_luminance(c: vec3<f32>) -> f32 {
+    return dot(c, vec3<f32>(0.2126, 0.7152, 0.0722));
+}
+
+fn env_width(l: Light) -> u32 {
+    return bitcast<u32>(l.direction.z);
+}
+
+fn env_height(l: Light) -> u32 {
+    return bitcast<u32>(l.direction.w);
+}
+
+// Radiance arriving from world direction d and its solid-angle pdf (without the pick
+// probability).
+struct EnvLookup {
+    le: vec3<f32>,
+    pdf_w: f32,
+}
+
+fn env_lookup(l: Light, d: vec3<f32>) -> EnvLookup {
+    let c = l.direction.x;
+    let s = l.direction.y;
+    let m = vec3<f32>(c * d.x - s * d.z, d.y, s * d.x + c * d.z);
+    let u = 0.5 + atan2(m.x, -m.z) * INV_TWO_PI;
+    // atan2 rather than acos: lavapipe's acos is off by ~1e-5 near ±0.5.
+    let v = atan2(length(m.xz), m.y) * INV_PI;
+    let w = env_width(l);
+    let h = env_height(l);
+    let i = min(u32(max(u, 0.0) * f32(w)), w - 1u);
+    let j = min(u32(max(v, 0.0) * f32(h)), h - 1u);
+    let le = bitcast<vec3<f32>>(shading_texel(l.triangle + j * w + i).xyz);
+    return EnvLookup(le, env_luminance(le) * l.position.w);
+}
+
+// The first of n CDF values cdf(k) (k < n) above u, by binary search; `row` ≥ 0 reads row
+// `row`'s conditional CDF (texel w components), else the marginal CDF (words).
+fn env_cdf(l: Light, row: i32, k: u32) -> f32 {
+    if row < 0 {
+        return bitcast<f32>(shading_word(bitcast<u32>(l.emission.x), k));
+    }
+    return bitcast<f32>(shading_texel(l.triangle + u32(row) * env_width(l) + k).w);
+}
+
+fn env_search(l: Light, row: i32, n: u32, u: f32) -> u32 {
+    var lo = 0u;
+    var hi = n - 1u;
+    while lo < hi {
+        let mid = (lo + hi) / 2u;
+        if env_cdf(l, row, mid) > u {
+            hi = mid;
+        } else {
+            lo = mid + 1u;
+        }
+    }
+    return lo;
+}
+
+// u rescaled to [0, 1) within the CDF interval of entry k.
+fn env_remap(l: Light, row: i32, k: u32, u: f32) -> f32 {
+    var lo = 0.0;
+    if k > 0u {
+        lo = env_cdf(l, row, k - 1u);
+    }
+    let hi = env_cdf(l, row, k);
+    return clamp((u - lo) / max(hi - lo, 1e-30), 0.0, 0.99999994);
+}
+
+// A world direction towards the environment, its radiance and pdf (solid angle, without the
+// pick probability; 0 where the map is black).
+struct EnvSample {
+    d: vec3<f32>,
+    le: vec3<f32>,
+    pdf_w: f32,
+}
+
+fn env_sample(l: Light, u: vec2<f32>) -> EnvSample {
+    let w = env_width(l);
+    let h = env_height(l);
+    let j = env_search(l, -1, h, u.y);
+    let uy = env_remap(l, -1, j, u.y);
+    let i = env_search(l, i32(j), w, u.x);
+    let ux = env_remap(l, i32(j), i, u.x);
+    let t = shading_texel(l.triangle + j * w + i);
+    let le = bitcast<vec3<f32>>(t.xyz);
+    // Uniform in solid angle within the cell: φ uniform, cos θ uniform between the row's edges.
+    let phi = 2.0 * PI * ((f32(i) + ux) / f32(w) - 0.5);
+    let c0 = cos(PI * f32(j) / f32(h));
+    let c1 = cos(PI * f32(j + 1u) / f32(h));
+    let cos_t = mix(c0, c1, uy);
+    let sin_t = sqrt(max(0.0, 1.0 - cos_t * cos_t));
+    let m = vec3<f32>(sin_t * sin(phi), cos_t, -sin_t * cos(phi));
+    let c = l.direction.x;
+    let s = l.direction.y;
+    let d = vec3<f32>(c * m.x + s * m.z, m.y, -s * m.x + c * m.z);
+    return EnvSample(d, le, env_luminance(le) * l.position.w);
+}
+
+// The environment light (shading_info.environment is set when the scene has one).
+fn environment_light() -> Light {
+    return scene_light(shading_info.environment);
+}
+#endif
+
 fn sample_light(index: u32, p: vec3<f32>, u: vec2<f32>) -> LightSample {
     let l = scene_light(index);
     var s: LightSample;
@@ -139,6 +258,22 @@ fn sample_light(index: u32, p: vec3<f32>, u: vec2<f32>) -> LightSample {
         s.valid = true;
         return s;
     }
+#if HAS_ENVIRONMENT
+    if l.kind == LIGHT_ENVIRONMENT {
+        let e = env_sample(l, u);
+        s.wi = e.d;
+        s.dist = F32_MAX;
+        s.li = e.le;
+        s.pdf_w = l.pick_pdf * e.pdf_w;
+        s.point = p + s.wi * (4.0 * l.area + length(p - l.position.xyz));
+        s.n = -e.d;
+        s.emission_pdf_w = s.pdf_w / (PI * l.area * l.area);
+        s.cos_light = 1.0;
+        s.is_delta = false;
+        s.valid = s.pdf_w > 0.0;
+        return s;
+    }
+#endif
 #if HAS_PUNCTUAL
     if l.kind == LIGHT_DIRECTIONAL {
         s.wi = -l.direction.xyz;
@@ -221,7 +356,7 @@ fn sample_emission(index: u32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32) 
     var e: EmissionSample;
     e.valid = false;
     e.is_delta = l.kind != LIGHT_TRIANGLE;
-    e.is_finite = l.kind != LIGHT_DIRECTIONAL;
+    e.is_finite = l.kind != LIGHT_DIRECTIONAL && l.kind != LIGHT_ENVIRONMENT;
     e.cos_light = 1.0;
     e.direct_pdf_a = l.pick_pdf;
     if l.kind == LIGHT_TRIANGLE {
@@ -246,6 +381,25 @@ fn sample_emission(index: u32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32) 
         e.valid = local.z > 1e-7;
         return e;
     }
+#if HAS_ENVIRONMENT
+    if l.kind == LIGHT_ENVIRONMENT {
+        // A direction from the map; the subpath travels against it, from a disk of the scene's
+        // bounding radius facing it, pushed back beyond the scene (as for directional lights).
+        let s = env_sample(l, u_dir);
+        let d = -s.d;
+        let f = frame_from_normal(d);
+        let disk = sample_uniform_disk_concentric(u_pos) * l.area;
+        e.origin = l.position.xyz - d * (2.0 * l.area) + f[0] * disk.x + f[1] * disk.y;
+        e.dir = d;
+        e.n = d;
+        e.le = s.le;
+        e.is_delta = false;
+        e.direct_pdf_a = l.pick_pdf * s.pdf_w;
+        e.emission_pdf_w = e.direct_pdf_a / (PI * l.area * l.area);
+        e.valid = s.pdf_w > 0.0;
+        return e;
+    }
+#endif
 #if HAS_PUNCTUAL
     if l.kind == LIGHT_DIRECTIONAL {
         // A disk of the scene's bounding radius, facing the light, pushed back beyond the scene.

@@ -136,7 +136,8 @@ struct ShadingInfo {
     lights: u32,
     light_cdf: u32,
     triangle_lights: u32,
-    pad0: u32,
+    // The environment light's index, or NO_LIGHT (lights.wgsl).
+    environment: u32,
     pad1: u32,
     pad2: u32,
 }

@@ -75,8 +75,8 @@ pub struct GpuShadingInfo {
     pub light_cdf: u32,
     /// Each triangle's light index, 4 per texel.
     pub triangle_lights: u32,
-    /// Padding to 32 bytes.
-    pub pad0: u32,
+    /// The environment light's index among the lights, or `u32::MAX` without one.
+    pub environment: u32,
     /// Padding.
     pub pad1: u32,
     /// Padding.
@@ -129,6 +129,12 @@ pub mod light_kind {
     pub const SPOT: u32 = 2;
     /// A directional light.
     pub const DIRECTIONAL: u32 = 3;
+    /// The environment: `triangle` is the texel of its map (rgb radiance, w the conditional
+    /// CDF within the row, [`crate::scene::environment::EnvironmentDistribution`]), `area` the
+    /// scene's bounding radius, `position` the bounding sphere's centre with w = 1 / ∫
+    /// luminance dω, `direction` = (cos, sin of the rotation, width, height as u32 bits),
+    /// `emission.x` the first texel of the marginal CDF (u32 bits, 4 words per texel).
+    pub const ENVIRONMENT: u32 = 4;
 }
 
 /// A light (WGSL `Light` in `shaders/shared/lights.wgsl`).
@@ -335,7 +341,7 @@ pub fn all_layouts() -> Vec<StructLayout> {
                 lights,
                 light_cdf,
                 triangle_lights,
-                pad0,
+                environment,
                 pad1,
                 pad2
             ]

@@ -6,6 +6,7 @@ use crate::bvh::{Bvh, BvhStats};
 use crate::error::Result;
 use crate::scene::PunctualLight;
 use crate::scene::Scene;
+use crate::scene::environment::EnvironmentDistribution;
 
 /// GPU buffers of a scene's geometry and BVH, and the bind group (group 0) over them:
 /// binding 0 the BVH (one read-only storage texture of 16-byte texels, [`TEXEL_ROW`] per row:
@@ -141,12 +142,36 @@ pub fn shading_texels(scene: &Scene, table: &LightTable) -> (Vec<[u32; 4]>, GpuS
     };
     let light_cdf = words(bytemuck::cast_slice(&table.cdf));
     let triangle_lights = words(&table.triangle_lights);
+    let mut environment = u32::MAX;
+    if let Some(env) = &table.environment {
+        // The map (rgb, w the conditional CDF), then its marginal CDF, 4 words per texel;
+        // the light's `triangle` and `emission.x` point at them.
+        let map = texels.len() as u32;
+        texels.extend(
+            env.map
+                .iter()
+                .zip(&env.distribution.conditional)
+                .map(|(c, f)| [c.x.to_bits(), c.y.to_bits(), c.z.to_bits(), f.to_bits()]),
+        );
+        let marginal = texels.len() as u32;
+        texels.extend(
+            env.distribution
+                .marginal
+                .chunks(4)
+                .map(|c| std::array::from_fn(|k| c.get(k).map_or(0, |f| f.to_bits()))),
+        );
+        let l = lights as usize + 4 * env.light as usize;
+        texels[l][1] = map;
+        texels[l + 3][0] = marginal;
+        environment = env.light;
+    }
     let info = GpuShadingInfo {
         triangles,
         materials,
         lights,
         light_cdf,
         triangle_lights,
+        environment,
         ..Default::default()
     };
     (texels, info)
@@ -285,6 +310,8 @@ pub struct SceneFeatures {
     pub transmission: bool,
     /// There are punctual (delta) lights.
     pub punctual_lights: bool,
+    /// There is an environment light.
+    pub environment: bool,
 }
 
 impl SceneFeatures {
@@ -293,6 +320,7 @@ impl SceneFeatures {
         SceneFeatures {
             transmission: scene.materials.iter().any(|m| m.is_transmissive()),
             punctual_lights: !scene.lights.is_empty(),
+            environment: scene.environment.is_some(),
         }
     }
 
@@ -305,6 +333,9 @@ impl SceneFeatures {
         }
         if !self.punctual_lights {
             out.push("HAS_PUNCTUAL");
+        }
+        if !self.environment {
+            out.push("HAS_ENVIRONMENT");
         }
         out
     }
@@ -322,6 +353,23 @@ pub struct LightTable {
     pub triangle_lights: Vec<u32>,
     /// Total emitted power (mean over RGB), in watts.
     pub total_power: f64,
+    /// The environment light, if the scene has one.
+    pub environment: Option<EnvironmentLight>,
+}
+
+/// An environment as uploaded: its map (radiance × strength, rows replicated to at least
+/// [`crate::scene::environment::MIN_ROWS`]) and the map's sampling distribution.
+pub struct EnvironmentLight {
+    /// Its index in the light table.
+    pub light: u32,
+    /// Texels per row.
+    pub width: u32,
+    /// Rows.
+    pub height: u32,
+    /// Radiance per texel, row-major from the top.
+    pub map: Vec<glam::Vec3>,
+    /// Its sampling distribution.
+    pub distribution: EnvironmentDistribution,
 }
 
 fn mean(v: glam::Vec3) -> f32 {
@@ -413,6 +461,37 @@ impl LightTable {
             lights.push(gpu);
             power.push(f64::from(p.max(0.0)));
         }
+        // The environment: the power that crosses the bounding sphere's disk, π r² ∫ L dω.
+        let environment = scene.environment.as_ref().map(|env| {
+            let (width, height, map) = env.upload_map();
+            let distribution = EnvironmentDistribution::new(width, height, &map);
+            let (s, c) = env.rotation_degrees.to_radians().sin_cos();
+            let inv = if distribution.luminance_integral > 0.0 {
+                (1.0 / distribution.luminance_integral) as f32
+            } else {
+                0.0
+            };
+            let light = lights.len() as u32;
+            lights.push(GpuLight {
+                kind: light_kind::ENVIRONMENT,
+                // The map's and the marginal CDF's texels, set by `shading_texels`.
+                triangle: 0,
+                pick_pdf: 0.0,
+                area: radius,
+                position: [center.x, center.y, center.z, inv],
+                direction: [c, s, f32::from_bits(width), f32::from_bits(height)],
+                emission: [0.0; 4],
+            });
+            let r = f64::from(radius);
+            power.push(std::f64::consts::PI * r * r * distribution.mean_integral);
+            EnvironmentLight {
+                light,
+                width,
+                height,
+                map,
+                distribution,
+            }
+        });
         let total: f64 = power.iter().sum();
         let mut cdf = Vec::with_capacity(lights.len());
         let mut acc = 0.0f64;
@@ -434,6 +513,7 @@ impl LightTable {
             cdf,
             triangle_lights,
             total_power: total,
+            environment,
         }
     }
 }
@@ -479,6 +559,9 @@ fn validate_shading_inputs(scene: &Scene) -> Result<()> {
                 "colours and emitted radiance must be finite and non-negative",
             ));
         }
+    }
+    if let Some(env) = &scene.environment {
+        env.validate()?;
     }
     for (i, l) in scene.lights.iter().enumerate() {
         let ok = match *l {

@@ -32,6 +32,6 @@ pub(crate) fn plan(_config: &RenderConfig) -> Plan {
         splats: true,
         clamp_loss: false,
         // t = 1 connects a non-delta vertex to the pinhole, and nothing else reaches it.
-        cannot_sample: "… S E: paths seen by the camera in a mirror or through glass",
+        cannot_sample: "… S E: paths seen by the camera in a mirror or through glass; the environment seen by the camera",
     }
 }

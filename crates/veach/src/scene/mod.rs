@@ -5,10 +5,12 @@
 //! [`Scene::new`], [`Scene::add_mesh`], [`Scene::add_material`], [`Scene::add_light`].
 //! All geometry is in world space; node transforms are already applied.
 
+pub mod environment;
 mod gltf_import;
 mod material;
 pub mod procedural;
 
+pub use environment::Environment;
 pub use material::Material;
 
 use crate::error::{Error, Result};
@@ -138,6 +140,9 @@ pub struct Scene {
     pub lights: Vec<PunctualLight>,
     /// The camera.
     pub camera: Camera,
+    /// Light from infinitely far away, if any ([`Environment`]); glTF has none, so it is set
+    /// in code or by `veach render --environment`.
+    pub environment: Option<Environment>,
     /// Import counts and warnings.
     pub stats: SceneStats,
 }
@@ -164,6 +169,7 @@ impl Scene {
             materials: Vec::new(),
             lights: Vec::new(),
             camera: Camera::framing(Vec3::splat(-1.0), Vec3::splat(1.0)),
+            environment: None,
             stats: SceneStats::default(),
         }
     }
