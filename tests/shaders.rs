@@ -86,12 +86,14 @@ fn rust_gpu_structs_match_naga_reflection_of_wgsl() {
 }
 
 /// Specialisation removes code, not just skips it: the shading kernels assembled for a scene
-/// without transmissive materials, punctual lights and environment (what
+/// without transmissive materials, punctual lights, environment, textures and alpha (what
 /// `SceneFeatures::absent` names for the Cornell box) contain no call of the glass interface's
-/// Fresnel term, no refraction, no punctual light sampling and no environment map lookup or
-/// sampling, while the full kernels do; both validate.
+/// Fresnel term, no refraction, no punctual light sampling, no environment map lookup or
+/// sampling, no texture evaluation and no alpha test in traversal, while the full kernels do;
+/// both validate.
 #[test]
-fn kernels_for_a_scene_without_glass_punctual_lights_or_environment_contain_none_of_their_code() {
+fn kernels_for_a_scene_without_glass_punctual_lights_environment_or_textures_contain_none_of_their_code()
+ {
     let aliases = [("splat", "splat_f32")];
     let glass = [
         "return fresnel_dielectric(",
@@ -103,6 +105,8 @@ fn kernels_for_a_scene_without_glass_punctual_lights_or_environment_contain_none
         "= sample_uniform_sphere(u_dir)",
     ];
     let environment = ["= env_sample(l, ", "env_luminance(le) * l.position.w"];
+    let textures = ["= textured_material(m, sp.material, "];
+    let alpha = ["hit = alpha_opaque(prim, "];
     for kernel in [
         "camera_shade",
         "light_shade",
@@ -113,7 +117,13 @@ fn kernels_for_a_scene_without_glass_punctual_lights_or_environment_contain_none
         let lean = veach::shader::kernel_source_variant(
             kernel,
             &aliases,
-            &["HAS_TRANSMISSION", "HAS_PUNCTUAL", "HAS_ENVIRONMENT"],
+            &[
+                "HAS_TRANSMISSION",
+                "HAS_PUNCTUAL",
+                "HAS_ENVIRONMENT",
+                "HAS_TEXTURES",
+                "HAS_ALPHA",
+            ],
         )
         .unwrap();
         validate(kernel, &full).unwrap();
@@ -134,6 +144,19 @@ fn kernels_for_a_scene_without_glass_punctual_lights_or_environment_contain_none
             );
             assert!(!lean.contains(needle), "{kernel}: lean kernel has {needle}");
         }
+        let shades = full.contains("fn shading_point(");
+        let traces = full.contains("fn traversal_step(");
+        for needle in textures
+            .iter()
+            .filter(|_| shades)
+            .chain(alpha.iter().filter(|_| traces))
+        {
+            assert!(
+                full.contains(needle),
+                "{kernel}: full kernel lacks {needle}"
+            );
+            assert!(!lean.contains(needle), "{kernel}: lean kernel has {needle}");
+        }
         assert!(lean.len() < full.len(), "{kernel}: nothing left out");
     }
     let cornell = veach::Scene::from_gltf(concat!(
@@ -143,7 +166,13 @@ fn kernels_for_a_scene_without_glass_punctual_lights_or_environment_contain_none
     .unwrap();
     assert_eq!(
         veach::gpu::SceneFeatures::of(&cornell).absent(),
-        ["HAS_TRANSMISSION", "HAS_PUNCTUAL", "HAS_ENVIRONMENT"]
+        [
+            "HAS_TRANSMISSION",
+            "HAS_PUNCTUAL",
+            "HAS_ENVIRONMENT",
+            "HAS_TEXTURES",
+            "HAS_ALPHA"
+        ]
     );
 }
 

@@ -24,6 +24,7 @@ pub const MODULES: &[(&str, &str)] = embed!(
     "shared",
     [
         "scene",
+        "textures",
         "math",
         "intersect",
         "cut_short",

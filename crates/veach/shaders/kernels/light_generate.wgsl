@@ -59,7 +59,10 @@ fn connect_light_to_camera(li: u32, e: EmissionSample) {
     if !cc.valid {
         return;
     }
-    let le = triangle_emission(scene_light(li), e.n, cc.wc);
+    // e.le is the emission at the sampled point (with its texture); it reaches the camera
+    // if the camera is on the emitting side (either, double-sided).
+    let front = dot(e.n, cc.wc) > 0.0 || scene_light(li).emission.w > 0.5;
+    let le = select(vec3<f32>(0.0), e.le, front);
     if max(le.x, max(le.y, le.z)) <= 0.0 {
         return;
     }

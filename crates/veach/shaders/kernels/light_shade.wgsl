@@ -54,12 +54,18 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if !bsdf_is_delta(m) {
         // Store the vertex for connections from camera vertices.
         if frame.light_store != LIGHT_STORE_NONE && edges + 2u <= frame.max_depth && stored < frame.max_depth {
+            // The material index, or with textures the triangle and the barycentrics, from
+            // which connections evaluate the material at this point (connect.wgsl).
+            var at = vec2<u32>(sp.material, 0u);
+#if HAS_TEXTURES
+            at = vec2<u32>(h.prim, pack2x16unorm(vec2<f32>(h.b1, h.b2)));
+#endif
             let v = LightVertex(
-                vec4<f32>(sp.p, bitcast<f32>(sp.material)),
+                vec4<f32>(sp.p, bitcast<f32>(at.x)),
                 vec4<f32>(ns, mq.x),
                 vec4<f32>(sp.ng, mq.y),
                 vec4<f32>(wo, bitcast<f32>(edges)),
-                vec4<f32>(beta, 0.0),
+                vec4<f32>(beta, bitcast<f32>(at.y)),
             );
             if frame.light_store == LIGHT_STORE_CACHE {
                 // The light vertex cache's size (an integer sum: the same in any order).

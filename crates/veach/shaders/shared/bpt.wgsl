@@ -16,7 +16,8 @@
 // 2014, or appended to one shared set, the virtual point lights).
 
 struct LightVertex {
-    // xyz = position, w = material (u32 bits).
+    // xyz = position, w = material (u32 bits); with textures (HAS_TEXTURES) the triangle,
+    // and throughput.w its barycentrics (pack2x16unorm), where the material is evaluated.
     position: vec4<f32>,
     // xyz = shading normal (geometric side), w = dVCM.
     normal: vec4<f32>,

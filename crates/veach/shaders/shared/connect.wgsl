@@ -36,7 +36,11 @@ fn connect_vertices(m: Material, p: vec3<f32>, ns: vec3<f32>, ng: vec3<f32>, wo:
         return c;
     }
     let cam = bsdf_eval_pdf(m, ns, wo, dir, BSDF_RADIANCE);
+#if HAS_TEXTURES
+    let lm = material_at(bitcast<u32>(lv.position.w), bitcast<u32>(lv.throughput.w));
+#else
     let lm = scene_material(bitcast<u32>(lv.position.w));
+#endif
     let lf = bsdf_eval_pdf(lm, lns, lwo, -dir, BSDF_IMPORTANCE);
     let f = cam.xyz * lf.xyz * shading_correction(lwo, -dir, lns, lng);
     if max3(f) <= 0.0 {

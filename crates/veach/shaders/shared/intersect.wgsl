@@ -1,6 +1,7 @@
 // Ray traversal of the BVH: closest hit and any hit, with the watertight ray/triangle test of
 // Woop, Benthin & Wald, "Watertight Ray/Triangle Intersection" (JCGT 2013).
 #import scene
+#import textures
 #import converge
 
 // The default, for the deepest tree (bvh::STACK_ENTRIES + 7); pipelines get their scene's
@@ -246,12 +247,23 @@ fn traversal_step(t: ptr<function, Traversal>, any_hit: bool) -> bool {
     if live && !at_node {
         let tri = as_triangle(x);
         let r = intersect_triangle(tri, (*t).f.o, (*t).f.sh, (*t).f.tmin, tmax);
-        if any_hit && r.w > 0.0 {
-            (*t).best.prim = bitcast<u32>(tri.v0.w);
+        var prim = bitcast<u32>(tri.v0.w);
+        var hit = r.w > 0.0;
+#if HAS_ALPHA
+        // An alpha-tested triangle (flagged in its index) stops the ray only where it is
+        // opaque there (textures.wgsl).
+        if hit && (prim & ALPHA_TESTED) != 0u {
+            prim &= ~ALPHA_TESTED;
+            hit = alpha_opaque(prim, r.y, r.z, (*t).f.o, (*t).f.inv_d);
+        }
+        prim &= ~ALPHA_TESTED;
+#endif
+        if any_hit && hit {
+            (*t).best.prim = prim;
             (*t).cur.count = DONE;
         } else {
-            if r.w > 0.0 {
-                (*t).best = Hit(r.x, bitcast<u32>(tri.v0.w), r.y, r.z);
+            if hit {
+                (*t).best = Hit(r.x, prim, r.y, r.z);
             }
             (*t).cur.node += TRIANGLE_TEXELS;
             (*t).cur.count -= 1u;

@@ -5,6 +5,7 @@
 // `#if HAS_PUNCTUAL` and `#endif`, the environment's between `#if HAS_ENVIRONMENT` and
 // `#endif`: a kernel built for a scene without them has none of it.
 #import scene
+#import textures
 #import sampling
 #import math
 
@@ -242,7 +243,10 @@ fn sample_light(index: u32, p: vec3<f32>, u: vec2<f32>) -> LightSample {
         let dist = sqrt(dist2);
         let wi = d / dist;
         let cos_l = abs(dot(ng, wi));
-        let le = triangle_emission(l, ng, -wi);
+        var le = triangle_emission(l, ng, -wi);
+#if HAS_TEXTURES
+        le *= emissive_texture_at(l.triangle, b.y, b.z);
+#endif
         if cos_l <= 1e-7 || max(le.x, max(le.y, le.z)) <= 0.0 {
             return s;
         }
@@ -376,6 +380,9 @@ fn sample_emission(index: u32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32) 
         e.cos_light = local.z;
         e.n = ng;
         e.le = l.emission.xyz;
+#if HAS_TEXTURES
+        e.le *= emissive_texture_at(l.triangle, b.y, b.z);
+#endif
         e.direct_pdf_a = l.pick_pdf / l.area;
         e.emission_pdf_w = e.direct_pdf_a * cosine_hemisphere_pdf(local.z) * select(1.0, 0.5, double_sided);
         e.valid = local.z > 1e-7;

@@ -138,8 +138,13 @@ struct ShadingInfo {
     triangle_lights: u32,
     // The environment light's index, or NO_LIGHT (lights.wgsl).
     environment: u32,
+    // The sections of textures.wgsl (scenes with textures, vertex colours or alpha).
+    material_textures: u32,
+    texture_slots: u32,
+    textures: u32,
+    attributes: u32,
+    pad0: u32,
     pad1: u32,
-    pad2: u32,
 }
 
 @group(0) @binding(1) var<uniform> shading_info: ShadingInfo;

@@ -3,6 +3,7 @@
 #import bpt
 #import bsdf
 #import scene
+#import textures
 #import math
 
 // A hit as shading sees it.
@@ -20,10 +21,19 @@ struct ShadingPoint {
 }
 
 // The shading point of hit `h` of `ray` (whose direction is unit length).
+// With textures (HAS_TEXTURES), the material is the one at the hit point: factors times
+// textures and vertex colour, the shading normal bent by the normal texture (textures.wgsl).
 fn shading_point(h: Hit, ray: Ray) -> ShadingPoint {
     let sp = surface_point(h);
-    let ns = select(-sp.ns, sp.ns, dot(sp.ns, sp.ng) >= 0.0);
-    return ShadingPoint(sp.p, sp.ng, ns, -ray.direction.xyz, scene_material(sp.material), sp.material);
+    var m = scene_material(sp.material);
+    var n = sp.ns;
+#if HAS_TEXTURES
+    let tm = textured_material(m, sp.material, h.prim, h.b1, h.b2, n);
+    m = tm.m;
+    n = tm.ns;
+#endif
+    let ns = select(-n, n, dot(n, sp.ng) >= 0.0);
+    return ShadingPoint(sp.p, sp.ng, ns, -ray.direction.xyz, m, sp.material);
 }
 
 // Queues a shadow ray whose unoccluded contribution `contrib` goes to `to` (a path slot

@@ -77,10 +77,18 @@ pub struct GpuShadingInfo {
     pub triangle_lights: u32,
     /// The environment light's index among the lights, or `u32::MAX` without one.
     pub environment: u32,
+    /// Material 0's texture entry (1 texel each; `shaders/shared/textures.wgsl`).
+    pub material_textures: u32,
+    /// The texture slot records (2 texels each).
+    pub texture_slots: u32,
+    /// Texture 0's descriptor (1 texel each).
+    pub textures: u32,
+    /// Vertex 0's attributes (3 texels each: texture coordinates, tangent, colour).
+    pub attributes: u32,
+    /// Padding to 48 bytes.
+    pub pad0: u32,
     /// Padding.
     pub pad1: u32,
-    /// Padding.
-    pub pad2: u32,
 }
 
 /// A material (WGSL `Material` in `shaders/shared/material.wgsl`).
@@ -342,8 +350,12 @@ pub fn all_layouts() -> Vec<StructLayout> {
                 light_cdf,
                 triangle_lights,
                 environment,
-                pad1,
-                pad2
+                material_textures,
+                texture_slots,
+                textures,
+                attributes,
+                pad0,
+                pad1
             ]
         ),
         layout!(

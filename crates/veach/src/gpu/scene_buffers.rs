@@ -104,6 +104,21 @@ pub fn bvh_texels(bvh: &Bvh) -> Vec<[u32; 4]> {
     texels
 }
 
+/// Sets bit 31 of the triangle index (v0.w) of every leaf triangle whose material is
+/// alpha-tested (`ALPHA_TESTED` in `shaders/shared/textures.wgsl`), so that traversal looks
+/// up alpha only for those.
+fn flag_alpha_triangles(scene: &Scene, bvh: &Bvh, texels: &mut [[u32; 4]]) {
+    let tri_base = NODE_TEXELS as usize * bvh.wide.len();
+    for k in 0..bvh.triangles.len() {
+        let v0 = &mut texels[tri_base + 3 * k];
+        let t = v0[3] as usize;
+        let m = scene.triangle_materials[t] as usize;
+        if scene.materials[m].alpha_mode != crate::scene::AlphaMode::Opaque {
+            v0[3] |= 1 << 31;
+        }
+    }
+}
+
 /// What shading reads of `scene` as the texels of `shading_texels` in
 /// `shaders/shared/scene.wgsl`, and where its sections start: vertex v's position at texel 2v
 /// and its shading normal at 2v + 1 (f32 bits, w 0); triangle t's original-order (i0, i1, i2,
@@ -165,7 +180,7 @@ pub fn shading_texels(scene: &Scene, table: &LightTable) -> (Vec<[u32; 4]>, GpuS
         texels[l + 3][0] = marginal;
         environment = env.light;
     }
-    let info = GpuShadingInfo {
+    let mut info = GpuShadingInfo {
         triangles,
         materials,
         lights,
@@ -174,7 +189,84 @@ pub fn shading_texels(scene: &Scene, table: &LightTable) -> (Vec<[u32; 4]>, GpuS
         environment,
         ..Default::default()
     };
+    if SceneFeatures::of(scene).textures {
+        texture_texels(scene, &mut texels, &mut info);
+    }
     (texels, info)
+}
+
+/// The sections of `shaders/shared/textures.wgsl`, appended to `texels`: per vertex its
+/// texture coordinates, tangent and colour (3 texels); per material its first slot record,
+/// slot mask and alpha mode, cutoff and alpha (1 texel); the slot records of the textures each
+/// material uses (2 texels: texture | flags << 24, scale, the transform); per texture its
+/// descriptor (first pixel texel, width, height); then the pixels, RGBA8 4 per texel.
+pub fn texture_texels(scene: &Scene, texels: &mut Vec<[u32; 4]>, info: &mut GpuShadingInfo) {
+    use crate::scene::texture::{AlphaMode, Filter, SLOTS, Wrap};
+    let f = f32::to_bits;
+    let a = &scene.attributes;
+    info.attributes = texels.len() as u32;
+    for v in 0..scene.positions.len() {
+        let uv0 = a.uv0.get(v).copied().unwrap_or_default();
+        let uv1 = a.uv1.get(v).copied().unwrap_or_default();
+        let t = a.tangents.get(v).copied().unwrap_or_default();
+        let c = a.colors.get(v).copied().unwrap_or(glam::Vec4::ONE);
+        texels.push([f(uv0.x), f(uv0.y), f(uv1.x), f(uv1.y)]);
+        texels.push(t.to_array().map(f));
+        texels.push(c.to_array().map(f));
+    }
+    info.material_textures = texels.len() as u32;
+    let slots_at = info.material_textures + scene.materials.len() as u32;
+    let mut records = Vec::new();
+    for m in &scene.materials {
+        let slots = m.textures.slots();
+        let mask = slots
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.is_some())
+            .fold(0u32, |acc, (k, _)| acc | 1 << k);
+        let (mode, cutoff) = match m.alpha_mode {
+            AlphaMode::Opaque => (0, 0.0),
+            AlphaMode::Mask(c) => (1, c),
+            AlphaMode::Blend => (2, 0.0),
+        };
+        texels.push([
+            slots_at + 2 * (records.len() as u32 / 2),
+            mask | (mode << 8),
+            f(cutoff),
+            f(m.alpha),
+        ]);
+        for (k, r) in slots.iter().enumerate() {
+            let Some(r) = r else { continue };
+            let wrap = |w: Wrap| match w {
+                Wrap::Repeat => 0u32,
+                Wrap::MirroredRepeat => 1,
+                Wrap::ClampToEdge => 2,
+            };
+            let flags = (r.tex_coord & 1)
+                | wrap(r.wrap_s) << 1
+                | wrap(r.wrap_t) << 3
+                | u32::from(r.filter == Filter::Nearest) << 5
+                | u32::from(SLOTS[k].1) << 6;
+            let t = &r.transform;
+            records.push([r.texture | flags << 24, f(r.scale), f(t[0][0]), f(t[0][1])]);
+            records.push([f(t[0][2]), f(t[1][0]), f(t[1][1]), f(t[1][2])]);
+        }
+    }
+    info.texture_slots = slots_at;
+    texels.extend(records);
+    info.textures = texels.len() as u32;
+    let mut start = info.textures + scene.textures.len() as u32;
+    for t in &scene.textures {
+        texels.push([start, t.width, t.height, 0]);
+        start += (t.texels.len() as u32).div_ceil(4);
+    }
+    for t in &scene.textures {
+        texels.extend(
+            t.texels
+                .chunks(4)
+                .map(|c| std::array::from_fn(|k| c.get(k).map_or(0, |p| u32::from_le_bytes(*p)))),
+        );
+    }
 }
 
 /// Uploads `texels` as an rgba32uint texture of extent `(width, rows)` (from [`texel_extent`]),
@@ -244,7 +336,10 @@ impl SceneBuffers {
     pub fn from_bvh(ctx: &GpuContext, scene: &Scene, bvh: Bvh) -> Result<Self> {
         let table = LightTable::new(scene);
         let (shading, info) = shading_texels(scene, &table);
-        let texels = bvh_texels(&bvh);
+        let mut texels = bvh_texels(&bvh);
+        if SceneFeatures::of(scene).alpha {
+            flag_alpha_triangles(scene, &bvh, &mut texels);
+        }
         let extent = texel_extent(ctx, "the BVH", texels.len())?;
         let shading_extent = texel_extent(ctx, "the shading data", shading.len())?;
         let texture_bytes = |(w, h): (u32, u32)| u64::from(w) * u64::from(h) * 16;
@@ -312,15 +407,28 @@ pub struct SceneFeatures {
     pub punctual_lights: bool,
     /// There is an environment light.
     pub environment: bool,
+    /// Some material has a texture, or some vertex a colour, or some material alpha: the
+    /// shading data holds the sections of `textures.wgsl`.
+    pub textures: bool,
+    /// Some triangle's material is alpha-tested (MASK or BLEND): traversal tests it.
+    pub alpha: bool,
 }
 
 impl SceneFeatures {
     /// The features of `scene`.
     pub fn of(scene: &Scene) -> Self {
+        let alpha = scene
+            .materials
+            .iter()
+            .any(|m| m.alpha_mode != crate::scene::AlphaMode::Opaque);
         SceneFeatures {
             transmission: scene.materials.iter().any(|m| m.is_transmissive()),
             punctual_lights: !scene.lights.is_empty(),
             environment: scene.environment.is_some(),
+            textures: alpha
+                || !scene.attributes.colors.is_empty()
+                || scene.materials.iter().any(|m| m.textures.any()),
+            alpha,
         }
     }
 
@@ -336,6 +444,12 @@ impl SceneFeatures {
         }
         if !self.environment {
             out.push("HAS_ENVIRONMENT");
+        }
+        if !self.textures {
+            out.push("HAS_TEXTURES");
+        }
+        if !self.alpha {
+            out.push("HAS_ALPHA");
         }
         out
     }
@@ -562,6 +676,38 @@ fn validate_shading_inputs(scene: &Scene) -> Result<()> {
     }
     if let Some(env) = &scene.environment {
         env.validate()?;
+    }
+    for (i, t) in scene.textures.iter().enumerate() {
+        if t.width == 0
+            || t.height == 0
+            || t.texels.len() as u64 != u64::from(t.width) * u64::from(t.height)
+        {
+            return Err(Error::invalid(
+                format!("texture {i} {:?}", t.name),
+                format!("{} texels for {} × {}", t.texels.len(), t.width, t.height),
+            ));
+        }
+    }
+    for (i, m) in scene.materials.iter().enumerate() {
+        for r in m.textures.slots().into_iter().flatten() {
+            if r.texture as usize >= scene.textures.len() || r.tex_coord > 1 {
+                return Err(Error::invalid(
+                    format!("material {i}"),
+                    format!(
+                        "a texture slot refers to texture {} on TEXCOORD_{} ({} textures; sets 0 and 1 exist)",
+                        r.texture,
+                        r.tex_coord,
+                        scene.textures.len()
+                    ),
+                ));
+            }
+            if !(r.scale.is_finite() && r.transform.iter().flatten().all(|x| x.is_finite())) {
+                return Err(Error::invalid(
+                    format!("material {i}"),
+                    "a texture's scale or transform is not finite",
+                ));
+            }
+        }
     }
     for (i, l) in scene.lights.iter().enumerate() {
         let ok = match *l {

@@ -118,6 +118,8 @@ impl<'a> Container<'a> {
 /// The data of every buffer of a document, each exactly its declared `byteLength` long.
 pub(super) struct Buffers<'a> {
     data: Vec<Cow<'a, [u8]>>,
+    /// Where external URIs resolve (none for a slice import).
+    base: Option<std::path::PathBuf>,
 }
 
 impl<'a> Buffers<'a> {
@@ -166,7 +168,51 @@ impl<'a> Buffers<'a> {
             };
             data.push(bytes);
         }
-        Ok(Buffers { data })
+        Ok(Buffers {
+            data,
+            base: base.map(Path::to_path_buf),
+        })
+    }
+
+    /// The encoded bytes of an image: a buffer view, a base64 data URI or an external file
+    /// (relative to the document); the problem in words where they cannot be had.
+    pub(super) fn image_bytes(
+        &self,
+        image: &gltf::Image,
+    ) -> std::result::Result<Cow<'_, [u8]>, String> {
+        match image.source() {
+            gltf::image::Source::View { view, .. } => self
+                .view_bytes(&view, "image")
+                .map(Cow::Borrowed)
+                .map_err(|e| e.to_string()),
+            gltf::image::Source::Uri { uri, .. } => {
+                if let Some(rest) = uri.strip_prefix("data:") {
+                    let (header, payload) = rest
+                        .split_once(',')
+                        .ok_or("its data URI has no ',' before the data")?;
+                    if !header.ends_with(";base64") {
+                        return Err("its data URI is not base64-encoded".into());
+                    }
+                    return base64_decode(payload).map(Cow::Owned);
+                }
+                let relative = uri
+                    .strip_prefix("file://")
+                    .or_else(|| uri.strip_prefix("file:"))
+                    .unwrap_or(uri);
+                if relative.contains(':') {
+                    return Err(format!("uri \"{uri}\" has an unsupported scheme"));
+                }
+                let base = self.base.as_ref().ok_or_else(|| {
+                    format!("external uri \"{uri}\" cannot be resolved when loading from bytes")
+                })?;
+                let decoded =
+                    percent_decode(relative).ok_or("its uri has invalid percent-encoding")?;
+                let path = base.join(decoded);
+                std::fs::read(&path)
+                    .map(Cow::Owned)
+                    .map_err(|e| format!("{}: {e}", path.display()))
+            }
+        }
     }
 
     /// The bytes of a buffer view, checked to lie inside its buffer.
@@ -302,6 +348,62 @@ impl<'a> Buffers<'a> {
             }
         }
         Ok(out)
+    }
+
+    /// A VEC2 (TEXCOORD_n) or VEC3/VEC4 (COLOR_0, TANGENT) accessor of FLOAT, or of normalized
+    /// UNSIGNED_BYTE / UNSIGNED_SHORT where `normalized_ok`, as vectors of `n` floats padded
+    /// with `pad` to four (a VEC3 colour gets alpha 1).
+    pub(super) fn read_floats(
+        &self,
+        acc: &gltf::Accessor,
+        what: &str,
+        dims: &[Dimensions],
+        normalized_ok: bool,
+        pad: f32,
+    ) -> Result<Vec<[f32; 4]>> {
+        let n = match acc.dimensions() {
+            d if !dims.contains(&d) => 0,
+            Dimensions::Vec2 => 2,
+            Dimensions::Vec3 => 3,
+            Dimensions::Vec4 => 4,
+            _ => 0,
+        };
+        let size = match acc.data_type() {
+            DataType::F32 => 4,
+            DataType::U8 if normalized_ok && acc.normalized() => 1,
+            DataType::U16 if normalized_ok && acc.normalized() => 2,
+            _ => 0,
+        };
+        if n == 0 || size == 0 {
+            return Err(Error::invalid(
+                what,
+                format!(
+                    "must be {dims:?} of FLOAT{}, found {:?} of {:?}{}",
+                    if normalized_ok {
+                        " or normalized UNSIGNED_BYTE / UNSIGNED_SHORT"
+                    } else {
+                        ""
+                    },
+                    acc.dimensions(),
+                    acc.data_type(),
+                    if acc.normalized() {
+                        " (normalized)"
+                    } else {
+                        ""
+                    }
+                ),
+            ));
+        }
+        let bytes = self.accessor_bytes(acc, what)?;
+        let value = |w: &[u8]| match size {
+            4 => f32::from_le_bytes([w[0], w[1], w[2], w[3]]),
+            2 => f32::from(u16::from_le_bytes([w[0], w[1]])) / 65535.0,
+            _ => f32::from(w[0]) / 255.0,
+        };
+        Ok(bytes
+            .chunks_exact(n * size)
+            .map(|e| std::array::from_fn(|k| if k < n { value(&e[k * size..]) } else { pad }))
+            .collect())
     }
 
     /// A VEC3 FLOAT accessor (POSITION, NORMAL).

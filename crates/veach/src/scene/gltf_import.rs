@@ -16,6 +16,7 @@
 #[path = "gltf_data.rs"]
 mod data;
 
+use super::texture::{self, AlphaMode, Texture, TextureRef};
 use super::{Camera, CameraSource, Material, PunctualLight, Scene};
 use crate::error::{Error, Result};
 use data::{Buffers, Container};
@@ -36,6 +37,7 @@ const SUPPORTED_EXTENSIONS: &[&str] = &[
     "KHR_materials_specular",
     "KHR_materials_transmission",
     "KHR_materials_volume",
+    "KHR_texture_transform",
 ];
 
 /// Loads a `.gltf` or `.glb` file; external buffers are resolved relative to its directory.
@@ -219,6 +221,8 @@ struct Decoded {
     positions: Vec<Vec3>,
     /// Empty when the primitive has no NORMAL (then they are generated after transforming).
     normals: Vec<Vec3>,
+    /// Texture coordinates, tangents (given, or generated for a normal texture) and colours.
+    attributes: super::VertexAttributes,
     triangles: Vec<[u32; 3]>,
 }
 
@@ -237,6 +241,8 @@ struct Importer<'d, 'b> {
     instances: usize,
     /// The first mesh instance whose triangles were all degenerate: its label and count.
     all_degenerate: Option<(String, usize)>,
+    /// glTF image index → index in `scene.textures` (None: it could not be decoded).
+    images: HashMap<usize, Option<u32>>,
 }
 
 impl<'d, 'b> Importer<'d, 'b> {
@@ -251,6 +257,7 @@ impl<'d, 'b> Importer<'d, 'b> {
             decoded: HashMap::new(),
             instances: 0,
             all_degenerate: None,
+            images: HashMap::new(),
         }
     }
 
@@ -301,62 +308,91 @@ impl<'d, 'b> Importer<'d, 'b> {
         let specular = m.specular();
         let transmission = m.transmission();
         let volume = m.volume();
-        let textures = [
-            ("baseColorTexture", pbr.base_color_texture().is_some()),
-            (
-                "metallicRoughnessTexture",
-                pbr.metallic_roughness_texture().is_some(),
-            ),
-            ("normalTexture", m.normal_texture().is_some()),
-            ("occlusionTexture", m.occlusion_texture().is_some()),
-            ("emissiveTexture", m.emissive_texture().is_some()),
-            (
-                "transmissionTexture",
-                transmission
-                    .as_ref()
-                    .is_some_and(|t| t.transmission_texture().is_some()),
-            ),
-            (
-                "specularTexture",
-                specular
-                    .as_ref()
-                    .is_some_and(|s| s.specular_texture().is_some()),
-            ),
-            (
-                "specularColorTexture",
-                specular
-                    .as_ref()
-                    .is_some_and(|s| s.specular_color_texture().is_some()),
-            ),
-            (
-                "thicknessTexture",
-                volume
-                    .as_ref()
-                    .is_some_and(|v| v.thickness_texture().is_some()),
-            ),
+        type Slot<'t> = (
+            gltf::Texture<'t>,
+            u32,
+            Option<([[f32; 3]; 2], Option<u32>)>,
+            f32,
+        );
+        fn info(i: Option<gltf::texture::Info<'_>>) -> Option<Slot<'_>> {
+            i.map(|i| {
+                let t = i.texture_transform().map(|t| {
+                    (
+                        texture::texture_transform(t.offset(), t.rotation(), t.scale()),
+                        t.tex_coord(),
+                    )
+                });
+                (i.texture(), i.tex_coord(), t, 1.0)
+            })
+        }
+        let normal = m.normal_texture().map(|n| {
+            let t = n
+                .extension_value("KHR_texture_transform")
+                .map(transform_from_json);
+            (n.texture(), n.tex_coord(), t, n.scale())
+        });
+        let slots = [
+            info(pbr.base_color_texture()),
+            info(pbr.metallic_roughness_texture()),
+            normal,
+            info(m.emissive_texture()),
+            info(transmission.as_ref().and_then(|t| t.transmission_texture())),
+            info(specular.as_ref().and_then(|s| s.specular_texture())),
+            info(specular.as_ref().and_then(|s| s.specular_color_texture())),
         ];
-        for (kind, _) in textures.iter().filter(|(_, used)| *used) {
-            self.warn(&format!("texture:{kind}"), || {
+        let mut refs: [Option<TextureRef>; 7] = Default::default();
+        for (k, slot) in slots.into_iter().enumerate() {
+            if let Some((tex, tex_coord, transform, scale)) = slot {
+                refs[k] = self.texture_ref(
+                    &tex,
+                    tex_coord,
+                    transform,
+                    scale,
+                    texture::SLOTS[k].0,
+                    &label,
+                );
+            }
+        }
+        let [
+            base_tex,
+            mr_tex,
+            normal_tex,
+            emissive_tex,
+            transmission_tex,
+            specular_tex,
+            specular_color_tex,
+        ] = refs;
+        if volume
+            .as_ref()
+            .is_some_and(|v| v.thickness_texture().is_some())
+        {
+            self.warn("texture:thicknessTexture", || {
                 format!(
-                    "textures are not supported yet: the {kind} of {label} (and of any other \
-                     material) is ignored; its factor is used alone"
+                    "the thicknessTexture of {label} (and of any other material) is ignored: \
+                     Veach's volumes refract at their boundary and need no thickness"
                 )
             });
         }
-        let alpha = match m.alpha_mode() {
-            gltf::material::AlphaMode::Opaque => None,
-            gltf::material::AlphaMode::Mask => Some("MASK"),
-            gltf::material::AlphaMode::Blend => Some("BLEND"),
+        let alpha_mode = match m.alpha_mode() {
+            gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+            gltf::material::AlphaMode::Mask => AlphaMode::Mask(m.alpha_cutoff().unwrap_or(0.5)),
+            gltf::material::AlphaMode::Blend => AlphaMode::Blend,
         };
-        if let Some(alpha) = alpha {
-            self.warn(&format!("alpha:{alpha}"), || {
-                format!("alphaMode {alpha} (first in {label}) is not supported; treated as OPAQUE")
-            });
-        }
-        let [r, g, b, _] = pbr.base_color_factor();
+        let [r, g, b, a] = pbr.base_color_factor();
         let material = Material {
             name: m.name().map(str::to_owned),
             base_color: Vec3::new(r, g, b),
+            alpha: a,
+            alpha_mode,
+            textures: texture::MaterialTextures {
+                base_color: base_tex,
+                metallic_roughness: mr_tex,
+                normal: normal_tex,
+                emissive: emissive_tex,
+                transmission: transmission_tex,
+                specular: specular_tex,
+                specular_color: specular_color_tex,
+            },
             metallic: pbr.metallic_factor(),
             roughness: pbr.roughness_factor(),
             emissive_factor: Vec3::from(m.emissive_factor()),
@@ -372,7 +408,13 @@ impl<'d, 'b> Importer<'d, 'b> {
             volume: volume.is_some(),
             double_sided: m.double_sided(),
         };
+        if let AlphaMode::Mask(cutoff) = material.alpha_mode
+            && !cutoff.is_finite()
+        {
+            return Err(Error::invalid(label, "alphaCutoff must be finite"));
+        }
         let scalars = [
+            ("baseColorFactor alpha", material.alpha),
             ("metallicFactor", material.metallic),
             ("roughnessFactor", material.roughness),
             ("emissiveStrength", material.emissive_strength),
@@ -402,6 +444,82 @@ impl<'d, 'b> Importer<'d, 'b> {
             }
         }
         Ok(material)
+    }
+
+    /// A material's use of `tex` (its `kind`, in material `label`): the image decoded once per
+    /// document, the sampler's wrap modes and filter, the coordinate set and transform. An
+    /// image that cannot be had or decoded, or a coordinate set beyond TEXCOORD_1, is warned
+    /// about (naming it) and the texture left out: its factor is used alone.
+    fn texture_ref(
+        &mut self,
+        tex: &gltf::Texture,
+        tex_coord: u32,
+        transform: Option<([[f32; 3]; 2], Option<u32>)>,
+        scale: f32,
+        kind: &str,
+        label: &str,
+    ) -> Option<TextureRef> {
+        let image = tex.source();
+        let index = image.index();
+        let name = match (image.name(), image.source()) {
+            (Some(n), _) => format!("image {index} \"{n}\""),
+            (None, gltf::image::Source::Uri { uri, .. }) if !uri.starts_with("data:") => {
+                format!("image {index} (\"{uri}\")")
+            }
+            _ => format!("image {index}"),
+        };
+        let texture = match self.images.get(&index) {
+            Some(t) => *t,
+            None => {
+                let decoded = self
+                    .buffers
+                    .image_bytes(&image)
+                    .and_then(|bytes| Texture::decode(&name, &bytes));
+                let t = match decoded {
+                    Ok(t) => {
+                        self.scene.textures.push(t);
+                        Some(self.scene.textures.len() as u32 - 1)
+                    }
+                    Err(problem) => {
+                        self.warn(&format!("image:{index}"), || {
+                            format!("{name} ({kind} of {label}) cannot be used: {problem}; the texture is ignored")
+                        });
+                        None
+                    }
+                };
+                self.images.insert(index, t);
+                t
+            }
+        }?;
+        let (matrix, tex_coord) = match transform {
+            Some((m, over)) => (m, over.unwrap_or(tex_coord)),
+            None => (texture::IDENTITY, tex_coord),
+        };
+        if tex_coord > 1 {
+            self.warn(&format!("texcoord:{tex_coord}"), || {
+                format!("the {kind} of {label} uses TEXCOORD_{tex_coord}; only TEXCOORD_0 and TEXCOORD_1 are supported, so it is ignored")
+            });
+            return None;
+        }
+        let sampler = tex.sampler();
+        let wrap = |w: gltf::texture::WrappingMode| match w {
+            gltf::texture::WrappingMode::Repeat => texture::Wrap::Repeat,
+            gltf::texture::WrappingMode::MirroredRepeat => texture::Wrap::MirroredRepeat,
+            gltf::texture::WrappingMode::ClampToEdge => texture::Wrap::ClampToEdge,
+        };
+        let filter = match sampler.mag_filter() {
+            Some(gltf::texture::MagFilter::Nearest) => texture::Filter::Nearest,
+            _ => texture::Filter::Linear,
+        };
+        Some(TextureRef {
+            texture,
+            tex_coord,
+            wrap_s: wrap(sampler.wrap_s()),
+            wrap_t: wrap(sampler.wrap_t()),
+            filter,
+            transform: matrix,
+            scale,
+        })
     }
 
     fn default_material(&mut self) -> u32 {
@@ -545,8 +663,13 @@ impl<'d, 'b> Importer<'d, 'b> {
                 d.triangles.clone()
             };
             candidates += triangles.len();
+            let mut attributes = d.attributes.clone();
+            for t in &mut attributes.tangents {
+                let xyz = (linear * t.truncate()).normalize_or_zero();
+                *t = xyz.extend(if mirror { -t.w } else { t.w });
+            }
             self.scene
-                .add_mesh(&positions, &normals, &triangles, material)?;
+                .add_mesh_with(&positions, &normals, &attributes, &triangles, material)?;
         }
         self.instances += 1;
         if candidates > 0 && self.scene.triangles.len() == before && self.all_degenerate.is_none() {
@@ -638,15 +761,95 @@ impl<'d, 'b> Importer<'d, 'b> {
                 format!("morph targets are not supported (first in {label}); ignored")
             });
         }
-        if prim.get(&Semantic::Colors(0)).is_some() {
-            self.warn("vertex-colors", || {
-                format!("vertex colours (COLOR_0) are not supported (first in {label}); ignored")
-            });
+        use gltf::accessor::Dimensions;
+        let attribute = |semantic: Semantic, dims: &[Dimensions], normalized: bool, pad: f32| {
+            let Some(acc) = prim.get(&semantic) else {
+                return Ok(Vec::new());
+            };
+            let what = accessor_label(&acc, &semantic.to_string());
+            let values = self
+                .buffers
+                .read_floats(&acc, &what, dims, normalized, pad)?;
+            if values.len() != positions.len() {
+                return Err(Error::invalid(
+                    what,
+                    format!(
+                        "has {} elements but POSITION has {}",
+                        values.len(),
+                        positions.len()
+                    ),
+                ));
+            }
+            if values.iter().flatten().any(|v| !v.is_finite()) {
+                return Err(Error::invalid(what, "a value is not finite"));
+            }
+            Ok(values)
+        };
+        let uv = |v: Vec<[f32; 4]>| {
+            v.into_iter()
+                .map(|[u, v, _, _]| glam::Vec2::new(u, v))
+                .collect()
+        };
+        let mut attributes = super::VertexAttributes {
+            uv0: uv(attribute(
+                Semantic::TexCoords(0),
+                &[Dimensions::Vec2],
+                true,
+                0.0,
+            )?),
+            uv1: uv(attribute(
+                Semantic::TexCoords(1),
+                &[Dimensions::Vec2],
+                true,
+                0.0,
+            )?),
+            tangents: attribute(Semantic::Tangents, &[Dimensions::Vec4], false, 1.0)?
+                .into_iter()
+                .map(glam::Vec4::from_array)
+                .collect(),
+            colors: attribute(
+                Semantic::Colors(0),
+                &[Dimensions::Vec3, Dimensions::Vec4],
+                true,
+                1.0,
+            )?
+            .into_iter()
+            .map(glam::Vec4::from_array)
+            .collect(),
+        };
+        let mut positions = positions;
+        let mut normals = normals;
+        let mut triangles = triangulate(mode, &indices);
+        // A normal texture without TANGENT: MikkTSpace tangents (as the specification asks)
+        // on the normal texture's coordinate set, per triangle corner.
+        let normal_set = prim
+            .material()
+            .index()
+            .and_then(|i| self.scene.materials.get(i))
+            .and_then(|m| m.textures.normal.as_ref())
+            .map(|t| t.tex_coord);
+        if let Some(set) = normal_set
+            && attributes.tangents.is_empty()
+        {
+            let uvs = if set == 0 {
+                &attributes.uv0
+            } else {
+                &attributes.uv1
+            };
+            if uvs.is_empty() {
+                self.warn("normal-texture-uv", || {
+                    format!("{label}: its material's normal texture reads TEXCOORD_{set}, which it lacks; the normal texture is not applied")
+                });
+            } else {
+                (positions, normals, attributes, triangles) =
+                    generate_tangents(&positions, &normals, &attributes, &triangles, set);
+            }
         }
         Ok(Decoded {
             positions,
             normals,
-            triangles: triangulate(mode, &indices),
+            attributes,
+            triangles,
         })
     }
 
@@ -821,6 +1024,82 @@ impl<'d, 'b> Importer<'d, 'b> {
         self.scene.stats.mesh_instances = self.instances;
         Ok(self.scene)
     }
+}
+
+/// Unwelds a primitive into one vertex per triangle corner and gives each MikkTSpace
+/// tangents on texture coordinate set `set` (v flipped to MikkTSpace's v-up convention, so
+/// that the bitangent points up the image, the normal texture's +Y); without normals, the
+/// corners get their triangle's (flat) normal, as glTF asks where NORMAL is absent.
+fn generate_tangents(
+    positions: &[Vec3],
+    normals: &[Vec3],
+    attributes: &super::VertexAttributes,
+    triangles: &[[u32; 3]],
+    set: u32,
+) -> (Vec<Vec3>, Vec<Vec3>, super::VertexAttributes, Vec<[u32; 3]>) {
+    let corners: Vec<usize> = triangles.iter().flatten().map(|&i| i as usize).collect();
+    let pick = |v: &[glam::Vec2]| -> Vec<glam::Vec2> {
+        if v.is_empty() {
+            Vec::new()
+        } else {
+            corners.iter().map(|&i| v[i]).collect()
+        }
+    };
+    let p: Vec<Vec3> = corners.iter().map(|&i| positions[i]).collect();
+    let n: Vec<Vec3> = if normals.is_empty() {
+        p.chunks_exact(3)
+            .flat_map(|t| [(t[1] - t[0]).cross(t[2] - t[0]).normalize_or_zero(); 3])
+            .collect()
+    } else {
+        corners.iter().map(|&i| normals[i]).collect()
+    };
+    let uv0 = pick(&attributes.uv0);
+    let uv1 = pick(&attributes.uv1);
+    let colors = if attributes.colors.is_empty() {
+        Vec::new()
+    } else {
+        corners.iter().map(|&i| attributes.colors[i]).collect()
+    };
+    let tangents = texture::mikktspace_tangents(&p, &n, if set == 0 { &uv0 } else { &uv1 });
+    let tris = (0..triangles.len() as u32)
+        .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+        .collect();
+    (
+        p,
+        n,
+        super::VertexAttributes {
+            uv0,
+            uv1,
+            tangents,
+            colors,
+        },
+        tris,
+    )
+}
+
+/// `KHR_texture_transform` from its JSON (where the gltf crate does not parse it: on
+/// `normalTexture`): the matrix and the texCoord override.
+fn transform_from_json(v: &json::Value) -> ([[f32; 3]; 2], Option<u32>) {
+    let pair = |key: &str, default: [f32; 2]| {
+        v.get(key)
+            .and_then(|a| a.as_array())
+            .filter(|a| a.len() == 2)
+            .map(|a| [0, 1].map(|k| a[k].as_f64().unwrap_or(f64::from(default[k])) as f32))
+            .unwrap_or(default)
+    };
+    let rotation = v.get("rotation").and_then(|r| r.as_f64()).unwrap_or(0.0) as f32;
+    let tex_coord = v
+        .get("texCoord")
+        .and_then(|t| t.as_u64())
+        .map(|t| t.min(u64::from(u32::MAX)) as u32);
+    (
+        texture::texture_transform(
+            pair("offset", [0.0, 0.0]),
+            rotation,
+            pair("scale", [1.0, 1.0]),
+        ),
+        tex_coord,
+    )
 }
 
 /// `node 4 "Lamp"` (or `node 4`).

@@ -1,14 +1,22 @@
 //! The glTF metallic-roughness material with the extensions Veach implements.
 
+use super::texture::{AlphaMode, MaterialTextures};
 use glam::Vec3;
 
-/// A glTF 2.0 metallic-roughness material (docs/architecture.md, Conventions), factors only.
+/// A glTF 2.0 metallic-roughness material (docs/architecture.md, Conventions): its factors,
+/// and the textures that multiply them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Material {
     /// Name from the glTF file, if any.
     pub name: Option<String>,
-    /// `baseColorFactor` (linear RGB); alpha is ignored.
+    /// `baseColorFactor` (linear RGB).
     pub base_color: Vec3,
+    /// `baseColorFactor`'s alpha (used by `alpha_mode` MASK and BLEND).
+    pub alpha: f32,
+    /// `alphaMode` (with `alphaCutoff`).
+    pub alpha_mode: AlphaMode,
+    /// The textures that multiply the factors.
+    pub textures: MaterialTextures,
     /// `metallicFactor` in [0, 1].
     pub metallic: f32,
     /// `roughnessFactor` in [0, 1]; α = roughness², and 0 is a delta mirror lobe.
@@ -38,6 +46,9 @@ impl Default for Material {
         Material {
             name: None,
             base_color: Vec3::ONE,
+            alpha: 1.0,
+            alpha_mode: AlphaMode::Opaque,
+            textures: MaterialTextures::default(),
             metallic: 1.0,
             roughness: 1.0,
             emissive_factor: Vec3::ZERO,

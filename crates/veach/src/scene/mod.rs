@@ -9,9 +9,11 @@ pub mod environment;
 mod gltf_import;
 mod material;
 pub mod procedural;
+pub mod texture;
 
 pub use environment::Environment;
 pub use material::Material;
+pub use texture::{AlphaMode, Texture, TextureRef, VertexAttributes};
 
 use crate::error::{Error, Result};
 use glam::{Mat4, Vec3};
@@ -140,6 +142,11 @@ pub struct Scene {
     pub lights: Vec<PunctualLight>,
     /// The camera.
     pub camera: Camera,
+    /// Images the materials' textures refer to ([`TextureRef::texture`]).
+    pub textures: Vec<Texture>,
+    /// Texture coordinates, tangents and colours per vertex (each empty where no mesh has
+    /// them, else one per vertex: defaults where a mesh lacks them).
+    pub attributes: VertexAttributes,
     /// Light from infinitely far away, if any ([`Environment`]); glTF has none, so it is set
     /// in code or by `veach render --environment`.
     pub environment: Option<Environment>,
@@ -150,6 +157,20 @@ pub struct Scene {
 impl Default for Scene {
     fn default() -> Self {
         Self::new()
+    }
+}
+
+/// Appends `n` vertices' values of one attribute to the scene's `all` (which holds `before`
+/// vertices): `values`, or `default` if empty; nothing while no mesh has the attribute.
+fn extend_attribute<T: Copy>(all: &mut Vec<T>, before: u32, values: &[T], n: usize, default: T) {
+    if all.is_empty() && values.is_empty() {
+        return;
+    }
+    all.resize(before as usize, default);
+    if values.is_empty() {
+        all.extend(std::iter::repeat_n(default, n));
+    } else {
+        all.extend_from_slice(values);
     }
 }
 
@@ -169,6 +190,8 @@ impl Scene {
             materials: Vec::new(),
             lights: Vec::new(),
             camera: Camera::framing(Vec3::splat(-1.0), Vec3::splat(1.0)),
+            textures: Vec::new(),
+            attributes: VertexAttributes::default(),
             environment: None,
             stats: SceneStats::default(),
         }
@@ -201,6 +224,27 @@ impl Scene {
         &mut self,
         positions: &[Vec3],
         normals: &[Vec3],
+        indices: &[[u32; 3]],
+        material: u32,
+    ) -> Result<()> {
+        self.add_mesh_with(
+            positions,
+            normals,
+            &VertexAttributes::default(),
+            indices,
+            material,
+        )
+    }
+
+    /// [`Scene::add_mesh`] with texture coordinates, tangents and colours (each empty or one
+    /// per position; tangents need normals). Where another mesh has an attribute this one
+    /// lacks, its vertices get the default: (0, 0), a zero tangent (derived in the kernels
+    /// from the normal), white.
+    pub fn add_mesh_with(
+        &mut self,
+        positions: &[Vec3],
+        normals: &[Vec3],
+        attributes: &VertexAttributes,
         indices: &[[u32; 3]],
         material: u32,
     ) -> Result<()> {
@@ -247,7 +291,65 @@ impl Scene {
                 ));
             }
         }
+        let counts = [
+            ("TEXCOORD_0", attributes.uv0.len()),
+            ("TEXCOORD_1", attributes.uv1.len()),
+            ("TANGENT", attributes.tangents.len()),
+            ("COLOR_0", attributes.colors.len()),
+        ];
+        for (name, n) in counts {
+            if n != 0 && n != positions.len() {
+                return Err(Error::invalid(
+                    what(),
+                    format!("{n} {name} values for {} positions", positions.len()),
+                ));
+            }
+        }
+        let finite = attributes
+            .uv0
+            .iter()
+            .chain(&attributes.uv1)
+            .all(|v| v.is_finite())
+            && attributes
+                .tangents
+                .iter()
+                .chain(&attributes.colors)
+                .all(|v| v.is_finite());
+        if !finite {
+            return Err(Error::invalid(
+                what(),
+                "a texture coordinate, tangent or colour is not finite",
+            ));
+        }
         let base = self.positions.len() as u32;
+        extend_attribute(
+            &mut self.attributes.uv0,
+            base,
+            &attributes.uv0,
+            positions.len(),
+            glam::Vec2::ZERO,
+        );
+        extend_attribute(
+            &mut self.attributes.uv1,
+            base,
+            &attributes.uv1,
+            positions.len(),
+            glam::Vec2::ZERO,
+        );
+        extend_attribute(
+            &mut self.attributes.tangents,
+            base,
+            &attributes.tangents,
+            positions.len(),
+            glam::Vec4::ZERO,
+        );
+        extend_attribute(
+            &mut self.attributes.colors,
+            base,
+            &attributes.colors,
+            positions.len(),
+            glam::Vec4::ONE,
+        );
         let generated;
         let normals = if normals.is_empty() {
             generated = generate_normals(positions, indices);
