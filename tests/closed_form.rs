@@ -207,6 +207,23 @@ fn every_method_matches(
     every_method_matches_with(label, scene, spp, max_depth, reference, reference);
 }
 
+/// [`every_method_matches`] for scenes of many small regions (texels, quads, a hole), where up
+/// to 60% of the pixels may be edges: at least 600 pixels are still compared.
+fn every_method_matches_in_pieces(
+    label: &str,
+    scene: &Scene,
+    spp: u32,
+    max_depth: u32,
+    reference: &Reference,
+) {
+    let edges = reference.iter().filter(|r| r.is_none()).count();
+    assert!(
+        edges * 5 < reference.len() * 3,
+        "{label}: {edges} edge pixels"
+    );
+    check_every_method(label, scene, spp, max_depth, reference, reference);
+}
+
 /// [`every_method_matches`] with another reference for light tracing (one that leaves out
 /// the pixels where the camera sees the environment, which light tracing cannot sample).
 fn every_method_matches_with(
@@ -219,6 +236,17 @@ fn every_method_matches_with(
 ) {
     let edges = reference.iter().filter(|r| r.is_none()).count();
     assert!(edges * 5 < reference.len(), "{label}: {edges} edge pixels");
+    check_every_method(label, scene, spp, max_depth, reference, lt_reference);
+}
+
+fn check_every_method(
+    label: &str,
+    scene: &Scene,
+    spp: u32,
+    max_depth: u32,
+    reference: &Reference,
+    lt_reference: &Reference,
+) {
     let r = Renderer::new(gpu(), scene).unwrap();
     for (k, method) in METHODS.into_iter().enumerate() {
         let spp = if method == Method::Lt { 16 * spp } else { spp };
@@ -650,4 +678,565 @@ fn a_convex_object_under_a_constant_sky_has_radiance_albedo_times_sky_for_every_
     let reference = reference(&scene.camera, |o, d| value(hits(o, d)));
     let lt_reference = only_surfaces(&scene.camera, &reference, hits);
     every_method_matches_with("constant sky", &scene, 4, 3, &reference, &lt_reference);
+}
+
+// ---- Textures and alpha: the kernels' texture code against the host's `Texture::sample` (the
+// specification's filtering and wrapping, written on the CPU) and analytic geometry.
+
+use veach::scene::texture::{Filter, Wrap, texture_transform};
+use veach::{AlphaMode, Texture, TextureRef, VertexAttributes};
+
+/// A 4 × 4 RGBA8 texture of varied values, among them 128 (0.2158 linear once sRGB-decoded)
+/// and the extremes 0 and 255, and an alpha channel.
+fn test_texture() -> Texture {
+    let texels = (0..16u32)
+        .map(|k| {
+            let v = |s: u32| ((k * s + 37) % 256) as u8;
+            match k {
+                0 => [128, 128, 128, 255],
+                5 => [255, 0, 255, 128],
+                10 => [0, 255, 0, 0],
+                _ => [v(53), v(97), v(29), v(71)],
+            }
+        })
+        .collect();
+    Texture {
+        name: "test".into(),
+        width: 4,
+        height: 4,
+        texels,
+        format: "RGBA8".into(),
+    }
+}
+
+/// An axis-aligned quad of the plane z = `z` over [x0, x1] × [y0, y1], facing `up` (+Z or
+/// −Z), with texture coordinates affine in position: uv0 = a0 + m0 · (x, y), uv1 likewise,
+/// and colours affine too (so the barycentric interpolation of both triangles is exact).
+struct FlatQuad {
+    x: (f32, f32),
+    y: (f32, f32),
+    z: f32,
+    uv0: ([f32; 2], [[f32; 2]; 2]),
+    uv1: ([f32; 2], [[f32; 2]; 2]),
+    colors: Option<[glam::Vec4; 4]>,
+}
+
+impl FlatQuad {
+    fn corners(&self) -> [Vec3; 4] {
+        let (x0, x1) = self.x;
+        let (y0, y1) = self.y;
+        [
+            Vec3::new(x0, y0, self.z),
+            Vec3::new(x1, y0, self.z),
+            Vec3::new(x1, y1, self.z),
+            Vec3::new(x0, y1, self.z),
+        ]
+    }
+    fn uv(set: &([f32; 2], [[f32; 2]; 2]), q: Vec3) -> glam::Vec2 {
+        let (a, m) = set;
+        glam::Vec2::new(
+            a[0] + m[0][0] * q.x + m[0][1] * q.y,
+            a[1] + m[1][0] * q.x + m[1][1] * q.y,
+        )
+    }
+    fn contains(&self, q: Vec3) -> bool {
+        q.x >= self.x.0 && q.x <= self.x.1 && q.y >= self.y.0 && q.y <= self.y.1
+    }
+    /// The colour at q, bilinear between the corners' (exactly what two triangles'
+    /// barycentric interpolation gives where the colours are affine: the tests keep them so).
+    fn color(&self, q: Vec3) -> glam::Vec4 {
+        let Some(c) = self.colors else {
+            return glam::Vec4::ONE;
+        };
+        let s = (q.x - self.x.0) / (self.x.1 - self.x.0);
+        let t = (q.y - self.y.0) / (self.y.1 - self.y.0);
+        c[0].lerp(c[1], s).lerp(c[3].lerp(c[2], s), t)
+    }
+    fn add(&self, scene: &mut Scene, material: u32, tangents: Vec<glam::Vec4>) {
+        let p = self.corners();
+        let attributes = VertexAttributes {
+            uv0: p.iter().map(|&q| Self::uv(&self.uv0, q)).collect(),
+            uv1: p.iter().map(|&q| Self::uv(&self.uv1, q)).collect(),
+            tangents,
+            colors: self.colors.map(|c| c.to_vec()).unwrap_or_default(),
+        };
+        scene
+            .add_mesh_with(
+                &p,
+                &[Vec3::Z; 4],
+                &attributes,
+                &[[0, 1, 2], [0, 2, 3]],
+                material,
+            )
+            .unwrap();
+    }
+}
+
+/// The camera of `plane_scene`, and a directional light from above, for the texture scenes.
+fn texture_scene() -> (Scene, Vec3, Vec3) {
+    let mut scene = Scene::new();
+    scene.camera = Camera::look_at(
+        Vec3::new(0.4, -2.0, 1.6),
+        Vec3::new(0.0, 0.2, 0.0),
+        Vec3::Z,
+        0.9,
+    );
+    let dir = Vec3::new(0.2, 0.3, -1.0).normalize();
+    let irradiance = Vec3::new(1.5, 1.2, 1.0);
+    scene.add_light(PunctualLight::Directional {
+        direction: dir,
+        irradiance,
+    });
+    (scene, dir, irradiance)
+}
+
+/// Four quads side by side on the ground, each a Lambert material whose base colour is the
+/// texture through another sampler: REPEAT with a KHR_texture_transform (rotation, scale,
+/// offset) on TEXCOORD_0; MIRRORED_REPEAT × CLAMP_TO_EDGE, nearest; REPEAT on TEXCOORD_1;
+/// CLAMP_TO_EDGE with vertex colours. Texture coordinates run from −0.8 to 1.9, so every wrap
+/// mode is exercised beyond [0, 1]. The radiance is base factor × colour × the texture's
+/// bilinear (or nearest) value at the pixel's UV (sRGB-decoded before filtering) × E cos θ / π,
+/// max depth 2, for every method.
+#[test]
+fn textured_quads_match_the_bilinear_texture_times_irradiance_for_every_method() {
+    let (mut scene, dir, irradiance) = texture_scene();
+    scene.textures.push(test_texture());
+    let uv_a = ([-0.2, 0.4], [[0.55, 0.1], [-0.1, -0.6]]);
+    let uv_b = ([0.3, -0.8], [[-0.7, 0.05], [0.2, 0.9]]);
+    let quads = [
+        (-2.2, 0.0, -1.2, 0.9),
+        (0.0, 2.2, -1.2, 0.9),
+        (-2.2, 0.0, 0.9, 3.2),
+        (0.0, 2.2, 0.9, 3.2),
+    ]
+    .map(|(x0, x1, y0, y1)| FlatQuad {
+        x: (x0, x1),
+        y: (y0, y1),
+        z: 0.0,
+        uv0: uv_a,
+        uv1: uv_b,
+        colors: None,
+    });
+    let mut quads = quads;
+    quads[3].colors = Some([
+        glam::Vec4::new(1.0, 0.2, 0.5, 1.0),
+        glam::Vec4::new(0.3, 1.0, 0.6, 1.0),
+        glam::Vec4::new(0.5, 0.6, 1.0, 1.0),
+        glam::Vec4::new(0.9, 0.7, 0.2, 1.0),
+    ]);
+    // Affine colours: corner 2 = corner 1 + corner 3 − corner 0.
+    if let Some(c) = &mut quads[3].colors {
+        c[2] = c[1] + c[3] - c[0];
+    }
+    let refs = [
+        TextureRef {
+            transform: texture_transform([0.1, -0.3], 0.7, [1.3, 0.8]),
+            ..TextureRef::new(0)
+        },
+        TextureRef {
+            wrap_s: Wrap::MirroredRepeat,
+            wrap_t: Wrap::ClampToEdge,
+            filter: Filter::Nearest,
+            ..TextureRef::new(0)
+        },
+        TextureRef {
+            tex_coord: 1,
+            ..TextureRef::new(0)
+        },
+        TextureRef {
+            wrap_s: Wrap::ClampToEdge,
+            wrap_t: Wrap::ClampToEdge,
+            ..TextureRef::new(0)
+        },
+    ];
+    let factor = Vec3::new(0.9, 0.8, 0.7);
+    for (q, r) in quads.iter().zip(&refs) {
+        let mut m = Material::diffuse(factor);
+        m.textures.base_color = Some(r.clone());
+        let id = scene.add_material(m);
+        q.add(&mut scene, id, Vec::new());
+    }
+    let tex = test_texture();
+    let cos = f64::from(-dir.z);
+    let reference = reference(&scene.camera, |o, d| {
+        let Some(q) = hit_plane(o, d, 10.0) else {
+            return ([0.0; 3], 0);
+        };
+        let Some(k) = quads.iter().position(|quad| quad.contains(q)) else {
+            return ([0.0; 3], 0);
+        };
+        let quad = &quads[k];
+        let uv = if refs[k].tex_coord == 1 {
+            FlatQuad::uv(&quad.uv1, q)
+        } else {
+            FlatQuad::uv(&quad.uv0, q)
+        };
+        let t = tex.sample(&refs[k], refs[k].apply(uv), true);
+        let c = quad.color(q);
+        let albedo = [0, 1, 2].map(|i| f64::from(factor[i] * c[i] * t[i]));
+        (
+            [0, 1, 2].map(|i| albedo[i] * f64::from(irradiance[i]) * cos / PI),
+            // The texel the point lies in, so that pixels across a texel edge (where the
+            // nearest filter jumps) count as edges.
+            1 + k as u32 * 1000
+                + u32::from(refs[k].filter == Filter::Nearest) * {
+                    let s = refs[k].apply(uv);
+                    ((s.x * 4.0).floor() as i32 * 37 + (s.y * 4.0).floor() as i32 + 500) as u32
+                },
+        )
+    });
+    every_method_matches_in_pieces("textured quads", &scene, 4, 2, &reference);
+}
+
+/// A double-sided emitter whose emission is an emissive texture (sRGB) × emissiveFactor, its
+/// front face down, above a diffuse plane: the camera sees its back face emit the texture's
+/// value at each point (light tracing through its light-point connection, which reads the
+/// texture at the sampled point), and the plane's irradiance is ∫ Le(s) cos cos / r² dA over
+/// the emitter by 32 × 32-point quadrature with the texture (nearest: constant on each texel's
+/// square, 8 × 8 points each) at each point (light sampling and light subpaths read it too).
+#[test]
+fn an_emissive_texture_shapes_emission_and_the_light_it_casts_for_every_method() {
+    let mut scene = plane_scene();
+    scene.textures.push(test_texture());
+    let factor = Vec3::new(2.0, 1.5, 1.0);
+    let r = TextureRef {
+        filter: Filter::Nearest,
+        ..TextureRef::new(0)
+    };
+    let mut emitter = Material::emissive(Vec3::ZERO, factor);
+    emitter.double_sided = true;
+    emitter.textures.emissive = Some(r.clone());
+    let m = scene.add_material(emitter);
+    let (x0, x1, y0, y1, height) = (-0.2f32, 0.4f32, -0.1f32, 0.5f32, 0.5f32);
+    // Front face down: its corners clockwise seen from above. uv: u along x, v along y.
+    let p = [
+        Vec3::new(x0, y0, height),
+        Vec3::new(x0, y1, height),
+        Vec3::new(x1, y1, height),
+        Vec3::new(x1, y0, height),
+    ];
+    let uv_of = |q: Vec3| glam::Vec2::new((q.x - x0) / (x1 - x0), (q.y - y0) / (y1 - y0));
+    let attributes = VertexAttributes {
+        uv0: p.iter().map(|&q| uv_of(q)).collect(),
+        ..Default::default()
+    };
+    scene
+        .add_mesh_with(&p, &[], &attributes, &[[0, 1, 2], [0, 2, 3]], m)
+        .unwrap();
+    let tex = test_texture();
+    let le = |q: Vec3| {
+        let t = tex.sample(&r, uv_of(q), true);
+        [0, 1, 2].map(|c| f64::from(factor[c] * t[c]))
+    };
+    let n = 32;
+    let (cw, ch) = (
+        f64::from(x1 - x0) / f64::from(n),
+        f64::from(y1 - y0) / f64::from(n),
+    );
+    let samples: Vec<(glam::DVec3, [f64; 3])> = (0..n * n)
+        .map(|k| {
+            let s = glam::DVec3::new(
+                f64::from(x0) + (f64::from(k % n) + 0.5) * cw,
+                f64::from(y0) + (f64::from(k / n) + 0.5) * ch,
+                f64::from(height),
+            );
+            (s, le(s.as_vec3()))
+        })
+        .collect();
+    let reference = reference(&scene.camera, |o, d| {
+        if d.z.abs() > 1e-9 {
+            let t = (height - o.z) / d.z;
+            let q = o + d * t;
+            if t > 0.0 && q.x > x0 && q.x < x1 && q.y > y0 && q.y < y1 {
+                let u = uv_of(q);
+                return (le(q), 2 + (u.x * 4.0) as u32 * 4 + (u.y * 4.0) as u32);
+            }
+        }
+        let Some(q) = hit_plane(o, d, 5.0) else {
+            return ([0.0; 3], 0);
+        };
+        let mut e = [0.0; 3];
+        for (s, l) in &samples {
+            let r = *s - q.as_dvec3();
+            let r2 = r.length_squared();
+            let cos = r.z / r2.sqrt();
+            for c in 0..3 {
+                e[c] += l[c] * cos * cos / r2 * cw * ch;
+            }
+        }
+        (lambert(e), 1)
+    });
+    every_method_matches("emissive texture", &scene, 8, 2, &reference);
+}
+
+/// A normal texture of one texel (a tangent-space normal tilted towards +u and up the image)
+/// on three quads of a flat ground: one with TANGENT given (+x, w = 1), one with MikkTSpace
+/// tangents, one with its UV layout mirrored in u and MikkTSpace tangents (as the Khronos
+/// NormalTangentMirrorTest lays it out). By the specification the world normal is
+/// T·x + B·y + N·z, with T along increasing u and B = w · N × T up the image (decreasing v),
+/// so the mirrored quad's normal tilts the other way in x: the same bump, mirrored. Each quad's
+/// radiance is ρ/π · E⊥ · (n · l), the shading normal's, under a directional light (zero where
+/// the shading normal puts the camera or the light on the other side than the geometric
+/// normal does, the renderer's rule for every sample); every method.
+#[test]
+fn normal_textures_bend_the_shading_normal_as_the_specification_says_for_every_method() {
+    let (mut scene, dir, irradiance) = texture_scene();
+    // Tangent-space normal (0.35, 0.25, 0.9) encoded in 8 bits.
+    let n_t = Vec3::new(0.35, 0.25, 0.9).normalize();
+    let enc = |x: f32| ((x * 0.5 + 0.5) * 255.0).round() as u8;
+    scene.textures.push(Texture {
+        name: "normal".into(),
+        width: 1,
+        height: 1,
+        texels: vec![[enc(n_t.x), enc(n_t.y), enc(n_t.z), 255]],
+        format: "RGBA8".into(),
+    });
+    let dec = |b: u8| 2.0 * f32::from(b) / 255.0 - 1.0;
+    let n_t = Vec3::new(dec(enc(n_t.x)), dec(enc(n_t.y)), dec(enc(n_t.z)));
+    let rho = Vec3::new(0.7, 0.6, 0.5);
+    let mut m = Material::diffuse(rho);
+    m.textures.normal = Some(TextureRef::new(0));
+    let id = scene.add_material(m);
+    // u along +x and v along −y (up the image is +y), or mirrored: u along −x.
+    let plain = ([0.0, 0.0], [[0.5, 0.0], [0.0, -0.5]]);
+    let mirrored = ([0.0, 0.0], [[-0.5, 0.0], [0.0, -0.5]]);
+    let quads = [
+        (
+            FlatQuad {
+                x: (-2.2, 0.0),
+                y: (-1.2, 0.9),
+                z: 0.0,
+                uv0: plain,
+                uv1: plain,
+                colors: None,
+            },
+            true,
+        ),
+        (
+            FlatQuad {
+                x: (0.0, 2.2),
+                y: (-1.2, 0.9),
+                z: 0.0,
+                uv0: plain,
+                uv1: plain,
+                colors: None,
+            },
+            false,
+        ),
+        (
+            FlatQuad {
+                x: (-2.2, 2.2),
+                y: (0.9, 3.2),
+                z: 0.0,
+                uv0: mirrored,
+                uv1: mirrored,
+                colors: None,
+            },
+            false,
+        ),
+    ];
+    for (q, given) in &quads {
+        let tangents = if *given {
+            vec![glam::Vec4::new(1.0, 0.0, 0.0, 1.0); 4]
+        } else {
+            // MikkTSpace on the quad's two triangles, corner by corner; the quad's corners
+            // share their tangent (the layout is affine), which this checks.
+            let p = q.corners();
+            let corners = [0usize, 1, 2, 0, 2, 3];
+            let cp: Vec<Vec3> = corners.iter().map(|&i| p[i]).collect();
+            let uv: Vec<glam::Vec2> = cp.iter().map(|&c| FlatQuad::uv(&q.uv0, c)).collect();
+            let t = veach::scene::texture::mikktspace_tangents(&cp, &[Vec3::Z; 6], &uv);
+            assert!(t.iter().all(|x| (*x - t[0]).length() < 1e-5), "{t:?}");
+            vec![t[0]; 4]
+        };
+        q.add(&mut scene, id, tangents);
+    }
+    let l = -dir;
+    let reference = reference(&scene.camera, |o, d| {
+        let Some(q) = hit_plane(o, d, 10.0) else {
+            return ([0.0; 3], 0);
+        };
+        let Some(k) = quads.iter().position(|(quad, _)| quad.contains(q)) else {
+            return ([0.0; 3], 0);
+        };
+        // T along increasing u, B up the image (+y here), N = +Z.
+        let t = if k == 2 { -Vec3::X } else { Vec3::X };
+        let n = (t * n_t.x + Vec3::Y * n_t.y + Vec3::Z * n_t.z).normalize();
+        // As everywhere in Veach, a sample counts only where the shading and geometric
+        // normals agree on the sides of both directions (the far quad is seen grazing).
+        let wo = -d;
+        let agree = n.dot(wo) > 0.0 && wo.z > 0.0 && n.dot(l) > 0.0 && l.z > 0.0;
+        let e = if agree { f64::from(n.dot(l)) } else { 0.0 };
+        (
+            [0, 1, 2].map(|c| f64::from(rho[c]) / PI * f64::from(irradiance[c]) * e),
+            // A pixel across the line where the sides stop agreeing is an edge.
+            1 + k as u32 + 10 * u32::from(agree),
+        )
+    });
+    every_method_matches_in_pieces("normal texture", &scene, 4, 2, &reference);
+}
+
+/// An occluder square at height 0.6 over the ground with an 8 × 8 alpha texture (nearest)
+/// whose four middle texels are transparent, alphaMode MASK: rays pass the hole, in closest
+/// and any-hit traversal alike (the camera sees the ground through it, shadow rays and light
+/// subpaths pass it), so the ground's shadow has a lit square; the same occluder with the hole
+/// cut in its geometry must give the same image. BLEND: a square of alpha 0.4 passes rays with
+/// probability 0.6: the ground in its shadow gets 0.6 E, and the camera sees 0.4 of the square
+/// and 0.6 of what is behind it. Both against the analytic picture, every method.
+#[test]
+fn alpha_masks_and_blending_let_light_through_as_cut_geometry_does_for_every_method() {
+    let (base, dir, irradiance) = texture_scene();
+    let (half, h) = (0.8f32, 0.6f32);
+    let centre = Vec3::new(0.0, 0.5, h);
+    // The hole: texels 3..5 × 3..5 of 8, i.e. the middle quarter of each side.
+    let hole = |x: f32, y: f32| {
+        let s = (x - (centre.x - half)) / (2.0 * half) * 8.0;
+        let t = (y - (centre.y - half)) / (2.0 * half) * 8.0;
+        (3.0..5.0).contains(&s) && (3.0..5.0).contains(&t)
+    };
+    let inside = |x: f32, y: f32| (x - centre.x).abs() < half && (y - centre.y).abs() < half;
+    let rho_o = Vec3::new(0.8, 0.5, 0.3);
+    let rho_g = Vec3::new(0.5, 0.6, 0.7);
+    let ground = |scene: &mut Scene| {
+        let m = scene.add_material(Material::diffuse(rho_g));
+        let (p, t) = quad(Vec3::ZERO, Vec3::X * 5.0, Vec3::Y * 5.0);
+        scene.add_mesh(&p, &[], &t, m).unwrap();
+    };
+    // Occluder geometry: the full square with an alpha texture, or the square minus the hole
+    // as four rectangles.
+    let occluder_uv = |p: &[Vec3]| -> Vec<glam::Vec2> {
+        p.iter()
+            .map(|q| {
+                glam::Vec2::new(
+                    (q.x - (centre.x - half)) / (2.0 * half),
+                    1.0 - (q.y - (centre.y - half)) / (2.0 * half),
+                )
+            })
+            .collect()
+    };
+    let mut masked = base.clone();
+    ground(&mut masked);
+    masked.textures.push(Texture {
+        name: "hole".into(),
+        width: 8,
+        height: 8,
+        // Row 0 is the top of the image: v = 0 at y = centre + half.
+        texels: (0..64)
+            .map(|k: u32| {
+                let (i, j) = (k % 8, k / 8);
+                let open = (3..5).contains(&i) && (3..5).contains(&(7 - j));
+                [200, 200, 200, if open { 0 } else { 255 }]
+            })
+            .collect(),
+        format: "RGBA8".into(),
+    });
+    let mut m = Material::diffuse(Vec3::ONE);
+    // The texture's rgb is 200: a base colour factor that makes the occluder rho_o overall.
+    let t200 = veach::scene::texture::srgb_to_linear(200.0 / 255.0);
+    m.base_color = rho_o / t200;
+    m.alpha_mode = AlphaMode::Mask(0.5);
+    m.textures.base_color = Some(TextureRef {
+        filter: Filter::Nearest,
+        wrap_s: Wrap::ClampToEdge,
+        wrap_t: Wrap::ClampToEdge,
+        ..TextureRef::new(0)
+    });
+    let om = masked.add_material(m);
+    let (p, t) = quad(centre, Vec3::X * half, Vec3::Y * half);
+    let attributes = VertexAttributes {
+        uv0: occluder_uv(&p),
+        ..Default::default()
+    };
+    masked.add_mesh_with(&p, &[], &attributes, &t, om).unwrap();
+
+    let mut cut = base.clone();
+    ground(&mut cut);
+    let om = cut.add_material(Material::diffuse(rho_o));
+    let (lo, hi) = (centre - Vec3::splat(half), centre + Vec3::splat(half));
+    let (a, b) = (lo.x + 0.75 * half, lo.x + 1.25 * half);
+    let (c, d) = (lo.y + 0.75 * half, lo.y + 1.25 * half);
+    for (x0, x1, y0, y1) in [
+        (lo.x, hi.x, lo.y, c),
+        (lo.x, hi.x, d, hi.y),
+        (lo.x, a, c, d),
+        (b, hi.x, c, d),
+    ] {
+        let q = FlatQuad {
+            x: (x0, x1),
+            y: (y0, y1),
+            z: h,
+            uv0: ([0.0; 2], [[0.0; 2]; 2]),
+            uv1: ([0.0; 2], [[0.0; 2]; 2]),
+            colors: None,
+        };
+        q.add(&mut cut, om, Vec::new());
+    }
+
+    let mut blended = base.clone();
+    ground(&mut blended);
+    let mut m = Material::diffuse(rho_o);
+    m.alpha = 0.4;
+    m.alpha_mode = AlphaMode::Blend;
+    let om = blended.add_material(m);
+    let (p, t) = quad(centre, Vec3::X * half, Vec3::Y * half);
+    blended.add_mesh(&p, &[], &t, om).unwrap();
+
+    let l = -dir;
+    let cos = f64::from(l.z);
+    let lit =
+        |rho: Vec3, vis: f64| [0, 1, 2].map(|c| f64::from(rho[c] * irradiance[c]) * cos / PI * vis);
+    // Where the ray from q towards the light crosses the occluder's plane.
+    let towards_light = |q: Vec3| {
+        let s = (h - q.z) / l.z;
+        let x = q + l * s;
+        (x.x, x.y)
+    };
+    for (label, scene, alpha) in [
+        ("alpha mask", &masked, None),
+        ("cut geometry", &cut, None),
+        ("alpha blend", &blended, Some(0.4f64)),
+    ] {
+        let blocks = |x: f32, y: f32| inside(x, y) && !(alpha.is_none() && hole(x, y));
+        let ground_radiance = |q: Vec3| {
+            let (x, y) = towards_light(q);
+            let vis = match alpha {
+                Some(a) if inside(x, y) => 1.0 - a,
+                _ if blocks(x, y) => 0.0,
+                _ => 1.0,
+            };
+            lit(rho_g, vis)
+        };
+        let reference = reference(&scene.camera, |o, d| {
+            let s = (h - o.z) / d.z;
+            let x = o + d * s;
+            let Some(g) = hit_plane(o, d, 5.0) else {
+                return ([0.0; 3], 0);
+            };
+            let (gx, gy) = towards_light(g);
+            let shadow_id = if inside(gx, gy) {
+                1 + u32::from(hole(gx, gy))
+            } else {
+                0
+            };
+            if s > 0.0 && blocks(x.x, x.y) {
+                let top = lit(rho_o, 1.0);
+                return match alpha {
+                    Some(a) => {
+                        let behind = ground_radiance(g);
+                        (
+                            [0, 1, 2].map(|c| a * top[c] + (1.0 - a) * behind[c]),
+                            10 + shadow_id,
+                        )
+                    }
+                    None => (top, 3),
+                };
+            }
+            // Pixels across the hole's or the occluder's edge, or the shadow's, are edges.
+            (
+                ground_radiance(g),
+                20 + shadow_id + 4 * u32::from(inside(x.x, x.y)),
+            )
+        });
+        every_method_matches_in_pieces(label, scene, 4, 2, &reference);
+    }
 }

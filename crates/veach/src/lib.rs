@@ -94,4 +94,7 @@ pub use integrators::{
     LightVertices, Method, Progress, ProgressiveRender, RenderConfig, RenderOutput, RenderStats,
     Renderer, VplOptions,
 };
-pub use scene::{Camera, Environment, Material, PunctualLight, Scene};
+pub use scene::{
+    AlphaMode, Camera, Environment, Material, PunctualLight, Scene, Texture, TextureRef,
+    VertexAttributes,
+};
