@@ -452,3 +452,75 @@ fn traversals_beyond_the_drivers_loop_limit_fail_instead_of_rendering_wrong() {
         }
     }
 }
+
+/// Textures count in the scene's memory: a 1024 × 1024 texture (4 MiB of RGBA8 in the shading
+/// texture) on a one-quad scene is refused with `Error::OutOfMemory` under a budget the same
+/// scene without it fits in, before anything is allocated; without the budget it renders, and
+/// the stats report its bytes within the scene's.
+#[test]
+fn textures_count_against_the_memory_budget() {
+    use veach::{Material, Texture, TextureRef, VertexAttributes};
+    let mut scene = Scene::new();
+    let mut m = Material::emissive(glam::Vec3::splat(0.5), glam::Vec3::ONE);
+    m.double_sided = true;
+    let plain = scene.clone();
+    let mut textured = {
+        let mut s = plain.clone();
+        s.textures.push(Texture {
+            name: "big".into(),
+            width: 1024,
+            height: 1024,
+            texels: vec![[200, 100, 50, 255]; 1024 * 1024],
+            format: "RGBA8".into(),
+        });
+        s
+    };
+    let quad = |s: &mut Scene, textured: bool| {
+        let mut m = m.clone();
+        if textured {
+            m.textures.base_color = Some(TextureRef::new(0));
+        }
+        let id = s.add_material(m);
+        let (p, t) = veach::scene::procedural::quad(
+            glam::Vec3::new(0.0, 0.0, -2.0),
+            glam::Vec3::X,
+            glam::Vec3::Y,
+        );
+        let a = VertexAttributes {
+            uv0: vec![
+                glam::Vec2::ZERO,
+                glam::Vec2::X,
+                glam::Vec2::ONE,
+                glam::Vec2::Y,
+            ],
+            ..Default::default()
+        };
+        s.add_mesh_with(&p, &[], &a, &t, id).unwrap();
+    };
+    let mut plain = plain;
+    quad(&mut plain, false);
+    quad(&mut textured, true);
+    let ctx = GpuContext::new().unwrap();
+    let plain_bytes = {
+        let _r = Renderer::new(&ctx, &plain).unwrap();
+        ctx.memory_in_use()
+    };
+    ctx.set_memory_budget(Some(plain_bytes + (1 << 20)));
+    match Renderer::new(&ctx, &textured) {
+        Err(Error::OutOfMemory(m)) => assert!(m.contains("scene") && m.contains("budget"), "{m}"),
+        other => panic!("expected OutOfMemory, got {:?}", other.err()),
+    }
+    assert_eq!(ctx.memory_in_use(), 0);
+    ctx.set_memory_budget(None);
+    let r = Renderer::new(&ctx, &textured).unwrap();
+    let out = r
+        .render(&RenderConfig {
+            width: 16,
+            height: 16,
+            spp: 1,
+            ..Default::default()
+        })
+        .unwrap();
+    assert_eq!(out.stats.texture_bytes, 4 << 20);
+    assert!(out.stats.scene_bytes >= out.stats.texture_bytes + plain_bytes);
+}

@@ -5,7 +5,7 @@ use std::path::Path;
 use veach::gpu::GpuContext;
 use veach::{Scene, bvh::Bvh};
 
-pub fn run(scene: Option<&Path>) -> Result<()> {
+pub fn run(scene: Option<&Path>, environment: &crate::environment::EnvironmentArgs) -> Result<()> {
     let ctx = GpuContext::new()?;
     let i = &ctx.adapter_info;
     println!("adapter:   {}", i.name);
@@ -60,7 +60,8 @@ pub fn run(scene: Option<&Path>) -> Result<()> {
     let Some(path) = scene else {
         return Ok(());
     };
-    let scene = Scene::from_gltf(path)?;
+    let mut scene = Scene::from_gltf(path)?;
+    environment.apply(&mut scene)?;
     println!("scene:     {}", path.display());
     println!("  triangles              {}", scene.triangles.len());
     println!(
@@ -79,6 +80,45 @@ pub fn run(scene: Option<&Path>) -> Result<()> {
         scene.camera.position(),
         scene.camera.yfov.to_degrees()
     );
+    println!("  textures               {}", scene.textures.len());
+    for (i, t) in scene.textures.iter().enumerate() {
+        println!(
+            "    {i}: {} × {} {} ({}), {} KiB",
+            t.width,
+            t.height,
+            t.format,
+            t.name,
+            (t.texels.len() * 4).div_ceil(1024)
+        );
+    }
+    println!(
+        "  texture memory         {} KiB (RGBA8, in the shading texture)",
+        veach::gpu::scene_buffers::texture_bytes(&scene).div_ceil(1024)
+    );
+    let mut modes = std::collections::BTreeMap::new();
+    for m in &scene.materials {
+        let mode = match m.alpha_mode {
+            veach::AlphaMode::Opaque => "OPAQUE",
+            veach::AlphaMode::Mask(_) => "MASK",
+            veach::AlphaMode::Blend => "BLEND",
+        };
+        *modes.entry(mode).or_insert(0) += 1;
+    }
+    let modes: Vec<String> = modes.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    println!("  alpha modes            {}", modes.join(", "));
+    if scene.stats.occlusion_textures > 0 {
+        println!(
+            "  occlusion textures     {} (not needed by a path tracer: occlusion is simulated)",
+            scene.stats.occlusion_textures
+        );
+    }
+    match &scene.environment {
+        Some(e) => println!(
+            "  environment            {} ({} × {}, strength {}, rotation {}°)",
+            e.source, e.width, e.height, e.strength, e.rotation_degrees
+        ),
+        None => println!("  environment            none (--environment or --background sets one)"),
+    }
     for w in &scene.stats.warnings {
         println!("  warning: {w}");
     }

@@ -37,6 +37,8 @@ enum Command {
     Info {
         /// A .gltf or .glb file.
         scene: Option<PathBuf>,
+        #[command(flatten)]
+        environment: environment::EnvironmentArgs,
     },
     /// Render a scene to an image.
     Render(render::RenderArgs),
@@ -51,7 +53,7 @@ fn main() {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Info { scene } => info::run(scene.as_deref()),
+        Command::Info { scene, environment } => info::run(scene.as_deref(), &environment),
         Command::Bench(args) => bench::run(&args),
         Command::Render(args) => render::run(&args),
         Command::Converge(args) => converge::run(&args),

@@ -266,6 +266,8 @@ fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
                 "path_state_bytes": s.path_state_bytes,
                 "bytes_per_path_in_flight": s.path_state_bytes as f64 / f64::from(s.paths_in_flight.max(1)),
                 "film_bytes": s.film_bytes,
+                "scene_bytes": s.scene_bytes,
+                "texture_bytes": s.texture_bytes,
             },
             "pipelines": s.pipelines,
             "cannot_sample": s.cannot_sample,

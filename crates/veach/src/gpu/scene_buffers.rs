@@ -34,6 +34,8 @@ pub struct SceneBuffers {
     pub(crate) tree_depth: usize,
     /// Bytes uploaded.
     pub bytes: u64,
+    /// Of those, the textures' pixels (RGBA8, in the shading texture).
+    pub texture_bytes: u64,
     _memory: crate::gpu::MemoryReservation,
 }
 
@@ -269,6 +271,16 @@ pub fn texture_texels(scene: &Scene, texels: &mut Vec<[u32; 4]>, info: &mut GpuS
     }
 }
 
+/// The bytes the textures' pixels take in the shading texture (4 RGBA8 pixels per texel, each
+/// texture from a whole texel); 0 for a scene without textures.
+pub fn texture_bytes(scene: &Scene) -> u64 {
+    scene
+        .textures
+        .iter()
+        .map(|t| (t.texels.len() as u64).div_ceil(4) * 16)
+        .sum()
+}
+
 /// Uploads `texels` as an rgba32uint texture of extent `(width, rows)` (from [`texel_extent`]),
 /// zero-padding the last row, for binding as a read-only storage texture
 /// ([`super::storage_texture_entry`]).
@@ -393,6 +405,7 @@ impl SceneBuffers {
             tree_depth: bvh.wide_depth(),
             bvh_stats: bvh.stats,
             bytes: memory.bytes(),
+            texture_bytes: self::texture_bytes(scene),
             _memory: memory,
         })
     }

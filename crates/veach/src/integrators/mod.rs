@@ -285,6 +285,10 @@ pub struct RenderStats {
     /// GPU bytes of the film (sums, squares, and the splat, clamp-loss and technique buffers
     /// where the method has them).
     pub film_bytes: u64,
+    /// GPU bytes of the scene (BVH and shading data, textures and environment included).
+    pub scene_bytes: u64,
+    /// Of those, the textures' pixels.
+    pub texture_bytes: u64,
     /// The light paths the method cannot sample, which its image is missing (Heckbert's
     /// notation: L light, E camera, S delta vertex, D non-delta vertex).
     pub cannot_sample: &'static str,
@@ -458,6 +462,8 @@ impl ProgressiveRender<'_> {
         let film = self.film.read(&r.ctx)?;
         let mut stats = r.wavefront.stats(&r.ctx, &self.state)?;
         stats.film_bytes = self.film.bytes();
+        stats.scene_bytes = r.scene.bytes;
+        stats.texture_bytes = r.scene.texture_bytes;
         if stats.traversals_cut_short > 0 {
             return Err(Error::LoopLimit {
                 loops: stats.traversals_cut_short,

@@ -373,6 +373,9 @@ impl<'d, 'b> Importer<'d, 'b> {
                 )
             });
         }
+        if m.occlusion_texture().is_some() {
+            self.scene.stats.occlusion_textures += 1;
+        }
         let alpha_mode = match m.alpha_mode() {
             gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
             gltf::material::AlphaMode::Mask => AlphaMode::Mask(m.alpha_cutoff().unwrap_or(0.5)),

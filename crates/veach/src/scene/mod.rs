@@ -106,6 +106,9 @@ impl Camera {
 /// Counts gathered while building a scene (for `veach info` and logs).
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct SceneStats {
+    /// Materials with an `occlusionTexture`, which a path tracer does not need (it simulates
+    /// the occlusion the texture bakes): imported without it, reported by `veach info`.
+    pub occlusion_textures: usize,
     /// Degenerate (zero-area or repeated-index) triangles dropped.
     pub degenerate_triangles: usize,
     /// Mesh instances (node × mesh) imported.
