@@ -460,7 +460,7 @@ fn traversals_beyond_the_drivers_loop_limit_fail_instead_of_rendering_wrong() {
 #[test]
 fn textures_count_against_the_memory_budget() {
     use veach::{Material, Texture, TextureRef, VertexAttributes};
-    let mut scene = Scene::new();
+    let scene = Scene::new();
     let mut m = Material::emissive(glam::Vec3::splat(0.5), glam::Vec3::ONE);
     m.double_sided = true;
     let plain = scene.clone();
