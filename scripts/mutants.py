@@ -17,6 +17,7 @@ SUITES = [
      "--test", "reference"],
     ["--test", "vpl", "smooth_plastic"],
     ["--test", "bidirectional", "mis_weights"],
+    ["--test", "bidirectional", "textured_materials"],
 ]
 
 def load():

@@ -530,3 +530,65 @@ fn with_neighbourhood_variance(var: &[[f64; 3]], skip: &[bool], w: u32) -> Vec<[
         })
         .collect()
 }
+
+/// Textured materials at light vertices: the Cornell box with every material's base colour
+/// textured (a 4 × 4 pattern on a planar projection of the walls, bilinear, REPEAT), so that a
+/// connection (bpt) or a virtual point light (vpl) must evaluate the texture at the stored
+/// light vertex (from its triangle and barycentrics) to converge to the path tracer. Same
+/// statistics as the untextured comparison (at 16 × 16, max depth 5, pt at 4096 spp).
+#[test]
+fn textured_materials_at_light_vertices_converge_to_the_path_tracer() {
+    let mut scene = cornell();
+    scene.textures.push(veach::Texture {
+        name: "pattern".into(),
+        width: 4,
+        height: 4,
+        texels: (0..16u32)
+            .map(|k| {
+                [
+                    (40 + 13 * k) as u8,
+                    (250 - 11 * k) as u8,
+                    (90 + 37 * (k % 5)) as u8,
+                    255,
+                ]
+            })
+            .collect(),
+        format: "RGBA8".into(),
+    });
+    let (lo, hi) = scene.bounds().unwrap();
+    let size = (hi - lo).max_element();
+    scene.attributes.uv0 = scene
+        .positions
+        .iter()
+        .map(|p| {
+            let q = (*p - lo) / size;
+            glam::Vec2::new(2.0 * (q.x + 0.5 * q.z), 2.0 * (q.y + 0.5 * q.z))
+        })
+        .collect();
+    for m in &mut scene.materials {
+        m.textures.base_color = Some(veach::TextureRef::new(0));
+    }
+    let r = Renderer::new(gpu(), &scene).unwrap();
+    let (w, h, depth) = (16, 16, 5);
+    let (pm, pv) = pt_reference(&r, w, h, depth, 4096);
+    let no_skip = vec![false; (w * h) as usize];
+    for (name, method, spp) in [
+        ("textured bpt vs pt", Method::Bpt, 8),
+        ("textured vpl vs pt", Method::Vpl, 4),
+    ] {
+        let cfg = RenderConfig {
+            method,
+            width: w,
+            height: h,
+            spp,
+            max_depth: depth,
+            vpl: veach::VplOptions {
+                count: 256,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let (bm, bv) = batched(&r, &cfg, 64);
+        z_test(name, &bm, &bv, &pm, &pv, &no_skip);
+    }
+}

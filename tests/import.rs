@@ -770,3 +770,138 @@ fn every_shipped_scene_loads_with_emitters_and_a_camera() {
         }
     }
 }
+
+/// The Khronos sample models import without a warning about an ignored feature, their
+/// textures decoded (sizes as the images say), each carrying what it exists to test: vertex
+/// colours (BoxVertexColors: more than four distinct), five materials sharing one texture
+/// (TextureCoordinateTest).
+#[test]
+fn khronos_sample_models_import_with_their_textures_and_no_warning() {
+    use veach_tests::{KHRONOS_ASSETS, khronos_asset};
+    for name in KHRONOS_ASSETS {
+        let s = Scene::from_gltf(khronos_asset(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(
+            s.stats.warnings.is_empty(),
+            "{name}: {:?}",
+            s.stats.warnings
+        );
+        assert!(!s.triangles.is_empty(), "{name}");
+        for t in &s.textures {
+            assert_eq!(
+                t.texels.len() as u32,
+                t.width * t.height,
+                "{name}: {}",
+                t.name
+            );
+            assert!(t.width > 1 && t.height > 1, "{name}: {}", t.name);
+        }
+        let n = s.positions.len();
+        match *name {
+            "BoxVertexColors" => {
+                assert!(s.textures.is_empty());
+                assert_eq!(s.attributes.colors.len(), n);
+                let distinct: std::collections::HashSet<[u32; 4]> = s
+                    .attributes
+                    .colors
+                    .iter()
+                    .map(|c| c.to_array().map(f32::to_bits))
+                    .collect();
+                assert!(distinct.len() > 4, "{distinct:?}");
+            }
+            "TextureCoordinateTest" => {
+                assert_eq!(s.materials.len(), 5);
+                assert_eq!(s.textures.len(), 1);
+                let textured = s
+                    .materials
+                    .iter()
+                    .filter(|m| m.textures.base_color.is_some());
+                assert_eq!(textured.count(), 4, "the four labelled squares");
+                assert_eq!(s.attributes.uv0.len(), n);
+            }
+            _ => unreachable!(),
+        }
+    }
+}
+
+/// Standard base64 (for the hand-written documents below).
+fn base64(bytes: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::new();
+    for c in bytes.chunks(3) {
+        let n = (u32::from(c[0]) << 16)
+            | (u32::from(*c.get(1).unwrap_or(&0)) << 8)
+            | u32::from(*c.get(2).unwrap_or(&0));
+        for k in 0..4 {
+            if k <= c.len() {
+                out.push(A[(n >> (18 - 6 * k) & 63) as usize] as char);
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
+}
+
+/// A one-triangle document whose material's base colour texture is image `image_uri`.
+fn textured_triangle(image_uri: &str) -> String {
+    let mut bin = Vec::new();
+    for v in [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
+        for x in v {
+            bin.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    for uv in [[0.0f32, 1.0], [1.0, 1.0], [0.0, 0.0]] {
+        for x in uv {
+            bin.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
+        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"TEXCOORD_0":1}},"material":0}}]}}],
+        "materials":[{{"pbrMetallicRoughness":{{"baseColorTexture":{{"index":0}}}}}}],
+        "textures":[{{"source":0}}],"images":[{{"uri":"{image_uri}"}}],
+        "buffers":[{{"byteLength":60,"uri":"data:application/octet-stream;base64,{}"}}],
+        "bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":36}},{{"buffer":0,"byteOffset":36,"byteLength":24}}],
+        "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
+                     {{"bufferView":1,"componentType":5126,"count":3,"type":"VEC2"}}]}}"#,
+        base64(&bin)
+    )
+}
+
+/// Images as files next to the document decode (a PNG here: its texels read back, the UVs
+/// with them); an image that is not PNG or JPEG (three zero bytes in a data URI, as a
+/// KTX2 or WebP image without a PNG fallback would be) is one warning naming the image, and its
+/// texture is left out: the factor alone.
+#[test]
+fn images_load_from_files_and_an_undecodable_one_is_a_warning_naming_it() {
+    let dir = std::env::temp_dir().join(format!("veach-images-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let png = image::RgbaImage::from_fn(3, 2, |x, y| {
+        image::Rgba([x as u8 * 80, y as u8 * 200, 7, 255])
+    });
+    png.save(dir.join("tex.png")).unwrap();
+    std::fs::write(dir.join("scene.gltf"), textured_triangle("tex.png")).unwrap();
+    let s = Scene::from_gltf(dir.join("scene.gltf")).unwrap();
+    assert!(s.stats.warnings.is_empty(), "{:?}", s.stats.warnings);
+    assert_eq!(s.textures.len(), 1);
+    let t = &s.textures[0];
+    assert_eq!((t.width, t.height), (3, 2));
+    assert_eq!(t.texels[5], [160, 200, 7, 255]);
+    assert_eq!(s.attributes.uv0.len(), 3);
+    assert!(s.materials[0].textures.base_color.is_some());
+
+    std::fs::write(
+        dir.join("bad.gltf"),
+        textured_triangle("data:image/webp;base64,AAAA"),
+    )
+    .unwrap();
+    let s = Scene::from_gltf(dir.join("bad.gltf")).unwrap();
+    assert_eq!(s.stats.warnings.len(), 1, "{:?}", s.stats.warnings);
+    assert!(
+        s.stats.warnings[0].contains("image 0"),
+        "{}",
+        s.stats.warnings[0]
+    );
+    assert!(s.textures.is_empty() && s.materials[0].textures.base_color.is_none());
+    let _ = std::fs::remove_dir_all(&dir);
+}

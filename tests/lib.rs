@@ -662,3 +662,15 @@ pub fn sun_and_sky() -> veach::Environment {
     env.rotation_degrees = 30.0;
     env
 }
+
+/// The Khronos glTF sample models kept in `assets/khronos/` (their `glTF-Embedded` variants,
+/// with their licence notes beside them).
+pub const KHRONOS_ASSETS: &[&str] = &["BoxVertexColors", "TextureCoordinateTest"];
+
+/// The path of Khronos sample model `name` (one of [`KHRONOS_ASSETS`]).
+pub fn khronos_asset(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../assets/khronos")
+        .join(name)
+        .join(format!("{name}.gltf"))
+}

@@ -589,3 +589,80 @@ fn a_renderer_compiles_and_allocates_only_what_its_methods_use() {
     assert_eq!(vpl.pipelines, 14);
     assert_eq!(vpl.film_bytes, 3 * 16 * px + 12 * px + 256);
 }
+
+/// Every Khronos sample model renders under a constant sky with pt (32 × 32, 4 spp): finite,
+/// not black, with no warning. TextureCoordinateTest's four labelled squares come out where
+/// its image says, each in its colour (top left yellow, top right orange-red, bottom left
+/// blue, bottom right green: a flipped v or u would swap them), and BoxVertexColors' colours
+/// vary across it.
+#[test]
+fn khronos_sample_models_render_under_a_sky() {
+    use veach_tests::{KHRONOS_ASSETS, khronos_asset};
+    for name in KHRONOS_ASSETS {
+        let mut s = Scene::from_gltf(khronos_asset(name)).unwrap();
+        s.environment = Some(veach::Environment::constant(Vec3::ONE));
+        let size = if *name == "TextureCoordinateTest" {
+            64
+        } else {
+            32
+        };
+        let out = render(
+            &s,
+            &RenderConfig {
+                width: size,
+                height: size,
+                spp: 4,
+                max_depth: 4,
+                ..Default::default()
+            },
+        );
+        let img = &out.film.mean;
+        assert_eq!(img.non_finite_pixels(), 0, "{name}");
+        assert!(img.mean() > 0.05, "{name}: mean {}", img.mean());
+        if *name == "TextureCoordinateTest" {
+            // The squares' centres at about a quarter of the image from each side.
+            let avg = |cx: u32, cy: u32| {
+                let mut a = [0.0f32; 3];
+                for y in cy - 3..cy + 3 {
+                    for x in cx - 3..cx + 3 {
+                        let p = img.get(x, y);
+                        for c in 0..3 {
+                            a[c] += p[c] / 36.0;
+                        }
+                    }
+                }
+                a
+            };
+            let [r, g, b] = avg(18, 18);
+            assert!(
+                r > 2.0 * b && g > 2.0 * b,
+                "top left is not yellow: {r} {g} {b}"
+            );
+            let [r, g, b] = avg(46, 18);
+            assert!(
+                r > 2.0 * g && r > 2.0 * b,
+                "top right is not orange-red: {r} {g} {b}"
+            );
+            let [r, g, b] = avg(18, 46);
+            assert!(b > 2.0 * r && b > g, "bottom left is not blue: {r} {g} {b}");
+            let [r, g, b] = avg(46, 46);
+            assert!(
+                g > 2.0 * r && g > 2.0 * b,
+                "bottom right is not green: {r} {g} {b}"
+            );
+        }
+        if *name == "BoxVertexColors" {
+            // Vertex colours: the red share of the box's pixels varies across the box (a grey
+            // box, colours ignored, would keep it at 1/3 everywhere).
+            let shares: Vec<f32> = img
+                .pixels
+                .iter()
+                .filter(|p| p[0] + p[1] + p[2] > 0.3)
+                .map(|p| p[0] / (p[0] + p[1] + p[2]))
+                .collect();
+            let lo = shares.iter().copied().fold(1.0f32, f32::min);
+            let hi = shares.iter().copied().fold(0.0f32, f32::max);
+            assert!(hi - lo > 0.2, "red share from {lo} to {hi}");
+        }
+    }
+}
