@@ -258,3 +258,55 @@ fn info_prints_adapter_and_scene_counts() {
         assert!(text.contains(key), "info lacks {key}: {text}");
     }
 }
+
+/// The environment flags: the unlit triangle under `--background` is lit (its image is not
+/// black, the stats report the scene's bytes), and under a one-texel `--environment` EXR of the
+/// same radiance with `--environment-strength 2` twice as bright (the same seed and the same
+/// distribution: the same samples, so twice to rounding);
+/// a malformed `--background`, an unreadable map and a strength without an environment are
+/// errors naming the flag or the file.
+#[test]
+fn environment_flags_light_a_scene_and_bad_values_are_errors() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/data/triangle.glb");
+    let (out, stats) = (tmp("sky.exr"), tmp("sky.json"));
+    let base = [
+        "render", scene, "--spp", "2", "--width", "8", "--height", "8",
+    ];
+    let run = |extra: &[&str], out: &str| {
+        let mut args: Vec<&str> = base.to_vec();
+        args.extend_from_slice(&["-o", out]);
+        args.extend_from_slice(extra);
+        veach(&args)
+    };
+    let (code, text) = run(&["--background", "0.5,0.5,0.5", "--stats", &stats], &out);
+    assert_eq!(code, 0, "{text}");
+    assert!(!text.contains("no emitters"), "{text}");
+    let sky = veach::Image::load_exr(&out).unwrap();
+    assert!(sky.mean() > 0.1, "{}", sky.mean());
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert!(j["memory"]["scene_bytes"].as_u64().unwrap() > 0, "{j}");
+    // The same sky as a map file, at twice the strength.
+    let map = tmp("map.exr");
+    let mut img = veach::Image::new(1, 1);
+    img.pixels = vec![[0.5; 3]];
+    img.save_exr(std::path::Path::new(&map)).unwrap();
+    let out2 = tmp("sky2.exr");
+    let (code, text) = run(
+        &["--environment", &map, "--environment-strength", "2"],
+        &out2,
+    );
+    assert_eq!(code, 0, "{text}");
+    let twice = veach::Image::load_exr(&out2).unwrap();
+    let ratio = twice.mean() / sky.mean();
+    assert!((ratio - 2.0).abs() < 1e-3, "{ratio}");
+    for (extra, needle) in [
+        (&["--background", "1,2"][..], "--background"),
+        (&["--environment", "/nonexistent/map.exr"][..], "map.exr"),
+        (&["--environment-strength", "3"][..], "--environment"),
+    ] {
+        let (code, text) = run(extra, &tmp("bad.exr"));
+        assert_ne!(code, 0, "{extra:?}: {text}");
+        assert!(text.contains(needle), "{extra:?}: {text}");
+    }
+}
