@@ -905,3 +905,70 @@ fn images_load_from_files_and_an_undecodable_one_is_a_warning_naming_it() {
     assert!(s.textures.is_empty() && s.materials[0].textures.base_color.is_none());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A one-triangle document whose top level also holds `extra` (scenes, scene, …); with
+/// `zero_accessor` an unused accessor of count 0 besides.
+fn schema_doc(extra: &str, zero_accessor: bool) -> String {
+    let mut bin = Vec::new();
+    for v in [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
+        for x in v {
+            bin.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    let zero = if zero_accessor {
+        r#",{"bufferView":0,"componentType":5126,"count":0,"type":"VEC3"}"#
+    } else {
+        ""
+    };
+    format!(
+        r#"{{"asset":{{"version":"2.0"}},{extra}"nodes":[{{"mesh":0}}],
+        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}}}}]}}],
+        "buffers":[{{"byteLength":36,"uri":"data:application/octet-stream;base64,{}"}}],
+        "bufferViews":[{{"buffer":0,"byteLength":36}}],
+        "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}}{zero}]}}"#,
+        base64(&bin)
+    )
+}
+
+/// Files that break the schema but can still be read import with one warning naming the
+/// violation (and a schema violation listed for `veach info --strict`), never silently: an
+/// empty `scenes` array (every root node is used), a `scene` index past the scenes (ignored),
+/// an accessor of count 0.
+#[test]
+fn readable_schema_violations_import_with_one_warning_each() {
+    for (extra, zero, needle) in [
+        (r#""scenes":[],"#, false, "`scenes` is an empty array"),
+        (
+            r#""scene":3,"scenes":[{"nodes":[0]}],"#,
+            false,
+            "`scene` is 3",
+        ),
+        (
+            r#""scene":0,"scenes":[{"nodes":[0]}],"#,
+            true,
+            "accessor 1 has count 0",
+        ),
+    ] {
+        let doc = schema_doc(extra, zero);
+        let s = Scene::from_gltf_slice(doc.as_bytes()).unwrap_or_else(|e| panic!("{needle}: {e}"));
+        assert_eq!(s.triangles.len(), 1, "{needle}");
+        assert_eq!(
+            s.stats.warnings.len(),
+            1,
+            "{needle}: {:?}",
+            s.stats.warnings
+        );
+        assert!(
+            s.stats.warnings[0].contains(needle),
+            "{:?}",
+            s.stats.warnings
+        );
+        assert_eq!(s.stats.schema_violations, s.stats.warnings);
+    }
+    // A valid document has none.
+    let s = Scene::from_gltf_slice(
+        schema_doc(r#""scene":0,"scenes":[{"nodes":[0]}],"#, false).as_bytes(),
+    )
+    .unwrap();
+    assert!(s.stats.warnings.is_empty() && s.stats.schema_violations.is_empty());
+}

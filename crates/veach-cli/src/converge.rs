@@ -65,6 +65,8 @@ pub struct ConvergeArgs {
     exposure: f32,
     #[command(flatten)]
     environment: crate::environment::EnvironmentArgs,
+    #[command(flatten)]
+    camera: crate::camera::CameraArgs,
 }
 
 /// One measurement of a method's error.
@@ -148,6 +150,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
         .unwrap_or_else(|| PathBuf::from(crate::DEFAULT_SCENE));
     let mut scene = Scene::from_gltf(&scene_path)?;
     args.environment.apply(&mut scene)?;
+    args.camera.apply(&mut scene, width, height, false)?;
     for w in &scene.stats.warnings {
         eprintln!("warning: {w}");
     }

@@ -5,7 +5,11 @@ use std::path::Path;
 use veach::gpu::GpuContext;
 use veach::{Scene, bvh::Bvh};
 
-pub fn run(scene: Option<&Path>, environment: &crate::environment::EnvironmentArgs) -> Result<()> {
+pub fn run(
+    scene: Option<&Path>,
+    environment: &crate::environment::EnvironmentArgs,
+    strict: bool,
+) -> Result<()> {
     let ctx = GpuContext::new()?;
     let i = &ctx.adapter_info;
     println!("adapter:   {}", i.name);
@@ -61,6 +65,13 @@ pub fn run(scene: Option<&Path>, environment: &crate::environment::EnvironmentAr
         return Ok(());
     };
     let mut scene = Scene::from_gltf(path)?;
+    if strict && !scene.stats.schema_violations.is_empty() {
+        anyhow::bail!(
+            "{} breaks the glTF schema (--strict): {}",
+            path.display(),
+            scene.stats.schema_violations.join("; ")
+        );
+    }
     environment.apply(&mut scene)?;
     println!("scene:     {}", path.display());
     println!("  triangles              {}", scene.triangles.len());
@@ -80,6 +91,18 @@ pub fn run(scene: Option<&Path>, environment: &crate::environment::EnvironmentAr
         scene.camera.position(),
         scene.camera.yfov.to_degrees()
     );
+    println!("  cameras                {}", scene.cameras.len());
+    for (i, c) in scene.cameras.iter().enumerate() {
+        println!(
+            "    {i}: \"{}\" at {:.3}, yfov {:.1}°{}",
+            c.name,
+            c.camera.position(),
+            c.camera.yfov.to_degrees(),
+            c.aspect_ratio
+                .map(|a| format!(", aspectRatio {a}"))
+                .unwrap_or_default()
+        );
+    }
     println!("  textures               {}", scene.textures.len());
     for (i, t) in scene.textures.iter().enumerate() {
         println!(

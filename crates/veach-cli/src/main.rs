@@ -5,6 +5,7 @@
 //! throughput).
 
 mod bench;
+mod camera;
 mod converge;
 mod environment;
 mod info;
@@ -39,6 +40,11 @@ enum Command {
         scene: Option<PathBuf>,
         #[command(flatten)]
         environment: environment::EnvironmentArgs,
+        /// Fail on a glTF file that breaks the schema but can still be read (an empty
+        /// `scenes` array, a `scene` index past them, an accessor of count 0, POSITION without
+        /// min/max), which otherwise imports with a warning.
+        #[arg(long)]
+        strict: bool,
     },
     /// Render a scene to an image.
     Render(render::RenderArgs),
@@ -49,11 +55,44 @@ enum Command {
     Bench(bench::BenchArgs),
 }
 
+/// Mesa's Vulkan layers print "error: XDG_RUNTIME_DIR is invalid or not set in the
+/// environment." (twice) when the variable is unset, even for a headless render that needs no
+/// display: an error that is none. Where it is unset, point it at a private directory of our
+/// own before any GPU library starts.
+fn runtime_dir_for_mesa() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_some() {
+        return;
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::{MetadataExt, PermissionsExt};
+        let uid = std::fs::metadata("/proc/self")
+            .map(|m| m.uid())
+            .unwrap_or(0);
+        let dir = std::env::temp_dir().join(format!("veach-xdg-{uid}"));
+        let ok = std::fs::create_dir_all(&dir).is_ok()
+            && std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).is_ok();
+        if ok {
+            // SAFETY: called first thing in `main`, before any other thread exists, so no
+            // thread can read the environment while it changes.
+            #[allow(unsafe_code)]
+            unsafe {
+                std::env::set_var("XDG_RUNTIME_DIR", &dir);
+            }
+        }
+    }
+}
+
 fn main() {
+    runtime_dir_for_mesa();
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Info { scene, environment } => info::run(scene.as_deref(), &environment),
+        Command::Info {
+            scene,
+            environment,
+            strict,
+        } => info::run(scene.as_deref(), &environment, strict),
         Command::Bench(args) => bench::run(&args),
         Command::Render(args) => render::run(&args),
         Command::Converge(args) => converge::run(&args),

@@ -76,6 +76,16 @@ pub struct RenderArgs {
     stats: Option<PathBuf>,
     #[command(flatten)]
     environment: crate::environment::EnvironmentArgs,
+    #[command(flatten)]
+    camera: crate::camera::CameraArgs,
+    /// Print nothing but warnings and errors (no progress bar, no summary line).
+    #[arg(long)]
+    quiet: bool,
+    /// Print one JSON line per finished pass on standard output ({"event": "progress",
+    /// "passes", "passes_total" (null with --time and no --spp), "elapsed_s"}) and one
+    /// {"event": "done", …} at the end, for job managers; no progress bar.
+    #[arg(long)]
+    json_progress: bool,
 }
 
 /// Fails early (before rendering) if `path` cannot be written.
@@ -167,6 +177,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
     let mut scene = Scene::from_gltf(path)?;
     args.environment.apply(&mut scene)?;
+    args.camera
+        .apply(&mut scene, config.width, config.height, args.quiet)?;
     for w in &scene.stats.warnings {
         eprintln!("warning: {w}");
     }
@@ -182,7 +194,7 @@ fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
     let ctx = GpuContext::new()?;
     log::info!("adapter: {}", ctx.adapter_summary());
     let renderer = Renderer::new(&ctx, &scene)?;
-    let bar = if std::io::stderr().is_terminal() {
+    let bar = if std::io::stderr().is_terminal() && !args.quiet && !args.json_progress {
         let b = match config.time_budget {
             Some(t) => indicatif::ProgressBar::new(t.as_millis() as u64),
             None => indicatif::ProgressBar::new(u64::from(config.spp)),
@@ -198,6 +210,18 @@ fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
         None
     };
     let out = renderer.render_with_progress(config, &mut |p| {
+        if args.json_progress {
+            let total = (p.passes_total != u32::MAX).then_some(p.passes_total);
+            println!(
+                "{}",
+                json!({
+                    "event": "progress",
+                    "passes": p.passes_done,
+                    "passes_total": total,
+                    "elapsed_s": p.elapsed.as_secs_f64(),
+                })
+            );
+        }
         if let Some(b) = &bar {
             if config.time_budget.is_some() {
                 b.set_position(p.elapsed.as_millis() as u64);
@@ -219,28 +243,44 @@ fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
             t.unweighted
                 .save(dir.join(format!("s{}_t{}_unweighted.exr", t.s, t.t)), 1.0)?;
         }
-        eprintln!(
-            "{}: {} techniques",
-            dir.display(),
-            out.film.techniques.len()
-        );
+        if !args.quiet {
+            eprintln!(
+                "{}: {} techniques",
+                dir.display(),
+                out.film.techniques.len()
+            );
+        }
     }
     let s = &out.stats;
     let rays = s.extension_rays + s.shadow_rays;
     let nan_pixels = out.film.mean.non_finite_pixels();
-    eprintln!(
-        "{}: {}x{} {} spp, {} in {:.2} s ({:.2} M paths/s, {:.2} M rays/s)",
-        args.output.display(),
-        config.width,
-        config.height,
-        out.film.samples,
-        config.method,
-        s.wall_s,
-        s.paths as f64 / s.render_s.max(1e-9) / 1e6,
-        rays as f64 / s.render_s.max(1e-9) / 1e6
-    );
-    for (stage, t) in &s.stage_seconds {
-        eprintln!("  {stage:<20} {:>8.3} s GPU", t);
+    if args.json_progress {
+        println!(
+            "{}",
+            json!({
+                "event": "done",
+                "output": args.output.display().to_string(),
+                "spp": out.film.samples,
+                "wall_s": s.wall_s,
+                "cancelled": s.cancelled,
+            })
+        );
+    }
+    if !args.quiet {
+        eprintln!(
+            "{}: {}x{} {} spp, {} in {:.2} s ({:.2} M paths/s, {:.2} M rays/s)",
+            args.output.display(),
+            config.width,
+            config.height,
+            out.film.samples,
+            config.method,
+            s.wall_s,
+            s.paths as f64 / s.render_s.max(1e-9) / 1e6,
+            rays as f64 / s.render_s.max(1e-9) / 1e6
+        );
+        for (stage, t) in &s.stage_seconds {
+            eprintln!("  {stage:<20} {:>8.3} s GPU", t);
+        }
     }
     if let Some(stats_path) = &args.stats {
         let j = json!({

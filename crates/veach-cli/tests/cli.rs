@@ -310,3 +310,195 @@ fn environment_flags_light_a_scene_and_bad_values_are_errors() {
         assert!(text.contains(needle), "{extra:?}: {text}");
     }
 }
+
+/// A one-triangle emitter (double-sided, radiance 1) at the origin facing +Z, and two cameras
+/// three units in front of it: "front" looking at it (aspectRatio 2) and "away" turned round
+/// (sees nothing). The buffer is a file beside the document.
+fn two_camera_scene() -> String {
+    let dir = tmp("cams");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut bin = Vec::new();
+    for v in [[-1.0f32, -1.0, 0.0], [1.0, -1.0, 0.0], [0.0, 1.0, 0.0]] {
+        for x in v {
+            bin.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    std::fs::write(format!("{dir}/tri.bin"), &bin).unwrap();
+    let gltf = r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0,1,2]}],
+        "nodes":[{"mesh":0},{"name":"front node","camera":0,"translation":[0,0,3]},
+                 {"camera":1,"translation":[0,0,3],"rotation":[0,1,0,0]}],
+        "cameras":[{"name":"front","type":"perspective","perspective":{"yfov":0.8,"aspectRatio":2.0,"znear":0.01}},
+                   {"name":"away","type":"perspective","perspective":{"yfov":0.8,"znear":0.01}}],
+        "meshes":[{"primitives":[{"attributes":{"POSITION":0},"material":0}]}],
+        "materials":[{"emissiveFactor":[1,1,1],"doubleSided":true}],
+        "buffers":[{"byteLength":36,"uri":"tri.bin"}],
+        "bufferViews":[{"buffer":0,"byteLength":36}],
+        "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[-1,-1,0],"max":[1,1,0]}]}"#;
+    let path = format!("{dir}/cams.gltf");
+    std::fs::write(&path, gltf).unwrap();
+    path
+}
+
+/// Cameras: `--camera` picks a glTF camera by index or by name (the default is the first),
+/// `--look-from/--look-at` place one, `--fov` widens it, and a wrong name is an error that
+/// lists the file's cameras; a camera whose aspectRatio differs from the image's gets one note,
+/// which `--quiet` leaves out; `veach info` lists the cameras.
+#[test]
+fn cameras_are_picked_by_name_or_index_and_placed_by_flags() {
+    let scene = two_camera_scene();
+    let render = |extra: &[&str]| {
+        let out = tmp(&format!(
+            "cam{}.exr",
+            extra.join("_").replace(['/', ',', '.'], "-")
+        ));
+        let mut args = vec![
+            "render",
+            &scene,
+            "-o",
+            &out,
+            "--spp",
+            "1",
+            "--width",
+            "16",
+            "--height",
+            "16",
+            "--max-depth",
+            "1",
+        ];
+        args.extend_from_slice(extra);
+        let (code, text) = veach(&args);
+        assert_eq!(code, 0, "{extra:?}: {text}");
+        (veach::Image::load_exr(&out).unwrap().mean(), text)
+    };
+    let (front, text) = render(&[]);
+    assert!(front > 0.05, "{front}");
+    assert!(text.contains("aspectRatio 2"), "{text}");
+    assert_eq!(render(&["--camera", "0"]).0, front);
+    assert_eq!(render(&["--camera", "front"]).0, front);
+    assert_eq!(render(&["--camera", "1"]).0, 0.0);
+    assert_eq!(render(&["--camera", "away"]).0, 0.0);
+    let (quiet, text) = render(&["--quiet"]);
+    assert_eq!(quiet, front);
+    assert!(
+        !text.contains("aspectRatio") && !text.contains("spp"),
+        "{text}"
+    );
+    // From farther away the triangle covers less of the image; a wider view, less still.
+    let far = render(&["--look-from", "0,0,6", "--look-at", "0,0,0"]).0;
+    assert!(far > 0.0 && far < 0.6 * front, "{far} vs {front}");
+    let wide = render(&["--look-from", "0,0,6", "--look-at", "0,0,0", "--fov", "90"]).0;
+    assert!(wide > 0.0 && wide < 0.8 * far, "{wide} vs {far}");
+    for (extra, needle) in [
+        (&["--camera", "side"][..], "\"front\""),
+        (&["--fov", "0"][..], "--fov"),
+        (
+            &["--look-from", "0,0,1", "--look-at", "0,0,1"][..],
+            "same point",
+        ),
+        (
+            &["--look-from", "0,1,0", "--look-at", "0,0,0"][..],
+            "parallel",
+        ),
+    ] {
+        let (code, text) = veach(
+            &["render", &scene, "-o", &tmp("camerr.exr"), "--spp", "1"]
+                .iter()
+                .copied()
+                .chain(extra.iter().copied())
+                .collect::<Vec<_>>(),
+        );
+        assert_ne!(code, 0, "{extra:?}");
+        assert!(text.contains(needle), "{extra:?}: {text}");
+    }
+    let (code, text) = veach(&["info", &scene]);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains("cameras                2") && text.contains("\"away\""),
+        "{text}"
+    );
+}
+
+/// A quiet, honest terminal: without XDG_RUNTIME_DIR in the environment (as on a headless
+/// machine) a render prints no "XDG_RUNTIME_DIR" error; `--quiet` prints nothing at all on a
+/// clean render; `--json-progress` prints one JSON line per pass on standard output, its pass
+/// count rising to the spp, then a "done" line.
+#[test]
+fn the_terminal_stays_quiet_and_progress_can_be_json() {
+    let run = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_veach"))
+            .args(args)
+            .env_remove("XDG_RUNTIME_DIR")
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        (
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let base = ["render", "--spp", "3", "--width", "8", "--height", "8"];
+    let with = |extra: &[&str], out: &str| {
+        let mut a: Vec<&str> = base.to_vec();
+        a.extend_from_slice(&["-o", out]);
+        a.extend_from_slice(extra);
+        run(&a)
+    };
+    let (_, err) = with(&[], &tmp("q1.png"));
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+    let (out, err) = with(&["--quiet"], &tmp("q2.png"));
+    assert!(err.trim().is_empty() && out.trim().is_empty(), "{out}{err}");
+    let (out, _) = with(&["--json-progress"], &tmp("q3.png"));
+    let lines: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{l}: {e}")))
+        .collect();
+    assert_eq!(lines.len(), 4, "{out}");
+    for (k, l) in lines[..3].iter().enumerate() {
+        assert_eq!(l["event"], "progress");
+        assert_eq!(l["passes"], k as u64 + 1);
+        assert_eq!(l["passes_total"], 3);
+    }
+    assert_eq!(lines[3]["event"], "done");
+    assert_eq!(lines[3]["spp"], 3);
+}
+
+/// `veach info --strict` refuses a file that breaks the glTF schema but can be read (here an
+/// empty `scenes` array, with a POSITION accessor without min/max), naming the violation;
+/// without it the file is listed with the warning.
+#[test]
+fn info_strict_refuses_schema_violations() {
+    let dir = tmp("strict");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut bin = Vec::new();
+    for v in [[0.0f32, 0.0, -2.0], [1.0, 0.0, -2.0], [0.0, 1.0, -2.0]] {
+        for x in v {
+            bin.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    std::fs::write(format!("{dir}/t.bin"), &bin).unwrap();
+    let path = format!("{dir}/t.gltf");
+    std::fs::write(
+        &path,
+        r#"{"asset":{"version":"2.0"},"scenes":[],"nodes":[{"mesh":0}],
+        "meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}],
+        "buffers":[{"byteLength":36,"uri":"t.bin"}],"bufferViews":[{"buffer":0,"byteLength":36}],
+        "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3"}]}"#,
+    )
+    .unwrap();
+    let (code, text) = veach(&["info", &path]);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains("warning") && text.contains("`scenes` is an empty array"),
+        "{text}"
+    );
+    let (code, text) = veach(&["info", "--strict", &path]);
+    assert_ne!(code, 0, "{text}");
+    assert!(
+        text.contains("--strict") && text.contains("scenes") && text.contains("min/max"),
+        "{text}"
+    );
+}

@@ -95,6 +95,6 @@ pub use integrators::{
     Renderer, VplOptions,
 };
 pub use scene::{
-    AlphaMode, Camera, Environment, Material, PunctualLight, Scene, Texture, TextureRef,
-    VertexAttributes,
+    AlphaMode, Camera, Environment, Material, PunctualLight, Scene, SceneCamera, Texture,
+    TextureRef, VertexAttributes,
 };

@@ -2,7 +2,7 @@
 //! (latitude-longitude) map or a constant colour.
 //!
 //! The mapping (docs/architecture.md, Conventions): +Y is up, and a direction d, taken in the
-//! map's own frame (the world turned back by [`Environment::rotation`] about +Y), has
+//! map's own frame (the world turned back by [`Environment::rotation_degrees`] about +Y), has
 //! u = 0.5 + atan2(d.x, −d.z) / 2π and v = acos(d.y) / π, with (0, 0) the top-left corner of
 //! the image; the centre of the map is −Z, where a default glTF camera looks. Each texel is
 //! constant over its cell (nearest lookup), so the importance sampling below is exact: texel

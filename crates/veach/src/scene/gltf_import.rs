@@ -61,6 +61,9 @@ fn import(bytes: &[u8], base: Option<&Path>) -> Result<Scene> {
     let buffers = Buffers::load(&document, &container, base)?;
     let mut importer = Importer::new(&document, buffers);
     for (key, note) in notes {
+        if key.starts_with("schema:") {
+            importer.scene.stats.schema_violations.push(note.clone());
+        }
         importer.warn(&key, || note);
     }
     importer.run()
@@ -95,7 +98,8 @@ fn parse_document(json_bytes: &[u8]) -> Result<(gltf::Document, Vec<(String, Str
     // Everything left is implemented here; the gltf crate knows only some of them by name.
     root.extensions_required
         .retain(|e| json::extensions::ENABLED_EXTENSIONS.contains(&e.as_str()));
-    let notes = check_positions(&mut root)?;
+    let mut notes = check_positions(&mut root)?;
+    notes.extend(check_schema(text, &mut root));
     let document = gltf::Document::from_json(root).map_err(|e| match e {
         gltf::Error::Validation(list) => {
             let shown: Vec<String> = list
@@ -112,6 +116,50 @@ fn parse_document(json_bytes: &[u8]) -> Result<(gltf::Document, Vec<(String, Str
         other => Error::Gltf(other.to_string()),
     })?;
     Ok((document, notes))
+}
+
+/// Breaks of the glTF schema that leave the document readable, each a note (a warning, and a
+/// schema violation that `veach info --strict` refuses) with the document repaired where it
+/// must be for validation: an empty `scenes` array (every root node is rendered), a `scene`
+/// index past the scenes (ignored), an accessor of `count` 0 (it holds nothing).
+fn check_schema(text: &str, root: &mut json::Root) -> Vec<(String, String)> {
+    let mut notes = Vec::new();
+    let raw: Option<json::Value> = json::deserialize::from_str(text).ok();
+    let empty_scenes = raw
+        .as_ref()
+        .and_then(|r| r.get("scenes"))
+        .and_then(|s| s.as_array())
+        .is_some_and(|a| a.is_empty());
+    if empty_scenes {
+        notes.push((
+            "schema:scenes-empty".to_owned(),
+            "glTF schema: `scenes` is an empty array (it must hold at least one scene when \
+             present); every root node is rendered"
+                .to_owned(),
+        ));
+    }
+    if let Some(i) = root.scene
+        && i.value() >= root.scenes.len()
+    {
+        notes.push((
+            "schema:scene-index".to_owned(),
+            format!(
+                "glTF schema: `scene` is {} but the document has {} scenes; it is ignored",
+                i.value(),
+                root.scenes.len()
+            ),
+        ));
+        root.scene = None;
+    }
+    for (a, acc) in root.accessors.iter().enumerate() {
+        if acc.count.0 == 0 {
+            notes.push((
+                format!("schema:accessor-count:{a}"),
+                format!("glTF schema: accessor {a} has count 0 (at least 1 is required); it holds no data"),
+            ));
+        }
+    }
+    notes
 }
 
 /// Every primitive must have a POSITION accessor that exists (the gltf crate's validation
@@ -142,7 +190,7 @@ fn check_positions(root: &mut json::Root) -> Result<Vec<(String, String)>> {
                 acc.min = acc.min.take().or_else(zeros);
                 acc.max = acc.max.take().or_else(zeros);
                 notes.push((
-                    "position-min-max".to_owned(),
+                    "schema:position-min-max".to_owned(),
                     format!(
                         "accessor {a} (POSITION) lacks the min/max that glTF requires (ignored)"
                     ),
@@ -945,9 +993,6 @@ impl<'d, 'b> Importer<'d, 'b> {
 
     /// The first perspective camera in traversal order becomes the scene camera.
     fn add_camera(&mut self, node: &gltf::Node, index: usize, world: Mat4) -> Result<()> {
-        if self.camera.is_some() {
-            return Ok(());
-        }
         let what = format!("camera {index} ({})", node_label(node));
         let Some(camera) = self.doc.as_json().cameras.get(index) else {
             return Err(Error::invalid(what, "does not exist"));
@@ -977,10 +1022,23 @@ impl<'d, 'b> Importer<'d, 'b> {
                         "its node transform is singular, so it has no orientation",
                     ));
                 }
-                self.camera = Some(Camera {
+                let camera_value = Camera {
                     world_from_camera,
                     yfov,
                     source: CameraSource::Gltf(node.index()),
+                };
+                if self.camera.is_none() {
+                    self.camera = Some(camera_value);
+                }
+                let name = camera
+                    .name
+                    .clone()
+                    .or_else(|| node.name().map(str::to_owned))
+                    .unwrap_or_else(|| format!("camera {index}"));
+                self.scene.cameras.push(super::SceneCamera {
+                    name,
+                    camera: camera_value,
+                    aspect_ratio: perspective.aspect_ratio,
                 });
             }
             _ => self.warn("orthographic-camera", || {

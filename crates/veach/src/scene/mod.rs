@@ -65,10 +65,22 @@ pub struct Camera {
     pub source: CameraSource,
 }
 
+/// A camera of the glTF file, as `Scene::cameras` lists them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneCamera {
+    /// The camera's name, else its node's, else `camera N`.
+    pub name: String,
+    /// The camera in world space.
+    pub camera: Camera,
+    /// Its `aspectRatio`, if the file gives one (renders keep the vertical field of view and
+    /// take the image's aspect ratio).
+    pub aspect_ratio: Option<f32>,
+}
+
 /// Where a scene's camera came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CameraSource {
-    /// The first camera node of the glTF scene (node index).
+    /// A camera node of the glTF scene (node index).
     Gltf(usize),
     /// No camera in the file: a default camera framing the scene bounds.
     Default,
@@ -113,8 +125,12 @@ pub struct SceneStats {
     pub degenerate_triangles: usize,
     /// Mesh instances (node × mesh) imported.
     pub mesh_instances: usize,
-    /// Warnings about unsupported features, each reported once.
+    /// Warnings about unsupported features and schema violations, each reported once.
     pub warnings: Vec<String>,
+    /// Of those, the breaks of the glTF schema that left the document readable (an empty
+    /// `scenes` array, a `scene` index past them, an accessor of `count` 0, POSITION without
+    /// min/max): `veach info --strict` refuses a file with any.
+    pub schema_violations: Vec<String>,
 }
 
 /// An emissive triangle with its emitted power, for light sampling by power.
@@ -143,8 +159,11 @@ pub struct Scene {
     pub materials: Vec<Material>,
     /// Punctual lights.
     pub lights: Vec<PunctualLight>,
-    /// The camera.
+    /// The camera: the file's first perspective camera in traversal order, or one framing
+    /// the scene.
     pub camera: Camera,
+    /// Every perspective camera of the file, in traversal order (`veach render --camera`).
+    pub cameras: Vec<SceneCamera>,
     /// Images the materials' textures refer to ([`TextureRef::texture`]).
     pub textures: Vec<Texture>,
     /// Texture coordinates, tangents and colours per vertex (each empty where no mesh has
@@ -193,6 +212,7 @@ impl Scene {
             materials: Vec::new(),
             lights: Vec::new(),
             camera: Camera::framing(Vec3::splat(-1.0), Vec3::splat(1.0)),
+            cameras: Vec::new(),
             textures: Vec::new(),
             attributes: VertexAttributes::default(),
             environment: None,
