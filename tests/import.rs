@@ -597,8 +597,11 @@ fn mirrored_instance_winding_is_flipped_to_match_its_normal() {
     }
 }
 
+/// A primitive without NORMAL gets no shading normals (zero: the kernels shade with the
+/// triangle's geometric normal, flat, as glTF asks), and its geometric normal follows the
+/// transformed winding.
 #[test]
-fn missing_normals_are_generated_from_the_transformed_geometry() {
+fn missing_normals_leave_the_flat_geometric_normal() {
     let s = load("transforms.gltf");
     let t = find_triangle(
         &s,
@@ -609,12 +612,9 @@ fn missing_normals_are_generated_from_the_transformed_geometry() {
         ],
     );
     for &v in &s.triangles[t] {
-        assert!(
-            close(s.normals[v as usize], Vec3::Z),
-            "{}",
-            s.normals[v as usize]
-        );
+        assert_eq!(s.normals[v as usize], Vec3::ZERO);
     }
+    assert!(close(geometric_normal(&s, t), Vec3::Z), "{}", geometric_normal(&s, t));
 }
 
 #[test]
@@ -627,11 +627,15 @@ fn degenerate_triangles_are_dropped_and_counted() {
     assert_eq!(s.stats.mesh_instances, 2);
 }
 
+/// A material whose texture's image file (`checker.png`) is missing: one warning naming the
+/// image, the texture's slot and the material; the texture is left out.
 #[test]
-fn a_textured_material_yields_exactly_one_warning() {
+fn a_texture_whose_image_is_missing_yields_exactly_one_warning() {
     let s = load("textured.gltf");
     assert_eq!(s.stats.warnings.len(), 1, "{:?}", s.stats.warnings);
     let warning = &s.stats.warnings[0];
+    assert!(warning.contains("checker.png"), "{warning}");
+    assert!(s.materials[0].textures.base_color.is_none());
     assert!(warning.contains("baseColorTexture"), "{warning}");
     assert!(warning.contains("material 0 \"wood\""), "{warning}");
     assert_eq!(s.materials.len(), 2);
@@ -642,7 +646,7 @@ fn sparse_accessor_without_a_view_and_a_strip_load() {
     let s = load("sparse.gltf");
     assert_eq!(s.positions, [Vec3::ZERO, Vec3::X, Vec3::Y]);
     assert_eq!(s.triangles, [[0, 1, 2]]);
-    assert!(close(s.normals[0], Vec3::Z), "generated");
+    assert_eq!(s.normals[0], Vec3::ZERO, "no NORMAL: flat");
 }
 
 #[test]

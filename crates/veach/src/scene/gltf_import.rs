@@ -267,7 +267,7 @@ fn check_finite(values: &[Vec3], what: &str) -> Result<()> {
 /// A primitive's vertex data in its mesh's space, decoded once per primitive.
 struct Decoded {
     positions: Vec<Vec3>,
-    /// Empty when the primitive has no NORMAL (then they are generated after transforming).
+    /// Zero where the primitive has no NORMAL (flat shading: the geometric normal).
     normals: Vec<Vec3>,
     /// Texture coordinates, tangents (given, or generated for a normal texture) and colours.
     attributes: super::VertexAttributes,
@@ -895,6 +895,11 @@ impl<'d, 'b> Importer<'d, 'b> {
                 (positions, normals, attributes, triangles) =
                     generate_tangents(&positions, &normals, &attributes, &triangles, set);
             }
+        }
+        if normals.is_empty() {
+            // glTF: without NORMAL, flat normals; a zero normal makes the kernels use the
+            // triangle's geometric normal.
+            normals = vec![Vec3::ZERO; positions.len()];
         }
         Ok(Decoded {
             positions,

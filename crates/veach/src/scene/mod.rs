@@ -149,7 +149,8 @@ pub struct EmissiveTriangle {
 pub struct Scene {
     /// Vertex positions.
     pub positions: Vec<Vec3>,
-    /// Unit shading normals, one per vertex.
+    /// Unit shading normals, one per vertex; zero where a vertex has none (a glTF primitive
+    /// without NORMAL): shading then uses the triangle's geometric normal, flat, as glTF asks.
     pub normals: Vec<Vec3>,
     /// Triangles as vertex indices, counter-clockwise seen from the front.
     pub triangles: Vec<[u32; 3]>,
@@ -381,11 +382,13 @@ impl Scene {
             normals
         };
         self.positions.extend_from_slice(positions);
-        self.normals
-            .extend(normals.iter().zip(positions).map(|(n, _)| {
-                let n = n.normalize_or_zero();
-                if n == Vec3::ZERO { Vec3::Z } else { n }
-            }));
+        // A zero normal stays zero: shading then uses the triangle's geometric normal.
+        self.normals.extend(
+            normals
+                .iter()
+                .zip(positions)
+                .map(|(n, _)| n.normalize_or_zero()),
+        );
         for tri in indices {
             let [a, b, c] = tri.map(|i| positions[i as usize]);
             if tri[0] == tri[1]
