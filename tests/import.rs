@@ -614,7 +614,11 @@ fn missing_normals_leave_the_flat_geometric_normal() {
     for &v in &s.triangles[t] {
         assert_eq!(s.normals[v as usize], Vec3::ZERO);
     }
-    assert!(close(geometric_normal(&s, t), Vec3::Z), "{}", geometric_normal(&s, t));
+    assert!(
+        close(geometric_normal(&s, t), Vec3::Z),
+        "{}",
+        geometric_normal(&s, t)
+    );
 }
 
 #[test]

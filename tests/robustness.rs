@@ -524,3 +524,55 @@ fn textures_count_against_the_memory_budget() {
     assert_eq!(out.stats.texture_bytes, 4 << 20);
     assert!(out.stats.scene_bytes >= out.stats.texture_bytes + plain_bytes);
 }
+
+/// An application's device with wgpu's default limits is refused by `GpuContext::from_device`
+/// with `Error::DeviceRequirements` naming the limit short (storage buffers per shader stage)
+/// and the value needed; a device with exactly `veach::minimum_limits()` (and no optional
+/// feature) renders every method, so the stated requirements are enough.
+#[test]
+fn from_device_names_missing_limits_and_the_minimum_limits_suffice() {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+    desc.backends = wgpu::Backends::VULKAN;
+    let instance = wgpu::Instance::new(desc);
+    let adapter = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::VULKAN))
+        .into_iter()
+        .find(|a| a.get_info().name == gpu().adapter_info.name)
+        .expect("the test adapter");
+    let device = |limits: wgpu::Limits| {
+        pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("application"),
+            required_limits: limits,
+            ..Default::default()
+        }))
+        .unwrap()
+    };
+    let (d, q) = device(wgpu::Limits::default());
+    match GpuContext::from_device(d, q, adapter.get_info()) {
+        Err(Error::DeviceRequirements(m)) => {
+            assert!(
+                m.contains("max_storage_buffers_per_shader_stage") && m.contains("16"),
+                "{m}"
+            )
+        }
+        other => panic!("expected DeviceRequirements, got {:?}", other.err()),
+    }
+    let (d, q) = device(veach::minimum_limits());
+    let ctx = GpuContext::from_device(d, q, adapter.get_info()).unwrap();
+    let r = Renderer::new(&ctx, &veach_tests::cornell()).unwrap();
+    for method in [Method::Pt, Method::Lt, Method::Bpt, Method::Vpl] {
+        let out = r
+            .render(&RenderConfig {
+                method,
+                width: 16,
+                height: 16,
+                spp: 1,
+                vpl: veach::VplOptions {
+                    count: 16,
+                    ..Default::default()
+                },
+                ..Default::default()
+            })
+            .unwrap_or_else(|e| panic!("{method}: {e}"));
+        assert!(out.film.mean.mean() > 0.0, "{method}");
+    }
+}

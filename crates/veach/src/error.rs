@@ -36,6 +36,10 @@ pub enum Error {
     /// The device could not be created with what Veach needs.
     #[error("could not create a GPU device: {0}")]
     RequestDevice(String),
+    /// A device handed to [`crate::GpuContext::from_device`] lacks limits Veach needs; the
+    /// message names each limit, its value and the value needed.
+    #[error("the device lacks what Veach needs: {0}")]
+    DeviceRequirements(String),
     /// A GPU limit of the adapter is too small for the request.
     #[error(
         "GPU limit exceeded: {what} needs {needed} bytes but the adapter's {limit} allows {available}"

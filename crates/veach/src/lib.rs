@@ -88,6 +88,10 @@ pub mod scene;
 pub mod shader;
 
 pub use error::{Error, Result};
+/// The wgpu and glam Veach is built on (its public API uses their types): an application on
+/// other versions of either uses these, `veach::wgpu` and `veach::glam`.
+pub use glam;
+pub use gpu::context::{minimum_limits, optional_features, required_features, required_limits};
 pub use gpu::{ContextOptions, GpuContext};
 pub use image::Image;
 pub use integrators::{
@@ -98,3 +102,4 @@ pub use scene::{
     AlphaMode, Camera, Environment, Material, PunctualLight, Scene, SceneCamera, Texture,
     TextureRef, VertexAttributes,
 };
+pub use wgpu;

@@ -9,8 +9,8 @@ fn main() -> anyhow::Result<()> {
     let out = args.next().unwrap_or_else(|| "byod.png".into());
     let size: u32 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(128);
 
-    // The application's own device, created with the adapter's limits (Veach's kernels need
-    // more storage buffers per stage than wgpu's defaults).
+    // The application's own device, created with its own limits merged with what Veach needs
+    // (more storage buffers per stage than wgpu's defaults) and the features Veach can use.
     let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
     desc.backends = wgpu::Backends::VULKAN | wgpu::Backends::METAL | wgpu::Backends::DX12;
     let instance = wgpu::Instance::new(desc);
@@ -18,12 +18,14 @@ fn main() -> anyhow::Result<()> {
         pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default()))?;
     let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
         label: Some("my app"),
-        required_limits: adapter.limits(),
+        required_limits:
+            wgpu::Limits::default().or_better_values_from(&veach::required_limits(&adapter)),
+        required_features: veach::required_features() | veach::optional_features(&adapter),
         ..Default::default()
     }))?;
 
     // Hand it to Veach; the application keeps using `device` and `queue` as before.
-    let ctx = veach::GpuContext::from_device(device.clone(), queue.clone(), adapter.get_info());
+    let ctx = veach::GpuContext::from_device(device.clone(), queue.clone(), adapter.get_info())?;
     let scene = veach::Scene::from_gltf(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../assets/scenes/cornell-box.gltf"

@@ -64,6 +64,44 @@ pub const OPTIONAL_FEATURES: wgpu::Features = wgpu::Features::SHADER_FLOAT32_ATO
     .union(wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS)
     .union(wgpu::Features::SUBGROUP);
 
+/// The limits a device must have for Veach: WebGPU's defaults, with the 16 storage buffers
+/// per shader stage that the wavefront kernels bind (their path state). What bounds a
+/// render's size (`max_storage_buffer_binding_size`, `max_buffer_size`,
+/// `max_texture_dimension_2d`) may stay at the defaults: Veach fits its paths in flight and
+/// its scene textures to what the device has, and fails with a typed error where a scene
+/// cannot fit at all.
+pub fn minimum_limits() -> wgpu::Limits {
+    wgpu::Limits {
+        max_storage_buffers_per_shader_stage: 16,
+        ..wgpu::Limits::default()
+    }
+}
+
+/// The features a device must have for Veach: none. It uses [`OPTIONAL_FEATURES`] where the
+/// device has them ([`optional_features`]).
+pub fn required_features() -> wgpu::Features {
+    wgpu::Features::empty()
+}
+
+/// The features of [`OPTIONAL_FEATURES`] that `adapter` has: request them too, for faster
+/// splats (f32 atomics), GPU timings and subgroup loop exits.
+pub fn optional_features(adapter: &wgpu::Adapter) -> wgpu::Features {
+    adapter.features() & OPTIONAL_FEATURES
+}
+
+/// The limits to request for Veach on `adapter`: [`minimum_limits`], with the sizes that bound
+/// scenes and renders raised to what the adapter offers. An application merges them into its
+/// own: `app_limits.or_better_values_from(&veach::required_limits(&adapter))`.
+pub fn required_limits(adapter: &wgpu::Adapter) -> wgpu::Limits {
+    let a = adapter.limits();
+    wgpu::Limits {
+        max_storage_buffer_binding_size: a.max_storage_buffer_binding_size,
+        max_buffer_size: a.max_buffer_size,
+        max_texture_dimension_2d: a.max_texture_dimension_2d,
+        ..minimum_limits()
+    }
+}
+
 /// A wgpu device and queue with what Veach knows about them.
 ///
 /// Cheap to clone (wgpu handles are reference counted).
@@ -197,17 +235,30 @@ impl GpuContext {
             trace: wgpu::Trace::Off,
         }))
         .map_err(|e| Error::RequestDevice(e.to_string()))?;
-        Ok(Self::from_device(device, queue, info))
+        Self::from_device(device, queue, info)
     }
 
     /// Wraps a device and queue the caller already has (its limits and features are read from
-    /// the device). Veach installs an uncaptured-error handler and a device-lost callback on it
-    /// so that errors come back as [`Error`] from Veach's calls instead of panicking.
+    /// the device), after checking that the device has [`minimum_limits`]: a device created
+    /// with less is refused with [`Error::DeviceRequirements`] naming each limit short and the
+    /// value needed (request [`required_limits`] and [`optional_features`] when creating it).
+    /// Veach installs an uncaptured-error handler and a device-lost callback on it so that
+    /// errors come back as [`Error`] from Veach's calls instead of panicking.
     pub fn from_device(
         device: wgpu::Device,
         queue: wgpu::Queue,
         adapter_info: wgpu::AdapterInfo,
-    ) -> Self {
+    ) -> Result<Self> {
+        let mut short = Vec::new();
+        minimum_limits().check_limits_with_fail_fn(&device.limits(), false, |name, needed, has| {
+            short.push(format!("{name} is {has}, Veach needs {needed}"));
+        });
+        if !short.is_empty() {
+            return Err(Error::DeviceRequirements(format!(
+                "{} (request veach::gpu::context::required_limits(&adapter) when creating the device)",
+                short.join("; ")
+            )));
+        }
         let errors = Arc::new(Mutex::new(Vec::new()));
         let lost = Arc::new(Mutex::new(None));
         {
@@ -228,7 +279,7 @@ impl GpuContext {
                 }
             });
         }
-        GpuContext {
+        Ok(GpuContext {
             limits: device.limits(),
             features: device.features(),
             device,
@@ -240,7 +291,7 @@ impl GpuContext {
                 budget: AtomicU64::new(u64::MAX),
                 in_use: AtomicU64::new(0),
             }),
-        }
+        })
     }
 
     /// Limits the GPU memory Veach may hold on this context (scene, film and path-state
