@@ -852,17 +852,8 @@ fn base64(bytes: &[u8]) -> String {
 
 /// A one-triangle document whose material's base colour texture is image `image_uri`.
 fn textured_triangle(image_uri: &str) -> String {
-    let mut bin = Vec::new();
-    for v in [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
-        for x in v {
-            bin.extend_from_slice(&x.to_le_bytes());
-        }
-    }
-    for uv in [[0.0f32, 1.0], [1.0, 1.0], [0.0, 0.0]] {
-        for x in uv {
-            bin.extend_from_slice(&x.to_le_bytes());
-        }
-    }
+    let mut bin = f32_bytes(&[[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]);
+    bin.extend(f32_bytes(&[[0.0f32, 1.0], [1.0, 1.0], [0.0, 0.0]]));
     format!(
         r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
         "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"TEXCOORD_0":1}},"material":0}}]}}],
@@ -917,12 +908,7 @@ fn images_load_from_files_and_an_undecodable_one_is_a_warning_naming_it() {
 /// A one-triangle document whose top level also holds `extra` (scenes, scene, …); with
 /// `zero_accessor` an unused accessor of count 0 besides.
 fn schema_doc(extra: &str, zero_accessor: bool) -> String {
-    let mut bin = Vec::new();
-    for v in [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
-        for x in v {
-            bin.extend_from_slice(&x.to_le_bytes());
-        }
-    }
+    let bin = f32_bytes(&[[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]);
     let zero = if zero_accessor {
         r#",{"bufferView":0,"componentType":5126,"count":0,"type":"VEC3"}"#
     } else {
@@ -979,4 +965,13 @@ fn readable_schema_violations_import_with_one_warning_each() {
     )
     .unwrap();
     assert!(s.stats.warnings.is_empty() && s.stats.schema_violations.is_empty());
+}
+
+/// Little-endian bytes of `values` (a glTF buffer's contents).
+fn f32_bytes<const N: usize>(values: &[[f32; N]]) -> Vec<u8> {
+    values
+        .iter()
+        .flatten()
+        .flat_map(|x| x.to_le_bytes())
+        .collect()
 }

@@ -105,7 +105,7 @@ fn kernels_for_a_scene_without_glass_punctual_lights_environment_or_textures_con
         "= sample_uniform_sphere(u_dir)",
     ];
     let environment = ["= env_sample(l, ", "env_luminance(le) * l.position.w"];
-    let textures = ["= textured_material(m, sp.material, "];
+    let textures = ["= textured_material(m, sp.tri, "];
     let alpha = ["hit = alpha_opaque(prim, "];
     for kernel in [
         "camera_shade",

@@ -24,7 +24,7 @@ pub struct CameraArgs {
     up: Option<String>,
 }
 
-/// Three comma-separated numbers, for flag `flag`.
+/// Three comma-separated numbers (a point, a direction, an RGB colour), for flag `flag`.
 pub fn parse_vec3(text: &str, flag: &str) -> Result<Vec3> {
     let v: Vec<f32> = text
         .split(',')
@@ -33,7 +33,7 @@ pub fn parse_vec3(text: &str, flag: &str) -> Result<Vec3> {
         .map_err(|e| anyhow!("{flag} {text}: {e}"))?;
     match v[..] {
         [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Vec3::new(x, y, z)),
-        _ => bail!("{flag} {text}: needs three finite numbers X,Y,Z"),
+        _ => bail!("{flag} {text}: needs three finite numbers, comma-separated"),
     }
 }
 

@@ -27,17 +27,10 @@ impl EnvironmentArgs {
     pub fn apply(&self, scene: &mut Scene) -> Result<()> {
         let env = match (&self.environment, &self.background) {
             (Some(path), _) => Some(Environment::from_file(path)?),
-            (None, Some(text)) => {
-                let c: Vec<f32> = text
-                    .split(',')
-                    .map(|x| x.trim().parse::<f32>())
-                    .collect::<Result<_, _>>()
-                    .map_err(|e| anyhow::anyhow!("--background {text}: {e}"))?;
-                if c.len() != 3 {
-                    bail!("--background {text}: needs three numbers R,G,B");
-                }
-                Some(Environment::constant(glam::Vec3::new(c[0], c[1], c[2])))
-            }
+            (None, Some(text)) => Some(Environment::constant(crate::camera::parse_vec3(
+                text,
+                "--background",
+            )?)),
             (None, None) => None,
         };
         let Some(mut env) = env else {

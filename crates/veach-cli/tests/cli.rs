@@ -317,12 +317,7 @@ fn environment_flags_light_a_scene_and_bad_values_are_errors() {
 fn two_camera_scene() -> String {
     let dir = tmp("cams");
     std::fs::create_dir_all(&dir).unwrap();
-    let mut bin = Vec::new();
-    for v in [[-1.0f32, -1.0, 0.0], [1.0, -1.0, 0.0], [0.0, 1.0, 0.0]] {
-        for x in v {
-            bin.extend_from_slice(&x.to_le_bytes());
-        }
-    }
+    let bin = f32_bytes(&[[-1.0f32, -1.0, 0.0], [1.0, -1.0, 0.0], [0.0, 1.0, 0.0]]);
     std::fs::write(format!("{dir}/tri.bin"), &bin).unwrap();
     let gltf = r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0,1,2]}],
         "nodes":[{"mesh":0},{"name":"front node","camera":0,"translation":[0,0,3]},
@@ -473,12 +468,7 @@ fn the_terminal_stays_quiet_and_progress_can_be_json() {
 fn info_strict_refuses_schema_violations() {
     let dir = tmp("strict");
     std::fs::create_dir_all(&dir).unwrap();
-    let mut bin = Vec::new();
-    for v in [[0.0f32, 0.0, -2.0], [1.0, 0.0, -2.0], [0.0, 1.0, -2.0]] {
-        for x in v {
-            bin.extend_from_slice(&x.to_le_bytes());
-        }
-    }
+    let bin = f32_bytes(&[[0.0f32, 0.0, -2.0], [1.0, 0.0, -2.0], [0.0, 1.0, -2.0]]);
     std::fs::write(format!("{dir}/t.bin"), &bin).unwrap();
     let path = format!("{dir}/t.gltf");
     std::fs::write(
@@ -501,4 +491,13 @@ fn info_strict_refuses_schema_violations() {
         text.contains("--strict") && text.contains("scenes") && text.contains("min/max"),
         "{text}"
     );
+}
+
+/// Little-endian bytes of `values` (a glTF buffer's contents).
+fn f32_bytes<const N: usize>(values: &[[f32; N]]) -> Vec<u8> {
+    values
+        .iter()
+        .flatten()
+        .flat_map(|x| x.to_le_bytes())
+        .collect()
 }

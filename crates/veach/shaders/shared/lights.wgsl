@@ -355,6 +355,16 @@ struct EmissionSample {
     valid: bool,
 }
 
+// Where a light subpath of an infinitely far light (directional, environment) travelling along
+// unit `d` starts: uniformly on a disk of the scene's bounding radius (l.area) centred on the
+// bounding sphere's centre (l.position), facing d and pushed 2 radii back beyond the scene;
+// its area pdf is 1 / (π r²).
+fn infinite_light_origin(l: Light, d: vec3<f32>, u: vec2<f32>) -> vec3<f32> {
+    let f = frame_from_normal(d);
+    let disk = sample_uniform_disk_concentric(u) * l.area;
+    return l.position.xyz - d * (2.0 * l.area) + f[0] * disk.x + f[1] * disk.y;
+}
+
 fn sample_emission(index: u32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32) -> EmissionSample {
     let l = scene_light(index);
     var e: EmissionSample;
@@ -394,9 +404,7 @@ fn sample_emission(index: u32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32) 
         // bounding radius facing it, pushed back beyond the scene (as for directional lights).
         let s = env_sample(l, u_dir);
         let d = -s.d;
-        let f = frame_from_normal(d);
-        let disk = sample_uniform_disk_concentric(u_pos) * l.area;
-        e.origin = l.position.xyz - d * (2.0 * l.area) + f[0] * disk.x + f[1] * disk.y;
+        e.origin = infinite_light_origin(l, d, u_pos);
         e.dir = d;
         e.n = d;
         e.le = s.le;
@@ -411,9 +419,7 @@ fn sample_emission(index: u32, u_pos: vec2<f32>, u_dir: vec2<f32>, u_side: f32) 
     if l.kind == LIGHT_DIRECTIONAL {
         // A disk of the scene's bounding radius, facing the light, pushed back beyond the scene.
         let d = l.direction.xyz;
-        let f = frame_from_normal(d);
-        let disk = sample_uniform_disk_concentric(u_pos) * l.area;
-        e.origin = l.position.xyz - d * (2.0 * l.area) + f[0] * disk.x + f[1] * disk.y;
+        e.origin = infinite_light_origin(l, d, u_pos);
         e.dir = d;
         e.n = d;
         e.le = l.emission.xyz;

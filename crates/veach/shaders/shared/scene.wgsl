@@ -199,12 +199,13 @@ fn triangle_positions(t: u32) -> TrianglePositions {
 }
 
 // A hit point reconstructed from its barycentrics: position, unit geometric normal (by the
-// counter-clockwise winding), interpolated unit shading normal, material index.
+// counter-clockwise winding), interpolated unit shading normal, and the triangle's shading
+// texel (its vertex indices and, in w, its material index).
 struct SurfacePoint {
     p: vec3<f32>,
     ng: vec3<f32>,
     ns: vec3<f32>,
-    material: u32,
+    tri: vec4<u32>,
 }
 
 fn surface_point(h: Hit) -> SurfacePoint {
@@ -218,5 +219,5 @@ fn surface_point(h: Hit) -> SurfacePoint {
     let n = b0 * scene_normal(idx.x) + h.b1 * scene_normal(idx.y) + h.b2 * scene_normal(idx.z);
     let len = length(n);
     let ns = select(ng, n / len, len > 0.0);
-    return SurfacePoint(p, ng, ns, idx.w);
+    return SurfacePoint(p, ng, ns, idx);
 }

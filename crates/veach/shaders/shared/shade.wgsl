@@ -25,15 +25,15 @@ struct ShadingPoint {
 // textures and vertex colour, the shading normal bent by the normal texture (textures.wgsl).
 fn shading_point(h: Hit, ray: Ray) -> ShadingPoint {
     let sp = surface_point(h);
-    var m = scene_material(sp.material);
+    var m = scene_material(sp.tri.w);
     var n = sp.ns;
 #if HAS_TEXTURES
-    let tm = textured_material(m, sp.material, h.prim, h.b1, h.b2, n);
+    let tm = textured_material(m, sp.tri, h.b1, h.b2, n);
     m = tm.m;
     n = tm.ns;
 #endif
     let ns = select(-n, n, dot(n, sp.ng) >= 0.0);
-    return ShadingPoint(sp.p, sp.ng, ns, -ray.direction.xyz, m, sp.material);
+    return ShadingPoint(sp.p, sp.ng, ns, -ray.direction.xyz, m, sp.tri.w);
 }
 
 // Queues a shadow ray whose unoccluded contribution `contrib` goes to `to` (a path slot

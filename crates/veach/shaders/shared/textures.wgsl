@@ -35,28 +35,31 @@ const WRAP_CLAMP_TO_EDGE: u32 = 2u;
 struct VertexData {
     uv0: vec2<f32>,
     uv1: vec2<f32>,
-    tangent: vec4<f32>,
     color: vec4<f32>,
 }
 
-// Triangle t's attributes at barycentrics (b1, b2).
-fn triangle_attributes(t: u32, b1: f32, b2: f32) -> VertexData {
-    let idx = scene_triangle(t);
+// The attributes at barycentrics (b1, b2) of the triangle whose shading texel (vertex indices,
+// material: scene_triangle) is `tri`: texture coordinates and colour.
+fn triangle_attributes(tri: vec4<u32>, b1: f32, b2: f32) -> VertexData {
     let b0 = 1.0 - b1 - b2;
     let a = shading_info.attributes;
-    let t00 = bitcast<vec4<f32>>(shading_texel(a + 3u * idx.x));
-    let t01 = bitcast<vec4<f32>>(shading_texel(a + 3u * idx.y));
-    let t02 = bitcast<vec4<f32>>(shading_texel(a + 3u * idx.z));
-    let uv = b0 * t00 + b1 * t01 + b2 * t02;
-    let tan0 = bitcast<vec4<f32>>(shading_texel(a + 3u * idx.x + 1u));
-    let tan1 = bitcast<vec4<f32>>(shading_texel(a + 3u * idx.y + 1u));
-    let tan2 = bitcast<vec4<f32>>(shading_texel(a + 3u * idx.z + 1u));
-    let c0 = bitcast<vec4<f32>>(shading_texel(a + 3u * idx.x + 2u));
-    let c1 = bitcast<vec4<f32>>(shading_texel(a + 3u * idx.y + 2u));
-    let c2 = bitcast<vec4<f32>>(shading_texel(a + 3u * idx.z + 2u));
-    // The bitangent's sign is the first vertex's (MikkTSpace gives a triangle's corners one).
-    let tan = vec4<f32>(b0 * tan0.xyz + b1 * tan1.xyz + b2 * tan2.xyz, tan0.w);
-    return VertexData(uv.xy, uv.zw, tan, b0 * c0 + b1 * c1 + b2 * c2);
+    let uv = b0 * bitcast<vec4<f32>>(shading_texel(a + 3u * tri.x))
+        + b1 * bitcast<vec4<f32>>(shading_texel(a + 3u * tri.y))
+        + b2 * bitcast<vec4<f32>>(shading_texel(a + 3u * tri.z));
+    let c = b0 * bitcast<vec4<f32>>(shading_texel(a + 3u * tri.x + 2u))
+        + b1 * bitcast<vec4<f32>>(shading_texel(a + 3u * tri.y + 2u))
+        + b2 * bitcast<vec4<f32>>(shading_texel(a + 3u * tri.z + 2u));
+    return VertexData(uv.xy, uv.zw, c);
+}
+
+// The interpolated tangent there (xyz), with the first vertex's bitangent sign (w; MikkTSpace
+// gives a triangle's corners one): read only where a normal texture needs it.
+fn triangle_tangent(tri: vec4<u32>, b1: f32, b2: f32) -> vec4<f32> {
+    let a = shading_info.attributes;
+    let t0 = bitcast<vec4<f32>>(shading_texel(a + 3u * tri.x + 1u));
+    let t1 = bitcast<vec4<f32>>(shading_texel(a + 3u * tri.y + 1u));
+    let t2 = bitcast<vec4<f32>>(shading_texel(a + 3u * tri.z + 1u));
+    return vec4<f32>((1.0 - b1 - b2) * t0.xyz + b1 * t1.xyz + b2 * t2.xyz, t0.w);
 }
 
 struct MaterialTextures {
@@ -143,19 +146,19 @@ fn texture_sample(rec: u32, a: VertexData) -> vec4<f32> {
     return mix(top, bottom, fy);
 }
 
-// A material as it is at a point of triangle `prim` (barycentrics b1, b2): its factors times
-// its textures and the vertex colour, and the shading normal `ns` (unit, unflipped) bent by
-// its normal texture.
+// A material as it is at a point (barycentrics b1, b2) of the triangle whose shading texel is
+// `tri` (vertex indices, material): its factors times its textures and the vertex colour, and
+// the shading normal `ns` (unit, unflipped) bent by its normal texture.
 struct TexturedMaterial {
     m: Material,
     ns: vec3<f32>,
 }
 
-fn textured_material(base: Material, material: u32, prim: u32, b1: f32, b2: f32, ns: vec3<f32>) -> TexturedMaterial {
+fn textured_material(base: Material, tri: vec4<u32>, b1: f32, b2: f32, ns: vec3<f32>) -> TexturedMaterial {
     var m = base;
     var n = ns;
-    let mt = material_textures(material);
-    let a = triangle_attributes(prim, b1, b2);
+    let mt = material_textures(tri.w);
+    let a = triangle_attributes(tri, b1, b2);
     m.base_color = vec4<f32>(m.base_color.rgb * a.color.rgb, m.base_color.w);
     if mt.mask == 0u {
         return TexturedMaterial(m, n);
@@ -183,19 +186,20 @@ fn textured_material(base: Material, material: u32, prim: u32, b1: f32, b2: f32,
         let t = texture_sample(slot_record(mt, TEX_SPECULAR_COLOR), a);
         m.specular = vec4<f32>(m.specular.rgb * t.rgb, m.specular.w);
     }
-    let tl = length(a.tangent.xyz);
-    if has_slot(mt, TEX_NORMAL) && tl > 0.0 && a.tangent.w != 0.0 {
+    let tangent = select(vec4<f32>(0.0), triangle_tangent(tri, b1, b2), has_slot(mt, TEX_NORMAL));
+    let tl = length(tangent.xyz);
+    if tl > 0.0 && tangent.w != 0.0 {
         let rec = slot_record(mt, TEX_NORMAL);
         let scale = bitcast<f32>(shading_texel(rec).y);
         let t = texture_sample(rec, a).rgb * 2.0 - 1.0;
         let local = vec3<f32>(t.xy * scale, t.z);
         // The tangent made orthogonal to the interpolated normal; bitangent = w · n × t.
-        let tt = a.tangent.xyz / tl;
+        let tt = tangent.xyz / tl;
         let tan = tt - ns * dot(ns, tt);
         let len = length(tan);
         if len > 1e-6 {
             let tu = tan / len;
-            let bt = cross(ns, tu) * sign(a.tangent.w);
+            let bt = cross(ns, tu) * sign(tangent.w);
             let bent = tu * local.x + bt * local.y + ns * local.z;
             let bl = length(bent);
             if bl > 1e-6 {
@@ -210,25 +214,25 @@ fn textured_material(base: Material, material: u32, prim: u32, b1: f32, b2: f32,
 fn material_at(prim: u32, packed: u32) -> Material {
     let b = unpack2x16unorm(packed);
     let tri = scene_triangle(prim);
-    return textured_material(scene_material(tri.w), tri.w, prim, b.x, b.y, vec3<f32>(0.0, 0.0, 1.0)).m;
+    return textured_material(scene_material(tri.w), tri, b.x, b.y, vec3<f32>(0.0, 0.0, 1.0)).m;
 }
 
 // The emissive texture's value (rgb) at a point of triangle `prim`, white without one: what
 // multiplies a triangle light's emission there.
 fn emissive_texture_at(prim: u32, b1: f32, b2: f32) -> vec3<f32> {
-    let material = scene_triangle(prim).w;
-    let mt = material_textures(material);
+    let tri = scene_triangle(prim);
+    let mt = material_textures(tri.w);
     var c = vec3<f32>(1.0);
     if has_slot(mt, TEX_EMISSIVE) {
-        c = texture_sample(slot_record(mt, TEX_EMISSIVE), triangle_attributes(prim, b1, b2)).rgb;
+        c = texture_sample(slot_record(mt, TEX_EMISSIVE), triangle_attributes(tri, b1, b2)).rgb;
     }
     return c;
 }
 
-// Alpha at a point of triangle `prim`: baseColorFactor alpha × vertex colour alpha × the base
-// colour texture's alpha.
-fn alpha_at(mt: MaterialTextures, prim: u32, b1: f32, b2: f32) -> f32 {
-    let a = triangle_attributes(prim, b1, b2);
+// Alpha at a point of the triangle whose shading texel is `tri`: baseColorFactor alpha ×
+// vertex colour alpha × the base colour texture's alpha.
+fn alpha_at(mt: MaterialTextures, tri: vec4<u32>, b1: f32, b2: f32) -> f32 {
+    let a = triangle_attributes(tri, b1, b2);
     var alpha = mt.alpha * a.color.a;
     if has_slot(mt, TEX_BASE_COLOR) {
         alpha *= texture_sample(slot_record(mt, TEX_BASE_COLOR), a).a;
@@ -240,11 +244,12 @@ fn alpha_at(mt: MaterialTextures, prim: u32, b1: f32, b2: f32) -> f32 {
 // cutoff, BLEND with probability alpha (a hash of the ray and the triangle: deterministic, and
 // independent between rays), OPAQUE always.
 fn alpha_opaque(prim: u32, b1: f32, b2: f32, o: vec3<f32>, inv_d: vec3<f32>) -> bool {
-    let mt = material_textures(scene_triangle(prim).w);
+    let tri = scene_triangle(prim);
+    let mt = material_textures(tri.w);
     if mt.alpha_mode == ALPHA_OPAQUE {
         return true;
     }
-    let alpha = alpha_at(mt, prim, b1, b2);
+    let alpha = alpha_at(mt, tri, b1, b2);
     if mt.alpha_mode == ALPHA_MASK {
         return alpha >= mt.cutoff;
     }

@@ -348,8 +348,9 @@ impl SceneBuffers {
     pub fn from_bvh(ctx: &GpuContext, scene: &Scene, bvh: Bvh) -> Result<Self> {
         let table = LightTable::new(scene);
         let (shading, info) = shading_texels(scene, &table);
+        let features = SceneFeatures::of(scene);
         let mut texels = bvh_texels(&bvh);
-        if SceneFeatures::of(scene).alpha {
+        if features.alpha {
             flag_alpha_triangles(scene, &bvh, &mut texels);
         }
         let extent = texel_extent(ctx, "the BVH", texels.len())?;
@@ -399,7 +400,7 @@ impl SceneBuffers {
             shading: shading_texture,
             shading_info,
             light_count: table.lights.len() as u32,
-            features: SceneFeatures::of(scene),
+            features,
             layout,
             bind_group,
             tree_depth: bvh.wide_depth(),

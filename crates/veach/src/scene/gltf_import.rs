@@ -1104,28 +1104,25 @@ fn generate_tangents(
     set: u32,
 ) -> (Vec<Vec3>, Vec<Vec3>, super::VertexAttributes, Vec<[u32; 3]>) {
     let corners: Vec<usize> = triangles.iter().flatten().map(|&i| i as usize).collect();
-    let pick = |v: &[glam::Vec2]| -> Vec<glam::Vec2> {
+    // An attribute per corner (none where the primitive has none).
+    fn pick<T: Copy>(corners: &[usize], v: &[T]) -> Vec<T> {
         if v.is_empty() {
             Vec::new()
         } else {
             corners.iter().map(|&i| v[i]).collect()
         }
-    };
-    let p: Vec<Vec3> = corners.iter().map(|&i| positions[i]).collect();
+    }
+    let p = pick(&corners, positions);
     let n: Vec<Vec3> = if normals.is_empty() {
         p.chunks_exact(3)
             .flat_map(|t| [(t[1] - t[0]).cross(t[2] - t[0]).normalize_or_zero(); 3])
             .collect()
     } else {
-        corners.iter().map(|&i| normals[i]).collect()
+        pick(&corners, normals)
     };
-    let uv0 = pick(&attributes.uv0);
-    let uv1 = pick(&attributes.uv1);
-    let colors = if attributes.colors.is_empty() {
-        Vec::new()
-    } else {
-        corners.iter().map(|&i| attributes.colors[i]).collect()
-    };
+    let uv0 = pick(&corners, &attributes.uv0);
+    let uv1 = pick(&corners, &attributes.uv1);
+    let colors = pick(&corners, &attributes.colors);
     let tangents = texture::mikktspace_tangents(&p, &n, if set == 0 { &uv0 } else { &uv1 });
     let tris = (0..triangles.len() as u32)
         .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
