@@ -250,6 +250,7 @@ pub const TEST_KERNELS: &[(&str, &str)] = &[
     ),
     ("test_lights", include_str!("shaders/test_lights.wgsl")),
     ("test_mis", include_str!("shaders/test_mis.wgsl")),
+    ("test_film", include_str!("shaders/test_film.wgsl")),
 ];
 
 /// Test kernel `name` of [`TEST_KERNELS`], assembled with the library's shared modules.

@@ -554,12 +554,12 @@ fn resolve_into_a_caller_buffer_and_texture_equals_the_read_back() {
 
 /// A renderer compiles only the kernels of the plans it runs, and a render allocates only the
 /// film its method needs: path tracing compiles its 7 kernels (no light kernel, no
-/// connections) and keeps no splat or clamp-loss image (2 images of 16 bytes per pixel and
-/// three 256-byte placeholders); bidirectional then adds its light kernels and the
+/// connections) and keeps no splat or clamp-loss image (the fixed-point sums, 52 bytes per
+/// pixel, and squares, 48, and three 256-byte placeholders); bidirectional then adds its light kernels and the
 /// connecting camera_shade variant (9 kernels, 5 of them pt's: 11 in all) and a splat image of
 /// 12 bytes per pixel; clamped virtual point lights add their 3 (the gathering camera_shade
 /// variant, the gather and its next-chunk kernel: 14), a clamp-loss image and, for their
-/// caustic splats, a splat image.
+/// caustic splats, a splat image; AOVs add 56 bytes per pixel to the squares' buffer.
 #[test]
 fn a_renderer_compiles_and_allocates_only_what_its_methods_use() {
     let scene = veach_tests::cornell();
@@ -581,13 +581,21 @@ fn a_renderer_compiles_and_allocates_only_what_its_methods_use() {
     };
     let pt = r.render(&cfg(veach::Method::Pt)).unwrap().stats;
     assert_eq!(pt.pipelines, 7);
-    assert_eq!(pt.film_bytes, 2 * 16 * px + 3 * 256);
+    assert_eq!(pt.film_bytes, 100 * px + 3 * 256);
+    let aovs = RenderConfig {
+        aovs: true,
+        ..cfg(veach::Method::Pt)
+    };
+    assert_eq!(
+        r.render(&aovs).unwrap().stats.film_bytes,
+        156 * px + 3 * 256
+    );
     let bpt = r.render(&cfg(veach::Method::Bpt)).unwrap().stats;
     assert_eq!(bpt.pipelines, 11);
-    assert_eq!(bpt.film_bytes, 2 * 16 * px + 12 * px + 2 * 256);
+    assert_eq!(bpt.film_bytes, 100 * px + 12 * px + 2 * 256);
     let vpl = r.render(&cfg(veach::Method::Vpl)).unwrap().stats;
     assert_eq!(vpl.pipelines, 14);
-    assert_eq!(vpl.film_bytes, 3 * 16 * px + 12 * px + 256);
+    assert_eq!(vpl.film_bytes, 100 * px + 16 * px + 12 * px + 256);
 }
 
 /// Every Khronos sample model renders under a constant sky with pt (32 × 32, 4 spp): finite,
@@ -663,6 +671,365 @@ fn khronos_sample_models_render_under_a_sky() {
             let lo = shares.iter().copied().fold(1.0f32, f32::min);
             let hi = shares.iter().copied().fold(0.0f32, f32::max);
             assert!(hi - lo > 0.2, "red share from {lo} to {hi}");
+        }
+    }
+}
+
+/// The film's fixed point (film.wgsl) on the GPU against exact integer arithmetic on the
+/// host: fixed_from(v) is v rounded (ties to even) to a multiple of 2^-48 after clamping to
+/// [0, 2^79], aov_fixed(v) the same in units of 2^-24 after clamping to [0, 2^39], and
+/// fixed_add a 128-bit add with its carry out, for 2^16 floats over 2^-60 … 2^80 (with
+/// all-ones limbs a quarter of the time, so carries run through every limb) and the edge
+/// cases (ties, the clamps). Exactness is what makes the merge of partial films equal one
+/// render; a division by 2^96 instead of a product, which WGSL allows 2.5 ULP, or a lost
+/// carry fails this.
+#[test]
+fn film_fixed_point_on_the_gpu_is_exact() {
+    #[repr(C)]
+    #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+    struct Params {
+        count: u32,
+        seed: u32,
+        pad: [u32; 2],
+        edges: [f32; 16],
+    }
+    let p = |e: i32| 2f32.powi(e);
+    let edges = [
+        0.0,
+        p(-49),
+        3.0 * p(-49),
+        5.0 * p(-49),
+        1.0,
+        p(79),
+        p(80),
+        p(-24),
+        1.5 * p(-48),
+        0.5 * p(-24),
+        1.5 * p(-24),
+        p(39) + p(16),
+        123.456,
+        1e-30,
+        4294967040.0,
+        (1u32 << 24) as f32 - 1.0,
+    ];
+    let n = 1u32 << 16;
+    let buffers = veach::gpu::SceneBuffers::new(gpu(), &veach_tests::cornell()).unwrap();
+    let params = Params {
+        count: n,
+        seed: 0x5eed,
+        pad: [0; 2],
+        edges,
+    };
+    let out: Vec<[u32; 4]> =
+        veach_tests::run_test_kernel("test_film", &buffers, &params, 4 * n as usize, (n / 64, 1));
+    let limbs = |l: [u32; 4]| {
+        l.iter()
+            .rev()
+            .fold(0u128, |a, &x| (a << 32) | u128::from(x))
+    };
+    let mut carries = 0;
+    for i in 0..n as usize {
+        let [head, x, a, s] = [out[4 * i], out[4 * i + 1], out[4 * i + 2], out[4 * i + 3]];
+        let v = f32::from_bits(head[0]);
+        assert!(v >= 0.0 && v.is_finite(), "invocation {i}: v = {v}");
+        let fixed = (f64::from(v.min(p(79))) * 2f64.powi(48)).round_ties_even() as u128;
+        assert_eq!(limbs(x), fixed, "fixed_from({v:e}) (invocation {i})");
+        let aov = (f64::from(v.min(p(39))) * 2f64.powi(24)).round_ties_even() as u64;
+        let got = (u64::from(head[2]) << 32) | u64::from(head[1]);
+        assert_eq!(got, aov, "aov_fixed({v:e}) (invocation {i})");
+        let (sum, overflow) = limbs(a).overflowing_add(fixed);
+        assert_eq!(limbs(s), sum, "fixed_add (invocation {i})");
+        assert_eq!(
+            head[3] == 1,
+            overflow,
+            "fixed_add's carry out (invocation {i})"
+        );
+        carries += usize::from(
+            a[0] == u32::MAX && (limbs(a) & 0xffff_ffff) + (fixed & 0xffff_ffff) > 0xffff_ffff,
+        );
+    }
+    assert!(
+        carries > 1000,
+        "only {carries} carries out of the lowest limb were tested"
+    );
+}
+
+/// A diffuse wall (base colour A) fills the image's left half at distance 2; a mirror at
+/// distance 1 fills its right half and shows a diffuse wall (base colour B) behind the
+/// camera. The albedo and normal AOVs come from the first non-delta vertex: A and +Z on the
+/// left, B and −Z (the back wall's normal, facing the reflected ray) on the right, exactly
+/// (the fixed-point sums keep them to 2^-24), although both walls' normals face away from the
+/// rays; the depth AOV is the first hit's distance
+/// (2|d| on the left, the mirror's |d| on the right), the mean over each pixel's 16 jittered
+/// rays, against the mean over a 16 × 16 grid in the pixel within 1% (the depth varies by
+/// up to 2.4% across a corner pixel, so 16 uniformly jittered rays average to its mean within
+/// 0.2% at 1σ; over 512 pixels the largest deviation is about 3.5σ, so 1% is 5σ). Taking
+/// the albedo at the first vertex even when it is a mirror, not facing the normal, or adding
+/// the AOVs of later vertices too, fails.
+#[test]
+fn aovs_are_the_first_non_delta_vertex_seen_through_a_mirror() {
+    let a = Vec3::new(0.2, 0.5, 0.8);
+    let b = Vec3::new(0.9, 0.3, 0.1);
+    let mut s = Scene::new();
+    let wall = s.add_material(Material::diffuse(a));
+    let back = s.add_material(Material::diffuse(b));
+    let mirror = s.add_material(Material {
+        base_color: Vec3::ONE,
+        metallic: 1.0,
+        roughness: 0.0,
+        ..Material::default()
+    });
+    for (center, u, v, m) in [
+        // The walls are wound to face away from the rays that see them (normals −Z, +Z).
+        (
+            Vec3::new(-1.5, 0.0, -2.0),
+            Vec3::Y * 1.5,
+            Vec3::X * 1.5,
+            wall,
+        ),
+        (Vec3::new(1.0, 0.0, -1.0), Vec3::X, Vec3::Y, mirror),
+        (
+            Vec3::new(0.0, 0.0, 3.0),
+            Vec3::X * 10.0,
+            Vec3::Y * 10.0,
+            back,
+        ),
+    ] {
+        let (p, t) = quad(center, u, v);
+        s.add_mesh(&p, &[], &t, m).unwrap();
+    }
+    s.camera = Camera::look_at(Vec3::ZERO, Vec3::NEG_Z, Vec3::Y, 1.0);
+    let (w, h) = (32u32, 16u32);
+    let tan = 0.5f64.tan();
+    let r = Renderer::new(gpu(), &s).unwrap();
+    for method in [veach::Method::Pt, veach::Method::Bpt, veach::Method::Vpl] {
+        let cfg = RenderConfig {
+            method,
+            width: w,
+            height: h,
+            spp: 16,
+            max_depth: 4,
+            aovs: true,
+            ..Default::default()
+        };
+        let out = r.render(&cfg).unwrap();
+        let aovs = out.film.aovs.as_ref().expect("AOVs were asked for");
+        for y in 0..h {
+            for x in 0..w {
+                let left = x < w / 2;
+                let (albedo, normal, dist) = if left {
+                    (a, Vec3::Z, 2.0)
+                } else {
+                    (b, Vec3::NEG_Z, 1.0)
+                };
+                let at = format!("{method} pixel ({x}, {y})");
+                let got = Vec3::from(aovs.albedo.get(x, y));
+                assert!(
+                    (got - albedo).abs().max_element() < 1e-6,
+                    "{at}: albedo {got}"
+                );
+                let got = Vec3::from(aovs.normal.get(x, y));
+                assert!(
+                    (got - normal).abs().max_element() < 1e-6,
+                    "{at}: normal {got}"
+                );
+                let mut expect = 0.0;
+                for j in 0..16 {
+                    for i in 0..16 {
+                        let nx =
+                            2.0 * (f64::from(x) + (f64::from(i) + 0.5) / 16.0) / f64::from(w) - 1.0;
+                        let ny =
+                            1.0 - 2.0 * (f64::from(y) + (f64::from(j) + 0.5) / 16.0) / f64::from(h);
+                        let aspect = f64::from(w) / f64::from(h);
+                        expect +=
+                            dist * (1.0 + (nx * tan * aspect).powi(2) + (ny * tan).powi(2)).sqrt();
+                    }
+                }
+                expect /= 256.0;
+                let got = f64::from(aovs.depth.get(x, y)[0]);
+                assert!(
+                    (got / expect - 1.0).abs() < 1e-2,
+                    "{at}: depth {got}, expected {expect}"
+                );
+                assert_eq!(out.film.pixel_samples[(y * w + x) as usize], 16, "{at}");
+            }
+        }
+    }
+    let lt = RenderConfig {
+        method: veach::Method::Lt,
+        aovs: true,
+        ..Default::default()
+    };
+    assert!(
+        matches!(r.render(&lt), Err(veach::Error::InvalidConfig(m)) if m.contains("light tracing"))
+    );
+}
+
+/// The variance AOV (the variance of each pixel's mean, from the film's sums of squares)
+/// against the spread of the means of 128 independent renders (seeds) of the Cornell box at
+/// 8 spp and path length ≤ 3 (direct light and one bounce: lighter tails than longer paths):
+/// summed over all 16 × 16 pixels and their channels, the variance across renders over the
+/// mean predicted variance is 1 within 4 standard errors, the standard error of this ratio
+/// estimator from the pixels' spread (a pixel's channels summed: they share paths; about 4%,
+/// shrinking slowly with more renders: the pixels' variances are heavy-tailed), which must be
+/// below 8% so the test keeps its power. A variance of the samples rather than of the mean
+/// (the ratio would be 1/8), or of the sums (1/64), fails; leaving out Bessel's correction (7/8) is within
+/// what 128 renders resolve only at about 3σ.
+#[test]
+fn the_variance_aov_matches_the_spread_of_independent_renders() {
+    let r = Renderer::new(gpu(), &veach_tests::cornell()).unwrap();
+    let (k, n) = (128usize, 16 * 16);
+    // means[seed][pixel]: each render's pixel means.
+    let mut means: Vec<Vec<[f64; 3]>> = Vec::new();
+    let mut predicted = vec![0f64; n];
+    for seed in 0..k as u32 {
+        let out = r
+            .render(&RenderConfig {
+                width: 16,
+                height: 16,
+                spp: 8,
+                max_depth: 3,
+                seed,
+                ..Default::default()
+            })
+            .unwrap();
+        for (p, v) in predicted.iter_mut().zip(&out.film.variance.pixels) {
+            *p += v.iter().map(|&x| f64::from(x)).sum::<f64>() / k as f64;
+        }
+        means.push(
+            out.film
+                .mean
+                .pixels
+                .iter()
+                .map(|m| m.map(f64::from))
+                .collect(),
+        );
+    }
+    let across: Vec<f64> = (0..n)
+        .map(|i| {
+            (0..3)
+                .map(|c| {
+                    let mu = means.iter().map(|m| m[i][c]).sum::<f64>() / k as f64;
+                    means.iter().map(|m| (m[i][c] - mu).powi(2)).sum::<f64>() / (k - 1) as f64
+                })
+                .sum::<f64>()
+        })
+        .collect();
+    let (sa, sp) = (across.iter().sum::<f64>(), predicted.iter().sum::<f64>());
+    let ratio = sa / sp;
+    let se = (across
+        .iter()
+        .zip(&predicted)
+        .map(|(a, p)| (a - ratio * p).powi(2))
+        .sum::<f64>())
+    .sqrt()
+        / sp;
+    eprintln!("variance across renders / variance AOV = {ratio:.3} (standard error {se:.3})");
+    assert!(
+        se < 0.08,
+        "the ratio's standard error {se:.3} is too large to test it"
+    );
+    assert!(
+        (ratio - 1.0).abs() < 4.0 * se,
+        "variance across renders / variance AOV = {ratio:.3} (standard error {se:.3})"
+    );
+}
+
+/// A render split into four partial films of passes 0..3, 3..6, 6..9, 9..12, merged in a
+/// shuffled order, equals the one render of passes 0..12: bit for bit for pt and vpl (every
+/// sum, square, AOV and count: the film's fixed point makes adding them exact), and for bpt
+/// exactly in what camera paths add, with the splats (f32 atomics, whose order varies) equal
+/// to one part in 10^5 (the same samples, summed in another order). Films of another seed, or
+/// with overlapping passes, are refused naming the difference; a damaged file is a typed
+/// error.
+#[test]
+fn partial_films_merge_into_the_one_render_of_their_passes() {
+    use veach::partial::PartialFilm;
+    let r = Renderer::new(gpu(), &veach_tests::cornell()).unwrap();
+    let film = |cfg: &RenderConfig, first: u32, passes: u32| {
+        let mut p = r
+            .progressive(&RenderConfig {
+                first_pass: first,
+                ..cfg.clone()
+            })
+            .unwrap();
+        for _ in 0..passes {
+            p.run_pass().unwrap();
+        }
+        p.partial_film().unwrap()
+    };
+    for method in [veach::Method::Pt, veach::Method::Vpl, veach::Method::Bpt] {
+        let cfg = RenderConfig {
+            method,
+            width: 16,
+            height: 16,
+            max_depth: 5,
+            seed: 7,
+            aovs: true,
+            vpl: veach::VplOptions {
+                count: 64,
+                caustics: false,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let one = film(&cfg, 0, 12);
+        let parts = [6, 0, 9, 3].map(|a| film(&cfg, a, 3));
+        let merged = PartialFilm::merge(parts.to_vec()).unwrap();
+        assert_eq!(merged.ranges, vec![(0, 12)], "{method}");
+        assert_eq!(merged.key, one.key, "{method}");
+        let (m, o) = (&merged.sums, &one.sums);
+        assert_eq!(
+            (m.passes, &m.sum, &m.sq, &m.aov),
+            (o.passes, &o.sum, &o.sq, &o.aov),
+            "{method}"
+        );
+        if method == veach::Method::Bpt {
+            assert!(!o.splat.is_empty());
+            for (i, (a, b)) in m.splat.iter().zip(&o.splat).enumerate() {
+                assert!(
+                    (a - b).abs() <= 1e-5 * b.abs() + 1e-9,
+                    "{method} splat {i}: {a} against {b}"
+                );
+            }
+        } else {
+            assert_eq!(merged, one, "{method}");
+            assert_eq!(merged.sums.image().mean, one.sums.image().mean, "{method}");
+        }
+        if method == veach::Method::Pt {
+            let other = film(
+                &RenderConfig {
+                    seed: 8,
+                    ..cfg.clone()
+                },
+                12,
+                3,
+            );
+            let e = PartialFilm::merge(vec![one.clone(), other])
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("seed: 7 against 8"), "{e}");
+            let e = PartialFilm::merge(vec![parts[0].clone(), film(&cfg, 7, 1)])
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("overlap") && e.contains("7..8"), "{e}");
+            let path =
+                std::env::temp_dir().join(format!("veach-partial-{}.vfilm", std::process::id()));
+            one.save(&path).unwrap();
+            assert_eq!(PartialFilm::load(&path).unwrap(), one);
+            let bytes = std::fs::read(&path).unwrap();
+            std::fs::write(&path, &bytes[..bytes.len() - 100]).unwrap();
+            let e = PartialFilm::load(&path).unwrap_err();
+            assert!(
+                matches!(&e, veach::Error::PartialFilm { message, .. } if message.contains("cut short")),
+                "{e}"
+            );
+            std::fs::write(&path, b"not a film\n\n").unwrap();
+            assert!(matches!(
+                PartialFilm::load(&path),
+                Err(veach::Error::PartialFilm { .. })
+            ));
+            let _ = std::fs::remove_file(&path);
         }
     }
 }

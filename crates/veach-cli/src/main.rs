@@ -1,14 +1,15 @@
 //! `veach`: render glTF scenes with path tracing and its bidirectional relatives on the GPU.
 //!
 //! Subcommands: `render`, `converge` (error against time of each method at equal time),
-//! `info` (adapter, limits, scene and BVH statistics) and `bench` (BVH build, ray and path
-//! throughput).
+//! `merge` (partial films of a render split across machines), `info` (adapter, limits, scene
+//! and BVH statistics) and `bench` (BVH build, ray and path throughput).
 
 mod bench;
 mod camera;
 mod converge;
 mod environment;
 mod info;
+mod merge;
 mod render;
 
 use clap::{Parser, Subcommand};
@@ -51,6 +52,9 @@ enum Command {
     /// Render each method for the same time budget, recording its error against a reference:
     /// CSV, log-log chart, images and an equal-time side-by-side picture.
     Converge(converge::ConvergeArgs),
+    /// Add partial films of disjoint pass ranges (`veach render --passes` or `--part`) into
+    /// the image of one render of all their passes.
+    Merge(merge::MergeArgs),
     /// Measure BVH build time and ray throughput on procedural scenes.
     Bench(bench::BenchArgs),
 }
@@ -96,6 +100,7 @@ fn main() {
         Command::Bench(args) => bench::run(&args),
         Command::Render(args) => render::run(&args),
         Command::Converge(args) => converge::run(&args),
+        Command::Merge(args) => merge::run(&args),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -12,7 +12,8 @@ use veach::{Method, RenderConfig, Renderer, Scene};
 pub struct RenderArgs {
     /// A .gltf or .glb file; without it, the built-in default scene (the Cornell box).
     scene: Option<PathBuf>,
-    /// Output image: .exr (linear f32 RGB) or .png (exposure, sRGB).
+    /// Output image: .exr (linear f32 RGB, with --aovs also the AOV channels) or .png
+    /// (exposure, sRGB); with --passes or --part a partial film (.vfilm) for `veach merge`.
     #[arg(short, long, default_value = "render.png")]
     output: PathBuf,
     /// Rendering method: pt (path tracing), lt (light tracing), bpt (bidirectional), vpl
@@ -78,6 +79,22 @@ pub struct RenderArgs {
     environment: crate::environment::EnvironmentArgs,
     #[command(flatten)]
     camera: crate::camera::CameraArgs,
+    /// Also write these AOVs as channels of the output EXR: a comma-separated list of
+    /// variance (variance.R/G/B: of each pixel's mean), albedo (albedo.R/G/B) and normal
+    /// (normal.X/Y/Z) at the first non-delta camera vertex, depth (depth.Z: distance to the
+    /// first hit), spp (camera paths per pixel), or all.
+    #[arg(long)]
+    aovs: Option<String>,
+    /// Render only sample passes A..B (A included, B not) of the --spp passes into a partial
+    /// film (-o NAME.vfilm); `veach merge` adds partial films of disjoint passes into the
+    /// image of one render of all of them.
+    #[arg(long, conflicts_with_all = ["time", "part"])]
+    passes: Option<String>,
+    /// Render part I of N (I from 0) of the --spp passes into a partial film (-o NAME.vfilm):
+    /// passes I·spp/N .. (I+1)·spp/N. For job arrays: Kubernetes' JOB_COMPLETION_INDEX or
+    /// Slurm's SLURM_ARRAY_TASK_ID as I.
+    #[arg(long, conflicts_with = "time")]
+    part: Option<String>,
     /// Print nothing but warnings and errors (no progress bar, no summary line).
     #[arg(long)]
     quiet: bool,
@@ -98,23 +115,71 @@ fn check_writable(path: &Path, what: &str) -> Result<()> {
     Ok(())
 }
 
+/// The passes `(first, count)` of `--passes A..B` or `--part I/N` among `spp`.
+fn pass_range(args: &RenderArgs, spp: u32) -> Result<Option<(u32, u32)>> {
+    if let Some(p) = &args.passes {
+        let parsed = p.split_once("..").and_then(|(a, b)| {
+            Some((a.trim().parse::<u32>().ok()?, b.trim().parse::<u32>().ok()?))
+        });
+        let Some((a, b)) = parsed else {
+            bail!("--passes {p}: use A..B, e.g. 0..16");
+        };
+        if a >= b {
+            bail!("--passes {p}: the range is empty (A must be below B)");
+        }
+        if args.spp.is_some() && b > spp {
+            bail!("--passes {p}: past the {spp} passes of --spp");
+        }
+        return Ok(Some((a, b - a)));
+    }
+    if let Some(p) = &args.part {
+        let parsed = p.split_once('/').and_then(|(i, n)| {
+            Some((i.trim().parse::<u64>().ok()?, n.trim().parse::<u64>().ok()?))
+        });
+        let Some((i, n)) = parsed.filter(|&(i, n)| n > 0 && i < n) else {
+            bail!("--part {p}: use I/N with 0 <= I < N, e.g. 0/4");
+        };
+        let (a, b) = (i * u64::from(spp) / n, (i + 1) * u64::from(spp) / n);
+        if a == b {
+            bail!("--part {p}: part {i} of {n} holds none of the {spp} passes (use fewer parts)");
+        }
+        return Ok(Some((a as u32, (b - a) as u32)));
+    }
+    Ok(None)
+}
+
 pub fn run(args: &RenderArgs) -> Result<()> {
     let ext = args
         .output
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
-    if !matches!(ext.as_deref(), Some("exr" | "png")) {
+    let partial = args.passes.is_some() || args.part.is_some();
+    if partial && ext.as_deref() != Some("vfilm") {
+        bail!(
+            "output {}: --passes and --part write a partial film: use a .vfilm file name",
+            args.output.display()
+        );
+    }
+    if !partial && !matches!(ext.as_deref(), Some("exr" | "png")) {
         bail!(
             "output {}: use a .exr or .png file name",
             args.output.display()
         );
+    }
+    let aovs = match &args.aovs {
+        Some(list) => veach::film::Aov::parse_list(list)?,
+        None => Vec::new(),
+    };
+    if !aovs.is_empty() && ext.as_deref() == Some("png") {
+        bail!("--aovs: AOVs are written as EXR channels: use a .exr output");
     }
     let spp = match (args.spp, args.time) {
         (Some(s), _) => s,
         (None, Some(_)) => 0,
         (None, None) => 64,
     };
+    let range = pass_range(args, spp)?;
     if let Some(t) = args.time
         && !(t.is_finite() && t > 0.0)
     {
@@ -142,6 +207,12 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             caustics: !args.no_vpl_caustics,
         },
         light_vertices: args.light_vertices.unwrap_or_default(),
+        aovs: aovs.iter().any(|a| a.needs_render_aovs()),
+        first_pass: range.map_or(0, |r| r.0),
+    };
+    let config = RenderConfig {
+        spp: range.map_or(config.spp, |r| r.1),
+        ..config
     };
     if args.light_vertices.is_some() && args.method != Method::Bpt {
         bail!("--light-vertices needs --method bpt");
@@ -167,14 +238,20 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     if let Some(s) = &args.stats {
         check_writable(s, "stats file")?;
     }
-    let result = render(args, &config, &path);
+    let result = render(args, &config, &path, &aovs, partial);
     if result.is_err() && !existed {
         let _ = std::fs::remove_file(&args.output);
     }
     result
 }
 
-fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
+fn render(
+    args: &RenderArgs,
+    config: &RenderConfig,
+    path: &Path,
+    aovs: &[veach::film::Aov],
+    partial: bool,
+) -> Result<()> {
     let mut scene = Scene::from_gltf(path)?;
     args.environment.apply(&mut scene)?;
     args.camera
@@ -209,7 +286,7 @@ fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
     } else {
         None
     };
-    let out = renderer.render_with_progress(config, &mut |p| {
+    let mut progress = |p: &veach::Progress| {
         if args.json_progress {
             let total = (p.passes_total != u32::MAX).then_some(p.passes_total);
             println!(
@@ -231,11 +308,33 @@ fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
             }
         }
         true
-    })?;
+    };
+    let out = if partial {
+        // A slice of the passes: pass by pass, then the sums as a partial film.
+        let mut r = renderer.progressive(config)?;
+        while r.passes() < config.spp {
+            r.run_pass()?;
+            progress(&veach::Progress {
+                passes_done: r.passes(),
+                passes_total: config.spp,
+                elapsed: r.elapsed(),
+            });
+        }
+        r.partial_film()?.save(&args.output)?;
+        r.finish()?
+    } else {
+        renderer.render_with_progress(config, &mut progress)?
+    };
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    out.film.mean.save(&args.output, args.exposure)?;
+    if !partial {
+        if aovs.is_empty() {
+            out.film.mean.save(&args.output, args.exposure)?;
+        } else {
+            out.film.save_exr_with(&args.output, aovs)?;
+        }
+    }
     if let Some(dir) = &args.techniques {
         for t in &out.film.techniques {
             t.weighted
@@ -289,6 +388,8 @@ fn render(args: &RenderArgs, config: &RenderConfig, path: &Path) -> Result<()> {
             "width": config.width,
             "height": config.height,
             "spp": out.film.samples,
+            "passes": { "first": config.first_pass, "end": config.first_pass + out.film.samples },
+            "aovs": aovs.iter().map(|a| format!("{a:?}").to_lowercase()).collect::<Vec<_>>(),
             "max_depth": config.max_depth,
             "seed": config.seed,
             "wall_s": s.wall_s,

@@ -501,3 +501,74 @@ fn f32_bytes<const N: usize>(values: &[[f32; N]]) -> Vec<u8> {
         .flat_map(|x| x.to_le_bytes())
         .collect()
 }
+
+/// `veach render --part I/N` slices merged by `veach merge` give the one-process EXR byte for
+/// byte, AOVs included (pt: the film's sums are exact fixed point); slices of another seed or
+/// with overlapping passes are refused naming why, and the flags' misuse is an error.
+#[test]
+fn split_renders_merge_into_the_one_process_image() {
+    let base = [
+        "render",
+        "--width",
+        "16",
+        "--height",
+        "12",
+        "--spp",
+        "8",
+        "--max-depth",
+        "4",
+    ];
+    let run = |extra: &[&str]| {
+        let args: Vec<&str> = base.iter().chain(extra).copied().collect();
+        veach(&args)
+    };
+    let (full, a, b) = (
+        tmp("split-full.exr"),
+        tmp("split-a.vfilm"),
+        tmp("split-b.vfilm"),
+    );
+    let (code, text) = run(&["--aovs", "all", "-o", &full]);
+    assert_eq!(code, 0, "{text}");
+    for (part, out) in [("0/2", &a), ("1/2", &b)] {
+        let (code, text) = run(&["--aovs", "all", "--part", part, "-o", out, "--quiet"]);
+        assert_eq!(code, 0, "{text}");
+    }
+    let merged = tmp("split-merged.exr");
+    let (code, text) = veach(&["merge", &b, &a, "--aovs", "all", "-o", &merged]);
+    assert_eq!(code, 0, "{text}");
+    assert!(text.contains("passes 0..8"), "{text}");
+    assert!(
+        std::fs::read(&full).unwrap() == std::fs::read(&merged).unwrap(),
+        "merged image differs"
+    );
+
+    let (other, overlap) = (tmp("split-seed.vfilm"), tmp("split-overlap.vfilm"));
+    let (code, text) = run(&[
+        "--aovs", "all", "--seed", "3", "--passes", "4..8", "-o", &other,
+    ]);
+    assert_eq!(code, 0, "{text}");
+    let (code, text) = veach(&["merge", &a, &other, "-o", &tmp("x.exr")]);
+    assert_ne!(code, 0);
+    assert!(text.contains("seed: 0 against 3"), "{text}");
+    let (code, text) = run(&["--aovs", "all", "--passes", "3..5", "-o", &overlap]);
+    assert_eq!(code, 0, "{text}");
+    let (code, text) = veach(&["merge", &a, &overlap, "-o", &tmp("x.exr")]);
+    assert_ne!(code, 0);
+    assert!(text.contains("overlap") && text.contains("3..4"), "{text}");
+
+    for (extra, says) in [
+        (&["--part", "0/2", "-o", "x.exr"][..], ".vfilm"),
+        (&["--part", "2/2", "-o", "x.vfilm"][..], "I/N"),
+        (&["--passes", "5..5", "-o", "x.vfilm"][..], "empty"),
+        (&["--aovs", "albedo", "-o", "x.png"][..], ".exr"),
+        (&["--aovs", "colour", "-o", "x.exr"][..], "unknown AOV"),
+        (
+            &["--aovs", "albedo", "--method", "lt", "-o", "x.exr"][..],
+            "light tracing",
+        ),
+    ] {
+        let (code, text) = run(extra);
+        assert_ne!(code, 0, "{extra:?}");
+        assert!(text.contains(says), "{extra:?}: {text}");
+    }
+}

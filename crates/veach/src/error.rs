@@ -99,6 +99,14 @@ pub enum Error {
         /// The problem.
         message: String,
     },
+    /// A partial film file is not one, or is damaged ([`crate::partial::PartialFilm::load`]).
+    #[error("partial film {path}: {message}")]
+    PartialFilm {
+        /// The file.
+        path: PathBuf,
+        /// The problem.
+        message: String,
+    },
 }
 
 /// `Result` with [`Error`].

@@ -5,15 +5,45 @@ use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
 use crate::image::Image;
 
+/// u32 words per pixel of the film's sums: rgb as 128-bit fixed point (four limbs each, least
+/// significant first, in units of 2^-48: `shaders/shared/film.wgsl`), then the sample count.
+pub const SUM_WORDS: u32 = 13;
+/// u32 words per pixel of the film's sums of squares (rgb, fixed point as the sums).
+pub const SQ_WORDS: u32 = 12;
+/// u32 words per pixel of the AOV sums (after the squares, with AOVs on): seven values, each
+/// exact fixed point in two limbs, in units of 2^-24 (normals stored plus one).
+pub const AOV_WORDS: u32 = 14;
+
+/// Word offsets of each AOV in a pixel's [`AOV_WORDS`].
+pub mod aov {
+    /// Albedo (rgb): the base colour at the first non-delta camera vertex.
+    pub const ALBEDO: u32 = 0;
+    /// Normal (xyz, plus one): the shading normal there, facing the ray.
+    pub const NORMAL: u32 = 6;
+    /// Depth: the first hit's distance from the camera.
+    pub const DEPTH: u32 = 12;
+}
+
+/// The value of a fixed-point sum's four limbs (`shaders/shared/film.wgsl`), rounded to f64
+/// once.
+pub fn fixed_value(limbs: &[u32]) -> f64 {
+    let v = limbs
+        .iter()
+        .rev()
+        .fold(0u128, |acc, &l| (acc << 32) | u128::from(l));
+    v as f64 * 2f64.powi(-48)
+}
+
 /// Film buffers on the GPU.
 pub struct Film {
     /// Width.
     pub width: u32,
     /// Height.
     pub height: u32,
-    /// Per pixel: rgb sums, w = sample count.
+    /// Per pixel: [`SUM_WORDS`] (rgb sums as exact fixed point, then the sample count).
     pub sum: wgpu::Buffer,
-    /// Per pixel: rgb sums of squares.
+    /// Per pixel: [`SQ_WORDS`] (rgb sums of squares), then with AOVs [`AOV_WORDS`] per
+    /// pixel.
     pub sq: wgpu::Buffer,
     /// Per pixel: rgb splat sums (f32 bits; light tracing and connections add here with
     /// atomics, from any path); a placeholder of 256 bytes for methods that do not splat.
@@ -32,6 +62,8 @@ pub struct Film {
     pub loss: wgpu::Buffer,
     /// Whether `loss` is the image's (else a placeholder).
     pub clamp_loss: bool,
+    /// Whether `sq` holds the AOVs.
+    pub aovs: bool,
     memory: crate::gpu::MemoryReservation,
 }
 
@@ -54,6 +86,22 @@ pub struct TechniqueImage {
     pub unweighted: Image,
 }
 
+/// Auxiliary images for denoisers and compositing, averaged over each pixel's camera paths
+/// (so anti-aliased like the image): albedo and normal at the first non-delta vertex of the
+/// camera path (through mirrors and glass, as Open Image Denoise defines them; zero where the
+/// path leaves the scene or ends on delta vertices), depth at its first hit.
+#[derive(Clone, Debug)]
+pub struct Aovs {
+    /// The base colour (textures and vertex colours applied) at the first non-delta vertex.
+    pub albedo: Image,
+    /// The shading normal there (world space, facing the camera ray; the mean over the
+    /// pixel's paths, so shorter than 1 where they disagree).
+    pub normal: Image,
+    /// The distance from the camera to the first hit along the ray (0 where nothing is hit),
+    /// in every channel.
+    pub depth: Image,
+}
+
 /// The film read back: the estimate and its per-pixel variance.
 #[derive(Clone, Debug)]
 pub struct FilmImage {
@@ -66,124 +114,306 @@ pub struct FilmImage {
     pub variance: Image,
     /// Samples per pixel (sample passes).
     pub samples: u32,
+    /// Per pixel, the camera paths that reached the film (`samples` for every pixel of
+    /// methods with camera subpaths; 0 for light tracing).
+    pub pixel_samples: Vec<u32>,
     /// Per-technique images (bidirectional path tracing with technique output on).
     pub techniques: Vec<TechniqueImage>,
     /// Per pixel, the mean contribution that clamping virtual point lights removed (zero for
     /// the other methods): `mean + clamp_loss` is the unclamped estimate.
     pub clamp_loss: Image,
+    /// The AOVs, when the render asked for them ([`crate::RenderConfig::aovs`]).
+    pub aovs: Option<Aovs>,
 }
 
-impl Film {
-    /// A zeroed film of `width` × `height`, with per-technique images of path lengths up to
-    /// `technique_depth` (0: none), a splat image if `splats` and a clamp-loss image if
-    /// `clamp_loss` (else 256-byte placeholders for their bindings).
-    pub fn new(
-        ctx: &GpuContext,
-        width: u32,
-        height: u32,
-        technique_depth: u32,
-        splats: bool,
-        clamp_loss: bool,
-    ) -> Result<Self> {
-        let bytes = u64::from(width) * u64::from(height) * 16;
-        ctx.check_binding("film", bytes)?;
-        let tech_bytes = (bytes / 16) * 24 * u64::from(technique_count(technique_depth));
-        ctx.check_binding("per-technique images", tech_bytes)?;
-        let splat_bytes = if splats { bytes / 16 * 12 } else { 0 }.max(256);
-        let loss_bytes = if clamp_loss { bytes } else { 0 }.max(256);
-        let memory = ctx.reserve_memory(
-            "the film",
-            2 * bytes.max(256) + splat_bytes + loss_bytes + tech_bytes.max(256),
-        )?;
-        let make = |label, size: u64| {
-            ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size,
-                usage: wgpu::BufferUsages::STORAGE
-                    | wgpu::BufferUsages::COPY_SRC
-                    | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            })
-        };
-        let (sum, sq, splat, loss) = ctx.scoped(|| {
-            (
-                make("film sum", bytes.max(256)),
-                make("film squares", bytes.max(256)),
-                make("film splat", splat_bytes),
-                make("film clamp loss", loss_bytes),
+/// An auxiliary output of a multi-channel EXR ([`FilmImage::save_exr_with`]), with the
+/// channel names Mitsuba, pbrt and Open Image Denoise users expect.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Aov {
+    /// `variance.R/G/B`: the variance of each pixel's mean ([`FilmImage::variance`]).
+    Variance,
+    /// `albedo.R/G/B` ([`Aovs::albedo`]).
+    Albedo,
+    /// `normal.X/Y/Z` ([`Aovs::normal`]).
+    Normal,
+    /// `depth.Z` ([`Aovs::depth`]).
+    Depth,
+    /// `spp`: the camera paths each pixel's mean is over ([`FilmImage::pixel_samples`]).
+    Spp,
+}
+
+impl Aov {
+    /// Every AOV, in channel order.
+    pub const ALL: [Aov; 5] = [
+        Aov::Variance,
+        Aov::Albedo,
+        Aov::Normal,
+        Aov::Depth,
+        Aov::Spp,
+    ];
+
+    /// Whether the render must accumulate it ([`crate::RenderConfig::aovs`]); the variance
+    /// and the sample counts are in every film.
+    pub fn needs_render_aovs(self) -> bool {
+        matches!(self, Aov::Albedo | Aov::Normal | Aov::Depth)
+    }
+
+    /// Parses a comma-separated list of `variance`, `albedo`, `normal`, `depth`, `spp`, or
+    /// `all`.
+    pub fn parse_list(list: &str) -> Result<Vec<Aov>> {
+        let mut out = Vec::new();
+        for name in list.split(',').map(str::trim) {
+            let more: &[Aov] = match name {
+                "all" => &Aov::ALL,
+                "variance" => &[Aov::Variance],
+                "albedo" => &[Aov::Albedo],
+                "normal" => &[Aov::Normal],
+                "depth" => &[Aov::Depth],
+                "spp" => &[Aov::Spp],
+                other => {
+                    return Err(Error::InvalidConfig(format!(
+                        "unknown AOV {other:?}: the AOVs are variance, albedo, normal, depth, spp (or all)"
+                    )));
+                }
+            };
+            for a in more {
+                if !out.contains(a) {
+                    out.push(*a);
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+impl FilmImage {
+    /// The EXR channels of the image (`R`, `G`, `B`) and of `aovs`, by name; an AOV the
+    /// render did not accumulate is an error.
+    pub fn channels(&self, aovs: &[Aov]) -> Result<Vec<(String, Vec<f32>)>> {
+        let plane = |img: &Image, c: usize| img.pixels.iter().map(|p| p[c]).collect::<Vec<f32>>();
+        let mut out = vec![
+            ("R".to_string(), plane(&self.mean, 0)),
+            ("G".to_string(), plane(&self.mean, 1)),
+            ("B".to_string(), plane(&self.mean, 2)),
+        ];
+        let missing = || {
+            Error::InvalidConfig(
+                "the albedo, normal and depth AOVs need a render with AOVs on (RenderConfig::aovs, --aovs)"
+                    .into(),
             )
-        })?;
-        let techniques = ctx.scoped(|| {
-            ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("film techniques"),
-                size: tech_bytes.max(256),
-                usage: wgpu::BufferUsages::STORAGE
-                    | wgpu::BufferUsages::COPY_SRC
-                    | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
+        };
+        for aov in aovs {
+            let (img, names): (&Image, &[&str]) = match aov {
+                Aov::Variance => (&self.variance, &["variance.R", "variance.G", "variance.B"]),
+                Aov::Albedo => (
+                    &self.aovs.as_ref().ok_or_else(missing)?.albedo,
+                    &["albedo.R", "albedo.G", "albedo.B"],
+                ),
+                Aov::Normal => (
+                    &self.aovs.as_ref().ok_or_else(missing)?.normal,
+                    &["normal.X", "normal.Y", "normal.Z"],
+                ),
+                Aov::Depth => (&self.aovs.as_ref().ok_or_else(missing)?.depth, &["depth.Z"]),
+                Aov::Spp => {
+                    let spp = self.pixel_samples.iter().map(|&n| n as f32).collect();
+                    out.push(("spp".to_string(), spp));
+                    continue;
+                }
+            };
+            for (c, name) in names.iter().enumerate() {
+                out.push((name.to_string(), plane(img, c)));
+            }
+        }
+        Ok(out)
+    }
+
+    /// Saves the image with `aovs` as one multi-channel f32 EXR (channels of
+    /// [`FilmImage::channels`]).
+    pub fn save_exr_with(&self, path: impl AsRef<std::path::Path>, aovs: &[Aov]) -> Result<()> {
+        use exr::prelude::*;
+        let path = path.as_ref();
+        let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = self
+            .channels(aovs)?
+            .into_iter()
+            .map(|(name, v)| AnyChannel::new(name.as_str(), FlatSamples::F32(v)))
+            .collect();
+        let size = (self.mean.width as usize, self.mean.height as usize);
+        let layer = Layer::new(
+            size,
+            LayerAttributes::default(),
+            Encoding::SMALL_LOSSLESS,
+            AnyChannels::sort(channels),
+        );
+        exr::image::Image::from_layer(layer)
+            .write()
+            .to_file(path)
+            .map_err(|e| crate::Error::Image {
+                path: path.into(),
+                message: e.to_string(),
             })
-        })?;
-        Ok(Film {
-            width,
-            height,
-            sum,
-            sq,
-            splat,
-            splats,
-            passes: 0,
-            technique_depth,
-            techniques,
-            loss,
-            clamp_loss,
-            memory,
-        })
+    }
+}
+
+/// A film's sums as numbers: what [`FilmImage`] is computed from, read back from the GPU or
+/// merged from films of disjoint pass ranges ([`crate::partial::PartialFilm`]). The sums and
+/// squares are exact fixed point, so merging them is exact.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FilmSums {
+    /// Width.
+    pub width: u32,
+    /// Height.
+    pub height: u32,
+    /// Sample passes in the sums.
+    pub passes: u32,
+    /// [`SUM_WORDS`] per pixel.
+    pub sum: Vec<u32>,
+    /// [`SQ_WORDS`] per pixel.
+    pub sq: Vec<u32>,
+    /// [`AOV_WORDS`] per pixel, or empty without AOVs.
+    pub aov: Vec<u32>,
+    /// Rgb splat sums per pixel, or empty for methods that do not splat.
+    pub splat: Vec<f32>,
+    /// Rgba clamp-loss sums per pixel, or empty.
+    pub loss: Vec<f32>,
+    /// Largest path length of the technique images (0: none).
+    pub technique_depth: u32,
+    /// Per technique and pixel: weighted rgb, unweighted rgb; or empty.
+    pub techniques: Vec<f32>,
+}
+
+/// Adds `b`'s fixed-point sums (`limbs` words each) into `a`'s exactly; `false` on overflow.
+fn add_fixed(a: &mut [u32], b: &[u32]) -> bool {
+    let mut carry = 0u64;
+    for (x, y) in a.iter_mut().zip(b) {
+        let s = u64::from(*x) + u64::from(*y) + carry;
+        *x = s as u32;
+        carry = s >> 32;
+    }
+    carry == 0
+}
+
+impl FilmSums {
+    fn pixels(&self) -> usize {
+        self.width as usize * self.height as usize
     }
 
-    /// GPU bytes the film holds.
-    pub fn bytes(&self) -> u64 {
-        self.memory.bytes()
+    /// Adds `other`'s sums to these: exactly for the sums, squares, AOVs and sample counts
+    /// (what camera paths add), with one f32 rounding per value for the splat, clamp-loss and
+    /// technique sums (whose GPU atomics are not ordered anyway). The films must have the
+    /// same size and buffers.
+    pub fn add(&mut self, other: &FilmSums) -> Result<()> {
+        let same = (self.width, self.height, self.technique_depth)
+            == (other.width, other.height, other.technique_depth)
+            && (
+                self.aov.len(),
+                self.splat.len(),
+                self.loss.len(),
+                self.techniques.len(),
+            ) == (
+                other.aov.len(),
+                other.splat.len(),
+                other.loss.len(),
+                other.techniques.len(),
+            );
+        if !same || self.sum.len() != other.sum.len() || self.sq.len() != other.sq.len() {
+            return Err(Error::InvalidConfig(
+                "films of different sizes or outputs cannot be added".into(),
+            ));
+        }
+        let overflow = || Error::InvalidConfig("a pixel's sum overflows 2^80".into());
+        for (a, b) in self
+            .sum
+            .chunks_exact_mut(SUM_WORDS as usize)
+            .zip(other.sum.chunks_exact(SUM_WORDS as usize))
+        {
+            for c in 0..3 {
+                if !add_fixed(&mut a[4 * c..4 * c + 4], &b[4 * c..4 * c + 4]) {
+                    return Err(overflow());
+                }
+            }
+            a[12] = a[12].checked_add(b[12]).ok_or_else(overflow)?;
+        }
+        for (a, b) in self.sq.chunks_exact_mut(4).zip(other.sq.chunks_exact(4)) {
+            if !add_fixed(a, b) {
+                return Err(overflow());
+            }
+        }
+        for (a, b) in self.aov.chunks_exact_mut(2).zip(other.aov.chunks_exact(2)) {
+            if !add_fixed(a, b) {
+                return Err(overflow());
+            }
+        }
+        for (a, b) in [
+            (&mut self.splat, &other.splat),
+            (&mut self.loss, &other.loss),
+            (&mut self.techniques, &other.techniques),
+        ] {
+            for (x, y) in a.iter_mut().zip(b.iter()) {
+                *x += *y;
+            }
+        }
+        self.passes = self.passes.checked_add(other.passes).ok_or_else(overflow)?;
+        Ok(())
     }
 
-    /// Reads the film back.
-    pub fn read(&self, ctx: &GpuContext) -> Result<FilmImage> {
-        let sum: Vec<[f32; 4]> = ctx.read_buffer(&self.sum)?;
-        let sq: Vec<[f32; 4]> = ctx.read_buffer(&self.sq)?;
-        let n = (self.width * self.height) as usize;
-        let splat: Vec<[f32; 3]> = if self.splats {
-            ctx.read_buffer(&self.splat)?
-        } else {
-            vec![[0.0; 3]; n]
-        };
-        let loss: Vec<[f32; 4]> = if self.clamp_loss {
-            ctx.read_buffer(&self.loss)?
-        } else {
-            vec![[0.0; 4]; n]
-        };
+    /// The image, its variance, the AOVs and the technique images these sums make.
+    pub fn image(&self) -> FilmImage {
+        let n = self.pixels();
         let passes = f64::from(self.passes.max(1));
         let mut mean = Image::new(self.width, self.height);
         let mut variance = Image::new(self.width, self.height);
         let mut clamp_loss = Image::new(self.width, self.height);
+        let pixel_samples: Vec<u32> = self
+            .sum
+            .chunks_exact(SUM_WORDS as usize)
+            .map(|s| s[12])
+            .collect();
+        let mut aovs = (!self.aov.is_empty()).then(|| Aovs {
+            albedo: Image::new(self.width, self.height),
+            normal: Image::new(self.width, self.height),
+            depth: Image::new(self.width, self.height),
+        });
         for i in 0..n {
-            let count = f64::from(sum[i][3]);
+            let s = &self.sum[i * SUM_WORDS as usize..(i + 1) * SUM_WORDS as usize];
+            let q = &self.sq[i * SQ_WORDS as usize..(i + 1) * SQ_WORDS as usize];
+            let count = f64::from(s[12]);
             for c in 0..3 {
-                if count > 0.0 {
-                    clamp_loss.pixels[i][c] = (f64::from(loss[i][c]) / count) as f32;
+                if !self.splat.is_empty() {
+                    mean.pixels[i][c] = (f64::from(self.splat[3 * i + c]) / passes) as f32;
                 }
-                mean.pixels[i][c] = (f64::from(splat[i][c]) / passes) as f32;
                 if count > 0.0 {
-                    let m = f64::from(sum[i][c]) / count;
+                    if !self.loss.is_empty() {
+                        clamp_loss.pixels[i][c] = (f64::from(self.loss[4 * i + c]) / count) as f32;
+                    }
+                    let m = fixed_value(&s[4 * c..4 * c + 4]) / count;
                     mean.pixels[i][c] += m as f32;
                     if count > 1.0 {
-                        let var =
-                            (f64::from(sq[i][c]) / count - m * m).max(0.0) * count / (count - 1.0);
+                        let sq = fixed_value(&q[4 * c..4 * c + 4]);
+                        let var = (sq / count - m * m).max(0.0) * count / (count - 1.0);
                         variance.pixels[i][c] = (var / count) as f32;
                     }
                 }
             }
+            if let Some(a) = aovs.as_mut()
+                && count > 0.0
+            {
+                let w = &self.aov[i * AOV_WORDS as usize..(i + 1) * AOV_WORDS as usize];
+                let avg = |k: u32| {
+                    let k = k as usize;
+                    let v = (u64::from(w[k + 1]) << 32) | u64::from(w[k]);
+                    v as f64 * 2f64.powi(-24) / count
+                };
+                for c in 0..3 {
+                    let c2 = 2 * c as u32;
+                    a.albedo.pixels[i][c] = avg(aov::ALBEDO + c2) as f32;
+                    a.normal.pixels[i][c] = (avg(aov::NORMAL + c2) - 1.0) as f32;
+                }
+                a.depth.pixels[i] = [avg(aov::DEPTH) as f32; 3];
+            }
         }
         let mut techniques = Vec::new();
-        if self.technique_depth > 0 {
-            let t: Vec<f32> = ctx.read_buffer(&self.techniques)?;
+        if self.technique_depth > 0 && !self.techniques.is_empty() {
+            let t = &self.techniques;
             let mut tag = 0usize;
             for k in 1..=self.technique_depth {
                 for s in 0..=k {
@@ -206,13 +436,124 @@ impl Film {
                 }
             }
         }
-        Ok(FilmImage {
+        FilmImage {
             mean,
             variance,
             samples: self.passes,
+            pixel_samples,
             techniques,
             clamp_loss,
+            aovs,
+        }
+    }
+}
+
+impl Film {
+    /// A zeroed film of `width` × `height`, with per-technique images of path lengths up to
+    /// `technique_depth` (0: none), a splat image if `splats`, a clamp-loss image if
+    /// `clamp_loss` (else 256-byte placeholders for their bindings) and AOVs if `aovs`.
+    pub fn new(
+        ctx: &GpuContext,
+        width: u32,
+        height: u32,
+        technique_depth: u32,
+        splats: bool,
+        clamp_loss: bool,
+        aovs: bool,
+    ) -> Result<Self> {
+        let pixels = u64::from(width) * u64::from(height);
+        let sum_bytes = pixels * u64::from(SUM_WORDS) * 4;
+        let sq_bytes = pixels * u64::from(SQ_WORDS + if aovs { AOV_WORDS } else { 0 }) * 4;
+        ctx.check_binding("film", sum_bytes)?;
+        ctx.check_binding("film squares and AOVs", sq_bytes)?;
+        let tech_bytes = pixels * 24 * u64::from(technique_count(technique_depth));
+        ctx.check_binding("per-technique images", tech_bytes)?;
+        let splat_bytes = if splats { pixels * 12 } else { 0 }.max(256);
+        let loss_bytes = if clamp_loss { pixels * 16 } else { 0 }.max(256);
+        let memory = ctx.reserve_memory(
+            "the film",
+            sum_bytes.max(256) + sq_bytes.max(256) + splat_bytes + loss_bytes + tech_bytes.max(256),
+        )?;
+        let make = |label, size: u64| {
+            ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage: wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        };
+        let (sum, sq, splat, loss, techniques) = ctx.scoped(|| {
+            (
+                make("film sum", sum_bytes.max(256)),
+                make("film squares", sq_bytes.max(256)),
+                make("film splat", splat_bytes),
+                make("film clamp loss", loss_bytes),
+                make("film techniques", tech_bytes.max(256)),
+            )
+        })?;
+        Ok(Film {
+            width,
+            height,
+            sum,
+            sq,
+            splat,
+            splats,
+            passes: 0,
+            technique_depth,
+            techniques,
+            loss,
+            clamp_loss,
+            aovs,
+            memory,
         })
+    }
+
+    /// GPU bytes the film holds.
+    pub fn bytes(&self) -> u64 {
+        self.memory.bytes()
+    }
+
+    /// Reads the film's sums back.
+    pub fn read_sums(&self, ctx: &GpuContext) -> Result<FilmSums> {
+        let n = self.width as usize * self.height as usize;
+        let mut sum: Vec<u32> = ctx.read_buffer(&self.sum)?;
+        sum.truncate(n * SUM_WORDS as usize);
+        let mut sq_aov: Vec<u32> = ctx.read_buffer(&self.sq)?;
+        let sq_words = n * SQ_WORDS as usize;
+        let aov = if self.aovs {
+            sq_aov[sq_words..sq_words + n * AOV_WORDS as usize].to_vec()
+        } else {
+            Vec::new()
+        };
+        sq_aov.truncate(sq_words);
+        let floats = |on: bool, buffer: &wgpu::Buffer, len: usize| -> Result<Vec<f32>> {
+            if !on {
+                return Ok(Vec::new());
+            }
+            let mut v: Vec<f32> = ctx.read_buffer(buffer)?;
+            v.truncate(len);
+            Ok(v)
+        };
+        let tech_len = n * 6 * technique_count(self.technique_depth) as usize;
+        Ok(FilmSums {
+            width: self.width,
+            height: self.height,
+            passes: self.passes,
+            sum,
+            sq: sq_aov,
+            aov,
+            splat: floats(self.splats, &self.splat, n * 3)?,
+            loss: floats(self.clamp_loss, &self.loss, n * 4)?,
+            technique_depth: self.technique_depth,
+            techniques: floats(self.technique_depth > 0, &self.techniques, tech_len)?,
+        })
+    }
+
+    /// Reads the film back.
+    pub fn read(&self, ctx: &GpuContext) -> Result<FilmImage> {
+        Ok(self.read_sums(ctx)?.image())
     }
 }
 

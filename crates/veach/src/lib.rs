@@ -84,6 +84,7 @@ pub mod film;
 pub mod gpu;
 pub mod image;
 pub mod integrators;
+pub mod partial;
 pub mod scene;
 pub mod shader;
 

@@ -38,6 +38,7 @@ pub const MODULES: &[(&str, &str)] = embed!(
         "bsdf",
         "frame",
         "path",
+        "film",
         "lights",
         "queue",
         "bpt",

@@ -17,7 +17,8 @@
 // Dispatch: indirect, one invocation per entry of queue_cur (counters[COUNT_CUR]).
 // Reads: scene (with its lights), frame, queue_cur, path_hits, light_vertices.
 // Writes: paths, path_rays, path_mis, queue_next, shadow_queue, shadow_extra,
-// film_techniques (these two with per-technique images), counters.
+// film_techniques (these two with per-technique images), film_sq (the AOVs, with AOVs on),
+// counters.
 #import connect
 #import shade
 #import splat
@@ -137,6 +138,19 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
 
     let non_delta = !bsdf_is_delta(m);
+    // AOVs: the first hit's distance, and at the first non-delta vertex (through mirrors and
+    // glass, as Open Image Denoise defines its auxiliary images) the base colour as albedo and
+    // the shading normal facing the ray.
+    if frame.aovs != 0u {
+        if bounce == 0u {
+            aov_add(pixel, AOV_DEPTH, vec3<f32>(h.t, 0.0, 0.0), 1u);
+        }
+        if non_delta && (st.flags & PATH_AOV_DONE) == 0u {
+            aov_add(pixel, AOV_ALBEDO, m.base_color.xyz, 3u);
+            aov_add(pixel, AOV_NORMAL, select(-ns, ns, dot(ns, wo) >= 0.0) + 1.0, 3u);
+            st.flags |= PATH_AOV_DONE;
+        }
+    }
     let shadow_to = select(pixel, pi, SHADOW_TO_PATH);
     // s = 1: light sampling.
     if (frame.techniques & TECHNIQUE_NEE) != 0u && non_delta && edges + 1u <= frame.max_depth && frame.light_count > 0u {
@@ -227,7 +241,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if scatter(sp, bs, false, pi, bounce, &beta, &mq, &rng) {
         st.throughput = vec4<f32>(beta, 0.0);
         st.bounce = bounce + 1u;
-        st.flags = 0u;
+        st.flags &= PATH_AOV_DONE;
         st.rng = rng.state;
         st.radiance = vec4<f32>(radiance, 0.0);
         paths[pi] = st;

@@ -26,7 +26,8 @@ struct Frame {
     technique_depth: u32,
     // Where light subpaths store their vertices (LIGHT_STORE_*; bpt.wgsl).
     light_store: u32,
-    pad0: u32,
+    // 1 if the film has AOVs (path.wgsl: the film; accumulate.wgsl: aov_add), else 0.
+    aovs: u32,
 }
 
 @group(1) @binding(0) var<uniform> frame: Frame;

@@ -9,6 +9,7 @@
 #import frame
 #import math
 #import rng
+#import film
 
 struct PathState {
     // rgb = throughput, w = solid-angle pdf of the last BSDF sample (0 after a delta lobe).
@@ -37,6 +38,8 @@ const PATH_GATHER: u32 = 2u;
 // The last bounce sampled a delta lobe (light subpaths: the vertex is reached through a mirror
 // or glass).
 const PATH_AFTER_DELTA: u32 = 4u;
+// Camera subpaths: the AOVs of the first non-delta vertex have been written.
+const PATH_AOV_DONE: u32 = 8u;
 
 // Counters (`GpuCounters` in crates/veach/src/gpu/layout.rs), indexed by COUNT_* of the
 // generated `constants` module: the current, next and shadow queue lengths, extension and
@@ -53,9 +56,24 @@ const PATH_AFTER_DELTA: u32 = 4u;
 @group(1) @binding(5) var<storage, read_write> queue_next: array<u32>;
 @group(1) @binding(6) var<storage, read_write> shadow_queue: array<ShadowRay>;
 @group(1) @binding(7) var<storage, read_write> counters: array<atomic<u32>, COUNTERS>;
-// Film: per pixel rgb sums and sample count (w), and rgb sums of squares.
-@group(1) @binding(9) var<storage, read_write> film_sum: array<vec4<f32>>;
-@group(1) @binding(10) var<storage, read_write> film_sq: array<vec4<f32>>;
+// Film (film.wgsl): per pixel FILM_SUM_WORDS (rgb sums as fixed point, then the sample
+// count), and FILM_SQ_WORDS (rgb sums of squares), then, with AOVs on, FILM_AOV_WORDS of AOV
+// sums per pixel from word FILM_SQ_WORDS × pixels on (aov_add).
+@group(1) @binding(9) var<storage, read_write> film_sum: array<u32>;
+@group(1) @binding(10) var<storage, read_write> film_sq: array<u32>;
+
+// Adds the first n components of v to AOV `at` (AOV_*: two words per component, film.wgsl:
+// aov_fixed) of `pixel`: one camera path per pixel per sub-pass adds to them, so no atomics.
+fn aov_add(pixel: u32, at: u32, v: vec3<f32>, n: u32) {
+    let base = FILM_SQ_WORDS * frame.width * frame.height + pixel * FILM_AOV_WORDS + at;
+    for (var c = 0u; c < n; c++) {
+        let k = base + 2u * c;
+        let a = aov_fixed(v[c]);
+        let lo = film_sq[k] + a.x;
+        film_sq[k] = lo;
+        film_sq[k + 1u] += a.y + select(0u, 1u, lo < a.x);
+    }
+}
 
 // The 1D index of an invocation in a 2D indirect grid of 64-wide workgroups.
 fn grid_index(gid: vec3<u32>, groups: vec3<u32>) -> u32 {

@@ -206,8 +206,8 @@ pub struct GpuFrame {
     pub technique_depth: u32,
     /// Where light subpaths store their vertices (`LIGHT_STORE_*`).
     pub light_store: u32,
-    /// Padding.
-    pub pad0: u32,
+    /// 1 if the film has AOVs, else 0.
+    pub aovs: u32,
 }
 
 /// The wavefront's counters (WGSL `array<atomic<u32>, COUNTERS>`, indexed by the `COUNT_*`
@@ -391,7 +391,7 @@ pub fn all_layouts() -> Vec<StructLayout> {
                 vpl_clamp,
                 technique_depth,
                 light_store,
-                pad0
+                aovs
             ]
         ),
         layout!(

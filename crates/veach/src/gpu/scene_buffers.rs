@@ -36,6 +36,9 @@ pub struct SceneBuffers {
     pub bytes: u64,
     /// Of those, the textures' pixels (RGBA8, in the shading texture).
     pub texture_bytes: u64,
+    /// A 64-bit FNV-1a hash of everything uploaded (BVH, shading data, textures, lights):
+    /// two uploads with the same hash render the same samples.
+    pub content_hash: u64,
     _memory: crate::gpu::MemoryReservation,
 }
 
@@ -353,6 +356,13 @@ impl SceneBuffers {
         if features.alpha {
             flag_alpha_triangles(scene, &bvh, &mut texels);
         }
+        let content_hash = fnv1a(
+            fnv1a(
+                fnv1a(FNV_OFFSET, bytemuck::cast_slice(&texels)),
+                bytemuck::cast_slice(&shading),
+            ),
+            bytemuck::bytes_of(&info),
+        );
         let extent = texel_extent(ctx, "the BVH", texels.len())?;
         let shading_extent = texel_extent(ctx, "the shading data", shading.len())?;
         let texture_bytes = |(w, h): (u32, u32)| u64::from(w) * u64::from(h) * 16;
@@ -407,9 +417,20 @@ impl SceneBuffers {
             bvh_stats: bvh.stats,
             bytes: memory.bytes(),
             texture_bytes: self::texture_bytes(scene),
+            content_hash,
             _memory: memory,
         })
     }
+}
+
+/// FNV-1a's 64-bit offset basis.
+pub(crate) const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// Continues the 64-bit FNV-1a hash `h` over `bytes`.
+pub(crate) fn fnv1a(h: u64, bytes: &[u8]) -> u64 {
+    bytes.iter().fold(h, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
 }
 
 /// What a scene holds that kernels can be specialised on.

@@ -167,6 +167,14 @@ pub struct RenderConfig {
     pub vpl: VplOptions,
     /// For [`Method::Bpt`]: which light vertices a camera vertex connects to.
     pub light_vertices: LightVertices,
+    /// Also accumulate the AOVs (albedo, normal, depth: [`crate::film::Aovs`]) into
+    /// [`FilmImage::aovs`]; every method but [`Method::Lt`], which has no camera subpaths.
+    pub aovs: bool,
+    /// The index of the render's first sample pass: pass `first_pass + i` draws the same
+    /// random numbers in every render of the same scene and settings, so renders of disjoint
+    /// pass ranges (on other machines) add up to one render of all of them
+    /// ([`crate::partial::PartialFilm`]). 0 for a render on its own.
+    pub first_pass: u32,
 }
 
 impl Default for RenderConfig {
@@ -185,6 +193,8 @@ impl Default for RenderConfig {
             technique_depth: 0,
             vpl: VplOptions::default(),
             light_vertices: LightVertices::default(),
+            aovs: false,
+            first_pass: 0,
         }
     }
 }
@@ -227,6 +237,17 @@ impl RenderConfig {
         {
             return Err(Error::InvalidConfig(format!(
                 "virtual point light clamp {c}: must be a positive finite number"
+            )));
+        }
+        if self.aovs && self.method == Method::Lt {
+            return Err(Error::InvalidConfig(
+                "AOVs need camera subpaths: light tracing has none (use pt, bpt or vpl)".into(),
+            ));
+        }
+        if self.first_pass.checked_add(self.spp).is_none() {
+            return Err(Error::InvalidConfig(format!(
+                "passes {}..{}+{}: the last pass index must fit in 32 bits",
+                self.first_pass, self.first_pass, self.spp
             )));
         }
         if self.spp == 0 && self.time_budget.is_none() {
@@ -349,6 +370,19 @@ impl Renderer {
         &self.scene
     }
 
+    /// A hash of what this renderer renders: the uploaded scene
+    /// ([`SceneBuffers::content_hash`]) and the camera.
+    pub fn scene_hash(&self) -> u64 {
+        let c = &self.camera;
+        let mut words: Vec<u32> = c
+            .world_from_camera
+            .to_cols_array()
+            .map(f32::to_bits)
+            .to_vec();
+        words.push(c.yfov.to_bits());
+        crate::gpu::scene_buffers::fnv1a(self.scene.content_hash, bytemuck::cast_slice(&words))
+    }
+
     /// Renders without progress reporting.
     pub fn render(&self, config: &RenderConfig) -> Result<RenderOutput> {
         self.render_with_progress(config, &mut |_| true)
@@ -402,6 +436,7 @@ impl Renderer {
             config.technique_depth,
             plan.splats,
             plan.clamp_loss,
+            config.aovs,
         )?;
         let state =
             self.wavefront
@@ -454,6 +489,23 @@ impl ProgressiveRender<'_> {
             &mut self.state,
             pass,
         )
+    }
+
+    /// The film's sums so far (for a [`crate::partial::PartialFilm`]; rendering can go on
+    /// after).
+    pub fn read_sums(&self) -> Result<crate::film::FilmSums> {
+        self.film.read_sums(&self.renderer.ctx)
+    }
+
+    /// The sums so far as a partial film of passes `config.first_pass ..`, with this render's
+    /// merge key ([`crate::partial::render_key`]).
+    pub fn partial_film(&self) -> Result<crate::partial::PartialFilm> {
+        let key = crate::partial::render_key(
+            self.renderer.scene_hash(),
+            &self.config,
+            self.state.paths_in_flight(),
+        );
+        crate::partial::PartialFilm::new(key, self.config.first_pass, self.read_sums()?)
     }
 
     /// The image and statistics so far (reads the film back; rendering can go on after).

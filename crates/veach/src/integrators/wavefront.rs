@@ -103,6 +103,12 @@ pub(crate) fn shared_constants() -> Vec<(&'static str, u32)> {
         ("LIGHT_STORE_PER_PATH", LightStore::PerPath as u32),
         ("LIGHT_STORE_CACHE", LightStore::Cache as u32),
         ("LIGHT_STORE_SHARED", LightStore::Shared as u32),
+        ("FILM_SUM_WORDS", crate::film::SUM_WORDS),
+        ("FILM_SQ_WORDS", crate::film::SQ_WORDS),
+        ("FILM_AOV_WORDS", crate::film::AOV_WORDS),
+        ("AOV_ALBEDO", crate::film::aov::ALBEDO),
+        ("AOV_NORMAL", crate::film::aov::NORMAL),
+        ("AOV_DEPTH", crate::film::aov::DEPTH),
     ]
 }
 
@@ -146,6 +152,13 @@ pub(crate) struct RenderState {
     tan_half_fov: f32,
     profiler: Option<Profiler>,
     stats: RenderStats,
+}
+
+impl RenderState {
+    /// The path slots one submission works on.
+    pub(crate) fn paths_in_flight(&self) -> u32 {
+        self.in_flight
+    }
 }
 
 impl Wavefront {
@@ -433,7 +446,7 @@ impl Wavefront {
             height: config.height,
             pixel_offset: offset,
             path_count: count,
-            pass_index: pass,
+            pass_index: config.first_pass + pass,
             seed: config.seed,
             max_depth: config.max_depth,
             light_count: scene.light_count,
@@ -444,7 +457,7 @@ impl Wavefront {
             vpl_clamp: config.vpl.clamp.unwrap_or(f32::MAX),
             technique_depth: film.technique_depth,
             light_store,
-            pad0: 0,
+            aovs: u32::from(film.aovs),
         };
         let plan = &state.plan;
         let bufs = &state.bufs;
