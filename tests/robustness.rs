@@ -81,19 +81,24 @@ fn scenes_beyond_the_adapter_limits_render_or_fail_up_front_naming_the_limit() {
             spp: 1,
             ..Default::default()
         })
-        .expect_err("a 4 MiB film passed a 1 MiB binding limit");
+        .expect_err("a 13 MiB film passed a 1 MiB binding limit");
     assert!(matches!(err, Error::LimitExceeded { .. }), "{err}");
-    // Paths in flight are bounded by the limit too: a fitting image renders in several
-    // submissions.
+    // Paths in flight are bounded by the limit too: a fitting image (its fixed-point sums
+    // 52 bytes per pixel) renders in several submissions.
     let out = r
         .render(&RenderConfig {
-            width: 200,
-            height: 200,
+            width: 128,
+            height: 128,
             spp: 1,
             method: Method::Bpt,
             ..Default::default()
         })
         .unwrap();
+    assert!(
+        out.stats.paths_in_flight < 128 * 128,
+        "{}",
+        out.stats.paths_in_flight
+    );
     assert_eq!(out.film.mean.non_finite_pixels(), 0);
     assert!(out.film.mean.mean() > 0.0);
 }

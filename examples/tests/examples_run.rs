@@ -44,3 +44,20 @@ fn scene_in_code_example_runs() {
 fn progressive_example_runs() {
     run(env!("CARGO_BIN_EXE_progressive"), &["0.2", "16"]);
 }
+
+#[test]
+fn aovs_example_runs() {
+    run(
+        env!("CARGO_BIN_EXE_aovs"),
+        &[
+            concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../assets/scenes/cornell-specular.gltf"
+            ),
+            "aovs.exr",
+            "16",
+            "2",
+            "aovs.png",
+        ],
+    );
+}
