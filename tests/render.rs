@@ -533,7 +533,10 @@ fn resolve_into_a_caller_buffer_and_texture_equals_the_read_back() {
         });
         assert!(matches!(
             p.resolve_to_buffer(&small),
-            Err(veach::Error::InvalidConfig(_))
+            Err(veach::Error::IncompatibleResource {
+                resource: "the output buffer",
+                ..
+            })
         ));
         let rgba8 = ctx.device.create_texture(&wgpu::TextureDescriptor {
             label: None,
@@ -547,7 +550,10 @@ fn resolve_into_a_caller_buffer_and_texture_equals_the_read_back() {
         });
         assert!(matches!(
             p.resolve_to_texture(&rgba8),
-            Err(veach::Error::InvalidConfig(_))
+            Err(veach::Error::IncompatibleResource {
+                resource: "the output texture",
+                ..
+            })
         ));
     }
 }

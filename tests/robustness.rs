@@ -581,3 +581,251 @@ fn from_device_names_missing_limits_and_the_minimum_limits_suffice() {
         assert!(out.film.mean.mean() > 0.0, "{method}");
     }
 }
+
+/// A device of the test adapter with `limits`, as an application would create it.
+fn application_device(limits: wgpu::Limits) -> (wgpu::Adapter, wgpu::Device, wgpu::Queue) {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+    desc.backends = wgpu::Backends::VULKAN;
+    let instance = wgpu::Instance::new(desc);
+    let adapter = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::VULKAN))
+        .into_iter()
+        .find(|a| a.get_info().name == gpu().adapter_info.name)
+        .expect("the test adapter");
+    let (d, q) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+        label: Some("application"),
+        required_limits: limits,
+        ..Default::default()
+    }))
+    .unwrap();
+    (adapter, d, q)
+}
+
+/// The device stays the application's: with its own uncaptured-error handler installed and
+/// two Veach contexts on the device, the application's own validation error reaches its
+/// handler (once) and no render call of either context reports it; Veach's errors (an output
+/// texture and buffer of another instance's device, a texture of a second device of the same
+/// instance, a texture of the wrong format) come back from the call that made them as
+/// `Error::IncompatibleResource`, and the application's handler never sees them.
+#[test]
+fn the_applications_device_keeps_its_error_handler() {
+    let (adapter, device, queue) = application_device(
+        wgpu::Limits::default().or_better_values_from(&veach::required_limits(&gpu_adapter())),
+    );
+    let seen = Arc::new(std::sync::Mutex::new(Vec::<String>::new()));
+    {
+        let seen = seen.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            seen.lock().unwrap().push(e.to_string());
+        }));
+    }
+    let a = GpuContext::from_device(device.clone(), queue.clone(), adapter.get_info()).unwrap();
+    let b = GpuContext::from_device(device.clone(), queue.clone(), adapter.get_info()).unwrap();
+    let scene = veach_tests::cornell();
+    let (ra, rb) = (
+        Renderer::new(&a, &scene).unwrap(),
+        Renderer::new(&b, &scene).unwrap(),
+    );
+    let cfg = RenderConfig {
+        width: 8,
+        height: 8,
+        spp: 1,
+        ..Default::default()
+    };
+    // The application's own mistake: a buffer both mappable for reading and for writing.
+    let _bad = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("application's invalid buffer"),
+        size: 16,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::MAP_WRITE,
+        mapped_at_creation: false,
+    });
+    ra.render(&cfg)
+        .expect("context a does not report the application's error");
+    rb.render(&cfg)
+        .expect("context b does not report the application's error");
+    assert_eq!(seen.lock().unwrap().len(), 1, "{:?}", seen.lock().unwrap());
+    // Resources of another device, and the wrong format: Veach's errors, returned.
+    let other = GpuContext::new().unwrap();
+    let p = ra.progressive(&cfg).unwrap();
+    let texture = |ctx: &GpuContext, format| {
+        ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: None,
+            size: wgpu::Extent3d {
+                width: 8,
+                height: 8,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage: wgpu::TextureUsages::STORAGE_BINDING,
+            view_formats: &[],
+        })
+    };
+    let foreign = texture(&other, wgpu::TextureFormat::Rgba32Float);
+    match p.resolve_to_texture(&foreign) {
+        Err(Error::IncompatibleResource { resource, .. }) => {
+            assert_eq!(resource, "the output texture")
+        }
+        other => panic!("a texture of another device gave {other:?}"),
+    }
+    let foreign = other.device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: 8 * 8 * 16,
+        usage: wgpu::BufferUsages::STORAGE,
+        mapped_at_creation: false,
+    });
+    match p.resolve_to_buffer(&foreign) {
+        Err(Error::IncompatibleResource { resource, .. }) => {
+            assert_eq!(resource, "the output buffer")
+        }
+        other => panic!("a buffer of another device gave {other:?}"),
+    }
+    // Another device of the same instance: wgpu's own validation error, from the scopes.
+    let (d2, q2) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+        label: Some("application's second device"),
+        required_limits: veach::required_limits(&adapter),
+        ..Default::default()
+    }))
+    .unwrap();
+    let second = GpuContext::from_device(d2, q2, adapter.get_info()).unwrap();
+    match p.resolve_to_texture(&texture(&second, wgpu::TextureFormat::Rgba32Float)) {
+        Err(Error::IncompatibleResource { resource, .. }) => {
+            assert_eq!(resource, "the output texture")
+        }
+        other => panic!("a texture of a second device gave {other:?}"),
+    }
+    let rgba8 = texture(&a, wgpu::TextureFormat::Rgba8Unorm);
+    assert!(matches!(
+        p.resolve_to_texture(&rgba8),
+        Err(Error::IncompatibleResource { .. })
+    ));
+    p.resolve_to_texture(&texture(&a, wgpu::TextureFormat::Rgba32Float))
+        .unwrap();
+    a.wait().unwrap();
+    assert_eq!(seen.lock().unwrap().len(), 1, "{:?}", seen.lock().unwrap());
+}
+
+/// The test adapter.
+fn gpu_adapter() -> wgpu::Adapter {
+    application_device(wgpu::Limits::default()).0
+}
+
+/// A progressive render is owned (it outlives the `Renderer` value it came from and moves to
+/// another thread) and steerable: `set_camera` restarts the accumulation with no new GPU
+/// memory and no new pipeline, and its image is, bit for bit, a fresh renderer's from that
+/// camera (pt); `set_method` and `resize` render the new configuration.
+#[test]
+fn a_progressive_render_is_owned_and_steered_without_uploading_again() {
+    let mut scene = veach_tests::cornell();
+    let ctx = GpuContext::new().unwrap();
+    let cfg = RenderConfig {
+        width: 24,
+        height: 16,
+        max_depth: 4,
+        ..Default::default()
+    };
+    let mut p = {
+        let r = Renderer::new(&ctx, &scene).unwrap();
+        r.progressive(&cfg).unwrap()
+    };
+    let mut p = std::thread::spawn(move || {
+        assert!(p.run_pass().unwrap());
+        p
+    })
+    .join()
+    .unwrap();
+    let (memory, pipelines) = (ctx.memory_in_use(), p.read().unwrap().stats.pipelines);
+    let moved = Camera::look_at(
+        scene.camera.position() + Vec3::new(0.1, 0.05, -0.2),
+        Vec3::new(0.0, 0.8, 0.0),
+        Vec3::Y,
+        0.7,
+    );
+    p.set_camera(moved).unwrap();
+    assert_eq!(p.passes(), 0);
+    for _ in 0..3 {
+        assert!(p.run_pass().unwrap());
+    }
+    let steered = p.read().unwrap();
+    assert_eq!(
+        ctx.memory_in_use(),
+        memory,
+        "set_camera allocated GPU memory"
+    );
+    assert_eq!(
+        steered.stats.pipelines, pipelines,
+        "set_camera compiled pipelines"
+    );
+    scene.camera = moved;
+    let fresh = Renderer::new(&ctx, &scene)
+        .unwrap()
+        .render(&RenderConfig {
+            spp: 3,
+            ..cfg.clone()
+        })
+        .unwrap();
+    assert_eq!(
+        steered.film.mean, fresh.film.mean,
+        "the steered render differs from a fresh one"
+    );
+    assert_eq!(steered.film.samples, 3);
+    p.set_method(Method::Bpt).unwrap();
+    assert!(p.run_pass().unwrap());
+    let bpt = p.read().unwrap();
+    assert!(bpt.stats.pipelines > pipelines && bpt.film.mean.mean() > 0.0);
+    p.resize(8, 4).unwrap();
+    assert!(p.run_pass().unwrap());
+    let small = p.read().unwrap().film.mean;
+    assert_eq!(
+        (small.width, small.height, p.config().method),
+        (8, 4, Method::Bpt)
+    );
+}
+
+/// Cancellation within a pass: a bidirectional pass of 256 × 256 (one batch of paths, 2 × 10
+/// bounces) is stopped a quarter of the way in by its cancel token from another thread, and
+/// `run_pass` returns `false` within a third of a pass's time of the cancel (the bound is two
+/// bounces' work, a tenth of this pass; a third leaves room for lavapipe's jitter), with the
+/// accumulation restarted; the next pass renders normally.
+#[test]
+fn a_pass_is_cancelled_within_a_bounce_or_two() {
+    let r = Renderer::new(gpu(), &veach_tests::cornell()).unwrap();
+    let mut p = r
+        .progressive(&RenderConfig {
+            method: Method::Bpt,
+            width: 256,
+            height: 256,
+            ..Default::default()
+        })
+        .unwrap();
+    let token = p.cancel_token();
+    let t = Instant::now();
+    assert!(p.run_pass().unwrap());
+    let pass = t.elapsed();
+    let cancelled_at = Arc::new(std::sync::Mutex::new(None));
+    let setter = {
+        let (token, at) = (token.clone(), cancelled_at.clone());
+        std::thread::spawn(move || {
+            std::thread::sleep(pass / 4);
+            *at.lock().unwrap() = Some(Instant::now());
+            token.cancel();
+        })
+    };
+    let done = p.run_pass().unwrap();
+    let returned = Instant::now();
+    setter.join().unwrap();
+    let latency = returned - cancelled_at.lock().unwrap().expect("the cancel ran");
+    assert!(
+        !done,
+        "the pass finished before the cancel ({pass:?} a pass)"
+    );
+    assert_eq!(p.passes(), 0);
+    assert!(
+        latency < pass / 3,
+        "cancelling took {latency:?}; a pass takes {pass:?}"
+    );
+    assert!(!token.is_cancelled());
+    assert!(p.run_pass().unwrap());
+    assert_eq!(p.passes(), 1);
+}

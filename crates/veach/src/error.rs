@@ -99,6 +99,15 @@ pub enum Error {
         /// The problem.
         message: String,
     },
+    /// A buffer or texture handed to Veach does not fit what it is for: wrong usage, size,
+    /// format or dimension, or made on another device (caught as a validation error).
+    #[error("{resource}: {problem}")]
+    IncompatibleResource {
+        /// Which resource.
+        resource: &'static str,
+        /// What is wrong with it.
+        problem: String,
+    },
     /// A partial film file is not one, or is damaged ([`crate::partial::PartialFilm::load`]).
     #[error("partial film {path}: {message}")]
     PartialFilm {
@@ -113,6 +122,15 @@ pub enum Error {
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 impl Error {
+    /// A GPU validation error of a call that used `resource` handed in by the caller, as
+    /// [`Error::IncompatibleResource`] (other errors unchanged).
+    pub(crate) fn into_resource_error(self, resource: &'static str) -> Self {
+        match self {
+            Error::Gpu(problem) => Error::IncompatibleResource { resource, problem },
+            e => e,
+        }
+    }
+
     pub(crate) fn invalid(what: impl Into<String>, problem: impl Into<String>) -> Self {
         Error::InvalidScene {
             what: what.into(),

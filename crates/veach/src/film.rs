@@ -515,6 +515,37 @@ impl Film {
         self.memory.bytes()
     }
 
+    /// Whether the film has the buffers a render of `width` × `height` with these outputs
+    /// needs (so it can be cleared and reused).
+    pub fn fits(
+        &self,
+        width: u32,
+        height: u32,
+        technique_depth: u32,
+        splats: bool,
+        clamp_loss: bool,
+        aovs: bool,
+    ) -> bool {
+        (self.width, self.height, self.technique_depth) == (width, height, technique_depth)
+            && (self.splats, self.clamp_loss, self.aovs) == (splats, clamp_loss, aovs)
+    }
+
+    /// Zeroes every sum (submitted, not waited for): the film of no pass.
+    pub fn clear(&mut self, ctx: &GpuContext) {
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        for b in [
+            &self.sum,
+            &self.sq,
+            &self.splat,
+            &self.techniques,
+            &self.loss,
+        ] {
+            enc.clear_buffer(b, 0, None);
+        }
+        ctx.queue.submit([enc.finish()]);
+        self.passes = 0;
+    }
+
     /// Reads the film's sums back.
     pub fn read_sums(&self, ctx: &GpuContext) -> Result<FilmSums> {
         let n = self.width as usize * self.height as usize;
@@ -695,26 +726,30 @@ impl Resolver {
         out: &wgpu::Buffer,
     ) -> Result<()> {
         let need = u64::from(film.width) * u64::from(film.height) * 16;
+        let bad = |problem: String| Error::IncompatibleResource {
+            resource: "the output buffer",
+            problem,
+        };
         if !out.usage().contains(wgpu::BufferUsages::STORAGE) {
-            return Err(Error::InvalidConfig(
-                "the output buffer needs wgpu::BufferUsages::STORAGE".into(),
-            ));
+            return Err(bad("it needs wgpu::BufferUsages::STORAGE".into()));
         }
         if out.size() < need {
-            return Err(Error::InvalidConfig(format!(
-                "the output buffer holds {} bytes; a {}x{} image needs {need} (16 per pixel)",
+            return Err(bad(format!(
+                "it holds {} bytes; a {}x{} image needs {need} (16 per pixel)",
                 out.size(),
                 film.width,
                 film.height
             )));
         }
-        self.run(
-            ctx,
-            film,
-            &self.buffer_layout,
-            &self.buffer_pipeline,
-            out.as_entire_binding(),
-        )
+        foreign_resource_guard("the output buffer", || {
+            self.run(
+                ctx,
+                film,
+                &self.buffer_layout,
+                &self.buffer_pipeline,
+                out.as_entire_binding(),
+            )
+        })
     }
 
     /// Writes `film`'s mean image into `texture` (2D, the image's size, `Rgba32Float` or
@@ -725,13 +760,17 @@ impl Resolver {
         film: &Film,
         texture: &wgpu::Texture,
     ) -> Result<()> {
+        let bad = |problem: String| Error::IncompatibleResource {
+            resource: "the output texture",
+            problem,
+        };
         let (_, layout, pipeline) = self
             .textures
             .iter()
             .find(|(f, _, _)| *f == texture.format())
             .ok_or_else(|| {
-                Error::InvalidConfig(format!(
-                    "output texture format {:?}: use Rgba32Float or Rgba16Float",
+                bad(format!(
+                    "format {:?}: use Rgba32Float or Rgba16Float",
                     texture.format()
                 ))
             })?;
@@ -739,15 +778,13 @@ impl Resolver {
             .usage()
             .contains(wgpu::TextureUsages::STORAGE_BINDING)
         {
-            return Err(Error::InvalidConfig(
-                "the output texture needs wgpu::TextureUsages::STORAGE_BINDING".into(),
-            ));
+            return Err(bad("it needs wgpu::TextureUsages::STORAGE_BINDING".into()));
         }
         if texture.dimension() != wgpu::TextureDimension::D2
             || (texture.width(), texture.height()) != (film.width, film.height)
         {
-            return Err(Error::InvalidConfig(format!(
-                "the output texture is {}x{} ({:?}); the image is a 2D {}x{}",
+            return Err(bad(format!(
+                "it is {}x{} ({:?}); the image is a 2D {}x{}",
                 texture.width(),
                 texture.height(),
                 texture.dimension(),
@@ -755,6 +792,19 @@ impl Resolver {
                 film.height
             )));
         }
+        foreign_resource_guard("the output texture", || {
+            self.texture_run(ctx, film, texture, layout, pipeline)
+        })
+    }
+
+    fn texture_run(
+        &self,
+        ctx: &GpuContext,
+        film: &Film,
+        texture: &wgpu::Texture,
+        layout: &wgpu::BindGroupLayout,
+        pipeline: &wgpu::ComputePipeline,
+    ) -> Result<()> {
         let view = texture.create_view(&wgpu::TextureViewDescriptor {
             base_mip_level: 0,
             mip_level_count: Some(1),
@@ -770,5 +820,27 @@ impl Resolver {
             pipeline,
             wgpu::BindingResource::TextureView(&view),
         )
+    }
+}
+
+/// Runs `f`, which binds `resource` handed in by the caller: a resource of another device of
+/// the same wgpu instance is a validation error (caught by the error scopes), but one of
+/// another instance makes wgpu-core panic looking it up. That panic is caught here and
+/// returned as [`Error::IncompatibleResource`] (wgpu's panic message is still printed by the
+/// panic hook).
+fn foreign_resource_guard(resource: &'static str, f: impl FnOnce() -> Result<()>) -> Result<()> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(panic) => {
+            let msg = panic
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default();
+            Err(Error::IncompatibleResource {
+                resource,
+                problem: format!("it does not belong to this renderer's device (wgpu: {msg})"),
+            })
+        }
     }
 }

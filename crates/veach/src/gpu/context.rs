@@ -235,15 +235,41 @@ impl GpuContext {
             trace: wgpu::Trace::Off,
         }))
         .map_err(|e| Error::RequestDevice(e.to_string()))?;
-        Self::from_device(device, queue, info)
+        let ctx = Self::from_device(device, queue, info)?;
+        // The device is Veach's own: errors outside its error scopes (there should be none)
+        // and device loss are recorded for the next call to report.
+        {
+            let errors = ctx.errors.clone();
+            ctx.device
+                .on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+                    log::error!("wgpu: {e}");
+                    if let Ok(mut v) = errors.lock() {
+                        v.push(e.to_string());
+                    }
+                }));
+        }
+        {
+            let lost = ctx.lost.clone();
+            ctx.device.set_device_lost_callback(move |reason, msg| {
+                log::error!("device lost: {reason:?} {msg}");
+                if let Ok(mut l) = lost.lock() {
+                    *l = Some(format!("{reason:?}: {msg}"));
+                }
+            });
+        }
+        Ok(ctx)
     }
 
     /// Wraps a device and queue the caller already has (its limits and features are read from
     /// the device), after checking that the device has [`minimum_limits`]: a device created
     /// with less is refused with [`Error::DeviceRequirements`] naming each limit short and the
     /// value needed (request [`required_limits`] and [`optional_features`] when creating it).
-    /// Veach installs an uncaptured-error handler and a device-lost callback on it so that
-    /// errors come back as [`Error`] from Veach's calls instead of panicking.
+    ///
+    /// The device stays the caller's: Veach sets no uncaptured-error handler and no
+    /// device-lost callback on it. Each of Veach's calls runs its GPU work inside its own
+    /// error scopes (validation and out-of-memory; scopes are per thread) and returns what
+    /// they caught as an [`Error`]: the application's own errors still reach its handler,
+    /// and several contexts on one device each see only their own.
     pub fn from_device(
         device: wgpu::Device,
         queue: wgpu::Queue,
@@ -261,24 +287,6 @@ impl GpuContext {
         }
         let errors = Arc::new(Mutex::new(Vec::new()));
         let lost = Arc::new(Mutex::new(None));
-        {
-            let errors = errors.clone();
-            device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
-                log::error!("wgpu: {e}");
-                if let Ok(mut v) = errors.lock() {
-                    v.push(e.to_string());
-                }
-            }));
-        }
-        {
-            let lost = lost.clone();
-            device.set_device_lost_callback(move |reason, msg| {
-                log::error!("device lost: {reason:?} {msg}");
-                if let Ok(mut l) = lost.lock() {
-                    *l = Some(format!("{reason:?}: {msg}"));
-                }
-            });
-        }
         Ok(GpuContext {
             limits: device.limits(),
             features: device.features(),
@@ -382,7 +390,8 @@ impl GpuContext {
         r.map(|_| ()).map_err(|e| Error::Gpu(format!("poll: {e}")))
     }
 
-    /// Runs `f` inside validation and out-of-memory error scopes and returns the first error.
+    /// Runs `f` inside validation and out-of-memory error scopes and returns the first error
+    /// (a lost device's as [`Error::DeviceLost`]).
     pub fn scoped<T>(&self, f: impl FnOnce() -> T) -> Result<T> {
         let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -394,9 +403,20 @@ impl GpuContext {
             return Err(Error::OutOfMemory(format!("wgpu: {e}")));
         }
         if let Some(e) = v {
-            return Err(Error::Gpu(e.to_string()));
+            let msg = e.to_string();
+            if msg.to_ascii_lowercase().contains("device is lost")
+                || msg.to_ascii_lowercase().contains("device lost")
+            {
+                return Err(Error::DeviceLost(msg));
+            }
+            return Err(Error::Gpu(msg));
         }
         Ok(out)
+    }
+
+    /// [`GpuContext::scoped`] for a fallible `f`: its error, else the scopes' first.
+    pub fn guard<T>(&self, f: impl FnOnce() -> Result<T>) -> Result<T> {
+        self.scoped(f)?
     }
 
     /// Reads back a buffer (which must have `COPY_SRC` usage) as `T`s.

@@ -26,7 +26,9 @@ use crate::error::{Error, Result};
 use crate::film::{Film, FilmImage, Resolver};
 use crate::gpu::{GpuContext, SceneBuffers};
 use crate::scene::{Camera, Scene};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
+pub use wavefront::CancelToken;
 
 /// A rendering method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -328,7 +330,15 @@ pub struct RenderOutput {
 }
 
 /// A scene uploaded to a GPU with the pipelines to render it.
+///
+/// Cheap to clone: clones share the upload and the compiled pipelines. `Send + Sync`: renders
+/// from several threads share the device's queue, one submission at a time.
+#[derive(Clone)]
 pub struct Renderer {
+    inner: Arc<RendererInner>,
+}
+
+struct RendererInner {
     ctx: GpuContext,
     scene: SceneBuffers,
     camera: Camera,
@@ -341,46 +351,59 @@ impl Renderer {
     /// Uploads `scene` (building its BVH). The pipelines, specialised on what the scene
     /// holds, are compiled when a render first needs them: only those of the methods run.
     pub fn new(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
-        let buffers = SceneBuffers::new(ctx, scene)?;
-        let wavefront = wavefront::Wavefront::new(ctx, &buffers)?;
-        Ok(Renderer {
-            ctx: ctx.clone(),
-            scene: buffers,
-            camera: scene.camera,
-            wavefront,
-            resolver: std::sync::OnceLock::new(),
+        ctx.guard(|| {
+            let buffers = SceneBuffers::new(ctx, scene)?;
+            let wavefront = wavefront::Wavefront::new(ctx, &buffers)?;
+            Ok(Renderer {
+                inner: Arc::new(RendererInner {
+                    ctx: ctx.clone(),
+                    scene: buffers,
+                    camera: scene.camera,
+                    wavefront,
+                    resolver: std::sync::OnceLock::new(),
+                }),
+            })
         })
     }
 
     fn resolver(&self) -> Result<&Resolver> {
-        if let Some(r) = self.resolver.get() {
+        let slot = &self.inner.resolver;
+        if let Some(r) = slot.get() {
             return Ok(r);
         }
-        let _ = self.resolver.set(Resolver::new(&self.ctx)?);
-        Ok(self.resolver.get().expect("the resolver was just set"))
+        let _ = slot.set(Resolver::new(&self.inner.ctx)?);
+        Ok(slot.get().expect("the resolver was just set"))
     }
 
     /// The GPU context.
     pub fn context(&self) -> &GpuContext {
-        &self.ctx
+        &self.inner.ctx
     }
 
     /// The uploaded scene.
     pub fn scene_buffers(&self) -> &SceneBuffers {
-        &self.scene
+        &self.inner.scene
     }
 
-    /// A hash of what this renderer renders: the uploaded scene
+    /// The scene's camera (renders start from it; [`ProgressiveRender::set_camera`] moves a
+    /// render's own).
+    pub fn camera(&self) -> &Camera {
+        &self.inner.camera
+    }
+
+    /// A hash of what a render from `camera` renders: the uploaded scene
     /// ([`SceneBuffers::content_hash`]) and the camera.
-    pub fn scene_hash(&self) -> u64 {
-        let c = &self.camera;
-        let mut words: Vec<u32> = c
+    pub fn scene_hash(&self, camera: &Camera) -> u64 {
+        let mut words: Vec<u32> = camera
             .world_from_camera
             .to_cols_array()
             .map(f32::to_bits)
             .to_vec();
-        words.push(c.yfov.to_bits());
-        crate::gpu::scene_buffers::fnv1a(self.scene.content_hash, bytemuck::cast_slice(&words))
+        words.push(camera.yfov.to_bits());
+        crate::gpu::scene_buffers::fnv1a(
+            self.inner.scene.content_hash,
+            bytemuck::cast_slice(&words),
+        )
     }
 
     /// Renders without progress reporting.
@@ -422,52 +445,67 @@ impl Renderer {
         Ok(out)
     }
 
-    /// Starts a progressive render of `config`: run sample passes one at a time with
-    /// [`ProgressiveRender::run_pass`] and read the image whenever you like (`spp` and
-    /// `time_budget` are not used: the caller decides when to stop).
-    pub fn progressive(&self, config: &RenderConfig) -> Result<ProgressiveRender<'_>> {
-        config.validate()?;
-        let start = Instant::now();
-        let plan = wavefront::plan_of(config);
-        let film = Film::new(
-            &self.ctx,
-            config.width,
-            config.height,
-            config.technique_depth,
-            plan.splats,
-            plan.clamp_loss,
-            config.aovs,
-        )?;
-        let state =
-            self.wavefront
-                .begin(&self.ctx, &self.scene, &film, &self.camera, config, plan)?;
-        Ok(ProgressiveRender {
-            renderer: self,
-            config: config.clone(),
-            film,
-            state,
-            start,
+    /// Starts a progressive render of `config` from the scene's camera: run sample passes
+    /// one at a time with [`ProgressiveRender::run_pass`] and read the image whenever you
+    /// like (`spp` and `time_budget` are not used: the caller decides when to stop). The
+    /// render holds a clone of this renderer, so it can live on its own (in an
+    /// application's state, on another thread).
+    pub fn progressive(&self, config: &RenderConfig) -> Result<ProgressiveRender> {
+        let ctx = &self.inner.ctx;
+        ctx.guard(|| {
+            config.validate()?;
+            let plan = wavefront::plan_of(config);
+            let film = Film::new(
+                ctx,
+                config.width,
+                config.height,
+                config.technique_depth,
+                plan.splats,
+                plan.clamp_loss,
+                config.aovs,
+            )?;
+            let camera = self.inner.camera;
+            let state =
+                self.inner
+                    .wavefront
+                    .begin(ctx, &self.inner.scene, &film, &camera, config, plan)?;
+            Ok(ProgressiveRender {
+                renderer: self.clone(),
+                config: config.clone(),
+                camera,
+                film,
+                state,
+                start: Instant::now(),
+                cancel: None,
+            })
         })
     }
 }
 
 /// A render in progress (from [`Renderer::progressive`]): each [`run_pass`](Self::run_pass)
-/// adds one sample per pixel; [`read`](Self::read) returns the image so far.
-pub struct ProgressiveRender<'a> {
-    renderer: &'a Renderer,
+/// adds one sample per pixel; [`read`](Self::read) returns the image so far. It owns what it
+/// needs (a clone of its [`Renderer`]), and can be steered: [`set_camera`](Self::set_camera),
+/// [`set_method`](Self::set_method), [`resize`](Self::resize) and
+/// [`set_config`](Self::set_config) restart the accumulation without uploading the scene
+/// again; [`cancel_token`](Self::cancel_token) stops a pass in progress from another thread.
+/// `Send`: it can be moved to a render thread.
+pub struct ProgressiveRender {
+    renderer: Renderer,
     config: RenderConfig,
+    camera: Camera,
     film: Film,
     state: wavefront::RenderState,
     start: Instant,
+    cancel: Option<wavefront::CancelToken>,
 }
 
-impl ProgressiveRender<'_> {
+impl ProgressiveRender {
     /// Sample passes rendered so far.
     pub fn passes(&self) -> u32 {
         self.film.passes
     }
 
-    /// Wall-clock time since the render started.
+    /// Wall-clock time since the render started (or last restarted).
     pub fn elapsed(&self) -> Duration {
         self.start.elapsed()
     }
@@ -477,31 +515,130 @@ impl ProgressiveRender<'_> {
         &self.config
     }
 
-    /// Renders one more sample pass over the whole image (split into bounded submissions).
-    pub fn run_pass(&mut self) -> Result<()> {
-        let r = self.renderer;
+    /// The camera being rendered from.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// A token that stops the pass in progress when cancelled, from any thread: the render
+    /// sees it between submissions, each at most one bounce of a batch of paths (so within
+    /// the time of two bounces' work; a render with profiling on sees it between batches).
+    /// [`run_pass`](Self::run_pass) then returns `Ok(false)`, with the accumulation
+    /// restarted (a pass cut short leaves the film inconsistent). A cancellation is used up
+    /// by the pass it stops.
+    pub fn cancel_token(&mut self) -> CancelToken {
+        self.cancel.get_or_insert_with(CancelToken::default).clone()
+    }
+
+    /// Renders one more sample pass over the whole image (split into bounded submissions):
+    /// `Ok(true)` when it completed, `Ok(false)` when [`cancel_token`](Self::cancel_token)
+    /// stopped it (the accumulation is then restarted: zero passes).
+    pub fn run_pass(&mut self) -> Result<bool> {
+        let r = &self.renderer.inner;
         let pass = self.film.passes;
-        r.wavefront.pass(
-            &r.ctx,
-            &r.scene,
-            &mut self.film,
-            &self.config,
-            &mut self.state,
-            pass,
-        )
+        let done = r.ctx.guard(|| {
+            r.wavefront.pass(
+                &r.ctx,
+                &r.scene,
+                &mut self.film,
+                &self.config,
+                &mut self.state,
+                pass,
+                self.cancel.as_ref(),
+            )
+        })?;
+        if !done {
+            self.restart()?;
+        }
+        Ok(done)
+    }
+
+    /// Discards every pass rendered: the film and the statistics start again from zero.
+    pub fn restart(&mut self) -> Result<()> {
+        let ctx = &self.renderer.inner.ctx;
+        ctx.guard(|| {
+            self.film.clear(ctx);
+            self.state.restart(ctx);
+            Ok(())
+        })?;
+        self.start = Instant::now();
+        Ok(())
+    }
+
+    /// Renders from `camera` from now on, restarting the accumulation; nothing is uploaded
+    /// or allocated again.
+    pub fn set_camera(&mut self, camera: Camera) -> Result<()> {
+        self.camera = camera;
+        self.state.set_camera(&camera);
+        self.restart()
+    }
+
+    /// Renders `config` from now on (its `spp` and `time_budget` unused), restarting the
+    /// accumulation. The scene is not uploaded again and compiled pipelines are kept; the
+    /// film is reused where it fits (same size and outputs), the path state is allocated
+    /// again for the new plan.
+    pub fn set_config(&mut self, config: RenderConfig) -> Result<()> {
+        let r = &self.renderer.inner;
+        r.ctx.guard(|| {
+            config.validate()?;
+            let plan = wavefront::plan_of(&config);
+            let (w, h) = (config.width, config.height);
+            let (splats, loss) = (plan.splats, plan.clamp_loss);
+            if self
+                .film
+                .fits(w, h, config.technique_depth, splats, loss, config.aovs)
+            {
+                self.film.clear(&r.ctx);
+            } else {
+                self.film = Film::new(
+                    &r.ctx,
+                    w,
+                    h,
+                    config.technique_depth,
+                    splats,
+                    loss,
+                    config.aovs,
+                )?;
+            }
+            self.state =
+                r.wavefront
+                    .begin(&r.ctx, &r.scene, &self.film, &self.camera, &config, plan)?;
+            self.config = config;
+            Ok(())
+        })?;
+        self.start = Instant::now();
+        Ok(())
+    }
+
+    /// Renders with `method` from now on ([`set_config`](Self::set_config)).
+    pub fn set_method(&mut self, method: Method) -> Result<()> {
+        self.set_config(RenderConfig {
+            method,
+            ..self.config.clone()
+        })
+    }
+
+    /// Renders a `width` × `height` image from now on ([`set_config`](Self::set_config)).
+    pub fn resize(&mut self, width: u32, height: u32) -> Result<()> {
+        self.set_config(RenderConfig {
+            width,
+            height,
+            ..self.config.clone()
+        })
     }
 
     /// The film's sums so far (for a [`crate::partial::PartialFilm`]; rendering can go on
     /// after).
     pub fn read_sums(&self) -> Result<crate::film::FilmSums> {
-        self.film.read_sums(&self.renderer.ctx)
+        let ctx = &self.renderer.inner.ctx;
+        ctx.guard(|| self.film.read_sums(ctx))
     }
 
     /// The sums so far as a partial film of passes `config.first_pass ..`, with this render's
     /// merge key ([`crate::partial::render_key`]).
     pub fn partial_film(&self) -> Result<crate::partial::PartialFilm> {
         let key = crate::partial::render_key(
-            self.renderer.scene_hash(),
+            self.renderer.scene_hash(&self.camera),
             &self.config,
             self.state.paths_in_flight(),
         );
@@ -510,9 +647,13 @@ impl ProgressiveRender<'_> {
 
     /// The image and statistics so far (reads the film back; rendering can go on after).
     pub fn read(&self) -> Result<RenderOutput> {
-        let r = self.renderer;
-        let film = self.film.read(&r.ctx)?;
-        let mut stats = r.wavefront.stats(&r.ctx, &self.state)?;
+        let r = &self.renderer.inner;
+        let (film, mut stats) = r.ctx.guard(|| {
+            Ok((
+                self.film.read(&r.ctx)?,
+                r.wavefront.stats(&r.ctx, &self.state)?,
+            ))
+        })?;
         stats.film_bytes = self.film.bytes();
         stats.scene_bytes = r.scene.bytes;
         stats.texture_bytes = r.scene.texture_bytes;
@@ -537,20 +678,27 @@ impl ProgressiveRender<'_> {
 
     /// Writes the image so far into `buffer` on the GPU, without a CPU round trip: `width ×
     /// height` `vec4<f32>` (linear rgb, a = 1), row-major from the top-left. The buffer needs
-    /// `wgpu::BufferUsages::STORAGE` and 16 bytes per pixel; it must belong to this renderer's
-    /// device (see [`GpuContext::from_device`](crate::GpuContext::from_device)). The work is
+    /// `wgpu::BufferUsages::STORAGE` and 16 bytes per pixel, and must belong to this
+    /// renderer's device: otherwise [`Error::IncompatibleResource`] says which. The work is
     /// submitted, not waited for: later submissions on the queue see the result.
     pub fn resolve_to_buffer(&self, buffer: &wgpu::Buffer) -> Result<()> {
-        let r = self.renderer;
-        r.resolver()?.to_buffer(&r.ctx, &self.film, buffer)
+        let r = &self.renderer;
+        r.inner
+            .ctx
+            .guard(|| r.resolver()?.to_buffer(&r.inner.ctx, &self.film, buffer))
+            .map_err(|e| e.into_resource_error("the output buffer"))
     }
 
     /// Writes the image so far (linear rgb, a = 1) into a 2D `Rgba32Float` or `Rgba16Float`
-    /// texture of the image's size with `wgpu::TextureUsages::STORAGE_BINDING`, on the GPU,
-    /// for display. Submitted, not waited for.
+    /// texture of the image's size with `wgpu::TextureUsages::STORAGE_BINDING`, of this
+    /// renderer's device, on the GPU, for display (else [`Error::IncompatibleResource`]).
+    /// Submitted, not waited for.
     pub fn resolve_to_texture(&self, texture: &wgpu::Texture) -> Result<()> {
-        let r = self.renderer;
-        r.resolver()?.to_texture(&r.ctx, &self.film, texture)
+        let r = &self.renderer;
+        r.inner
+            .ctx
+            .guard(|| r.resolver()?.to_texture(&r.inner.ctx, &self.film, texture))
+            .map_err(|e| e.into_resource_error("the output texture"))
     }
 
     /// Ends the render and returns its result.

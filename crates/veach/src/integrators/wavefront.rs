@@ -159,6 +159,47 @@ impl RenderState {
     pub(crate) fn paths_in_flight(&self) -> u32 {
         self.in_flight
     }
+
+    /// Renders from `camera` from the next pass on.
+    pub(crate) fn set_camera(&mut self, camera: &Camera) {
+        self.world_from_camera = camera.world_from_camera;
+        self.tan_half_fov = (camera.yfov * 0.5).tan();
+    }
+
+    /// Zeroes the counters and statistics (the render starts again).
+    pub(crate) fn restart(&mut self, ctx: &GpuContext) {
+        ctx.queue.write_buffer(
+            &self.bufs.counters,
+            0,
+            bytemuck::bytes_of(&GpuCounters::default()),
+        );
+        self.stats = RenderStats::default();
+        if let Some(p) = self.profiler.as_mut() {
+            p.totals.clear();
+        }
+    }
+}
+
+/// A flag that stops a pass in progress ([`crate::ProgressiveRender::cancel_token`]): set
+/// from any thread, seen between the pass's submissions.
+#[derive(Clone, Debug, Default)]
+pub struct CancelToken(std::sync::Arc<std::sync::atomic::AtomicBool>);
+
+impl CancelToken {
+    /// Asks the pass in progress (or the next one) to stop.
+    pub fn cancel(&self) {
+        self.0.store(true, std::sync::atomic::Ordering::Release);
+    }
+
+    /// Whether a cancellation is pending.
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(std::sync::atomic::Ordering::Acquire)
+    }
+
+    /// Takes a pending cancellation (clears it), returning whether there was one.
+    pub(crate) fn take(&self) -> bool {
+        self.0.swap(false, std::sync::atomic::Ordering::AcqRel)
+    }
 }
 
 impl Wavefront {
@@ -425,7 +466,10 @@ impl Wavefront {
         })
     }
 
-    /// Renders sample pass `pass` (all pixels once) into `film`.
+    /// Renders sample pass `pass` (all pixels once) into `film`; `false` if `cancel` stopped
+    /// it (seen after every bounce of a sub-pass, and between sub-passes: the film then holds
+    /// part of the pass and must be restarted).
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn pass(
         &self,
         ctx: &GpuContext,
@@ -434,7 +478,8 @@ impl Wavefront {
         config: &RenderConfig,
         state: &mut RenderState,
         pass: u32,
-    ) -> Result<()> {
+        cancel: Option<&CancelToken>,
+    ) -> Result<bool> {
         let pixels = config.width * config.height;
         let in_flight = state.in_flight;
         let m = state.world_from_camera;
@@ -464,11 +509,14 @@ impl Wavefront {
         let profiler = &mut state.profiler;
         let stats = &mut state.stats;
         let mut submit =
-            |f: GpuFrame, phase: &Phase, chunks: u32, stats: &mut RenderStats| -> Result<()> {
+            |f: GpuFrame, phase: &Phase, chunks: u32, stats: &mut RenderStats| -> Result<bool> {
+                if cancel.is_some_and(CancelToken::take) {
+                    return Ok(false);
+                }
                 ctx.queue
                     .write_buffer(&bufs.frame, 0, bytemuck::bytes_of(&f));
                 let t = Instant::now();
-                self.record(
+                let done = self.record(
                     ctx,
                     scene,
                     bufs,
@@ -477,13 +525,14 @@ impl Wavefront {
                     phase,
                     chunks,
                     profiler.as_mut(),
+                    cancel,
                 )?;
                 ctx.wait()?;
                 if let Some(p) = profiler.as_mut() {
                     p.collect(ctx)?;
                 }
                 stats.render_s += t.elapsed().as_secs_f64();
-                Ok(())
+                Ok(done)
             };
         let (mut light_paths, mut camera_batch, mut chunks) = (pixels, in_flight, 0);
         if let Some(lights) = &plan.per_pass {
@@ -495,12 +544,14 @@ impl Wavefront {
             let mut offset = 0u32;
             while offset < light_paths {
                 let count = (light_paths - offset).min(in_flight);
-                submit(
+                if !submit(
                     frame(offset, count, light_paths, lights.techniques),
                     lights,
                     0,
                     stats,
-                )?;
+                )? {
+                    return Ok(false);
+                }
                 offset += count;
             }
             let c = ctx.read_buffer::<GpuCounters>(&bufs.counters)?[0];
@@ -517,17 +568,19 @@ impl Wavefront {
         let mut offset = 0u32;
         while offset < pixels {
             let count = (pixels - offset).min(camera_batch);
-            submit(
+            if !submit(
                 frame(offset, count, light_paths, phase.techniques),
                 phase,
                 chunks,
                 stats,
-            )?;
+            )? {
+                return Ok(false);
+            }
             stats.paths += u64::from(count);
             offset += count;
         }
         film.passes = pass + 1;
-        Ok(())
+        Ok(true)
     }
 
     /// The render's counts and timings so far (reads the GPU counters).
@@ -550,7 +603,9 @@ impl Wavefront {
     }
 
     /// Records `phase` over `count` path slots (the frame's `path_count`, just written) and
-    /// submits it; `chunks`: the virtual point light gather's chunks.
+    /// submits it; `chunks`: the virtual point light gather's chunks. With `cancel` (and no
+    /// profiling), each bounce is its own submission, at most two in flight, and `cancel` is
+    /// checked after each: `false` if it stopped the phase (its work so far is waited for).
     #[allow(clippy::too_many_arguments)]
     fn record(
         &self,
@@ -562,7 +617,10 @@ impl Wavefront {
         phase: &Phase,
         chunks: u32,
         mut profiler: Option<&mut Profiler>,
-    ) -> Result<()> {
+        cancel: Option<&CancelToken>,
+    ) -> Result<bool> {
+        let cancel = cancel.filter(|_| profiler.is_none());
+        let mut in_flight: Option<wgpu::SubmissionIndex> = None;
         let (gx, gy, _) = grid_2d(ctx, count, WORKGROUP);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         // Generation appends to queue A, bind group 1's "next" queue; a phase's last stages
@@ -605,6 +663,25 @@ impl Wavefront {
                             stage(s, setup_shadow, Dispatch::Direct(1, 1));
                             stage(k, shadow_p, Dispatch::Indirect(ARGS_SHADOW));
                         }
+                        if let Some(token) = cancel {
+                            // This bounce goes now; the one before must finish first, so at
+                            // most two bounces' work is queued when the flag is seen.
+                            let next = ctx.device.create_command_encoder(&Default::default());
+                            let idx = ctx
+                                .queue
+                                .submit([std::mem::replace(&mut enc, next).finish()]);
+                            if let Some(prev) = in_flight.replace(idx) {
+                                ctx.device
+                                    .poll(wgpu::PollType::Wait {
+                                        submission_index: Some(prev),
+                                        timeout: None,
+                                    })
+                                    .map_err(|e| crate::Error::Gpu(format!("poll: {e}")))?;
+                            }
+                            if token.take() {
+                                return Ok(false);
+                            }
+                        }
                     }
                 }
                 Step::GatherChunks => {
@@ -622,7 +699,7 @@ impl Wavefront {
             p.resolve(&mut enc);
         }
         ctx.queue.submit([enc.finish()]);
-        Ok(())
+        Ok(true)
     }
 
     /// One stage: its own compute pass (timestamped when profiling) with the scene, the path
