@@ -31,6 +31,15 @@ if ! have_vulkan_adapter; then
   $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mesa-vulkan-drivers libvulkan1
 fi
 
+# The viewer example's test opens its window under Xvfb (winit's X11 backend loads the xkb,
+# cursor, input and randr libraries at run time).
+if ! command -v xvfb-run >/dev/null 2>&1; then
+  echo "setup: installing Xvfb (for the viewer example's test)" >&2
+  $SUDO apt-get update -qq
+  $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq xvfb xauth \
+    libxkbcommon-x11-0 libx11-xcb1 libxcursor1 libxi6 libxrandr2
+fi
+
 # Mesa's WSI prints an error when XDG_RUNTIME_DIR is unset, even headless.
 if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
   export XDG_RUNTIME_DIR="${TMPDIR:-/tmp}/veach-xdg-$(id -u)"

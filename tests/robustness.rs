@@ -194,6 +194,31 @@ fn running_out_of_gpu_memory_is_a_typed_error_and_the_renderer_recovers() {
         s.path_state_bytes >= 120 * u64::from(s.paths_in_flight),
         "{s:?}"
     );
+    // Room for the film but for only half the path state: the error names the knob that
+    // bounds it, and a quarter of the paths in flight fit.
+    ctx.set_memory_budget(Some(scene_bytes + s.film_bytes + s.path_state_bytes / 2));
+    match r.render(&cfg) {
+        Err(Error::OutOfMemory(m)) => assert!(m.contains("max_paths_in_flight"), "{m}"),
+        other => panic!("expected OutOfMemory, got {:?}", other.err()),
+    }
+    let fewer = RenderConfig {
+        max_paths_in_flight: Some(s.paths_in_flight / 4),
+        ..cfg.clone()
+    };
+    assert!(r.render(&fewer).unwrap().film.mean.mean() > 0.0);
+}
+
+/// The thread-safety the embedding docs state, checked by the compiler.
+#[test]
+fn public_types_are_send_and_sync_as_documented() {
+    fn send_sync<T: Send + Sync>() {}
+    send_sync::<GpuContext>();
+    send_sync::<Renderer>();
+    send_sync::<Scene>();
+    send_sync::<veach::CancelToken>();
+    send_sync::<veach::RenderOutput>();
+    send_sync::<veach::partial::PartialFilm>();
+    send_sync::<veach::ProgressiveRender>();
 }
 
 /// A render can be cancelled from another thread: the progress callback sees the flag between

@@ -61,3 +61,42 @@ fn aovs_example_runs() {
         ],
     );
 }
+
+/// The live viewer in a window under Xvfb (Mesa's X11 surface on lavapipe): it presents its
+/// frames without error while the camera orbits (set_camera every frame) and the method
+/// changes (set_method every frame), and saves what the window shows.
+#[test]
+fn viewer_presents_frames_under_xvfb() {
+    let xvfb = Command::new("sh")
+        .args(["-c", "command -v xvfb-run"])
+        .output()
+        .unwrap();
+    assert!(
+        xvfb.status.success(),
+        "xvfb-run is missing: scripts/setup.sh installs it (Debian's xvfb package)"
+    );
+    let dir = std::env::temp_dir().join(format!("veach-viewer-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let shot = dir.join("viewer.png");
+    let out = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 320x240x24"])
+        .arg(env!("CARGO_BIN_EXE_viewer"))
+        .args([
+            "--frames",
+            "6",
+            "--orbit",
+            "--cycle-methods",
+            "--size",
+            "48x32",
+        ])
+        .arg("--screenshot")
+        .arg(&shot)
+        .output()
+        .unwrap();
+    let text =
+        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "viewer failed: {text}");
+    assert!(text.contains("presented 6 frames"), "{text}");
+    let png = std::fs::read(&shot).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+}

@@ -34,6 +34,32 @@
 //! sample pass at a time and read the image between passes. [`Renderer::render_with_progress`]
 //! calls back after each pass and stops when the callback returns `false`.
 //!
+//! # Embedding
+//!
+//! - **The device**: create it with [`required_limits`] (merged into the application's own
+//!   limits) and [`optional_features`], and hand it over with [`GpuContext::from_device`],
+//!   which refuses a device short of [`minimum_limits`] naming each limit. The device stays
+//!   the application's: Veach sets no error handler or device-lost callback on it and returns
+//!   its own errors from its calls (error scopes). Buffers and textures handed in are checked
+//!   ([`Error::IncompatibleResource`]).
+//! - **An owned render**: [`Renderer`] is a cheap clone (an `Arc`), and [`ProgressiveRender`]
+//!   owns one, so both can live in an application's state or on another thread. Steer it with
+//!   [`ProgressiveRender::set_camera`] (nothing uploaded or allocated again),
+//!   [`set_method`](ProgressiveRender::set_method), [`resize`](ProgressiveRender::resize);
+//!   stop a pass in progress with its [`CancelToken`] (within about two bounces' work).
+//! - **Memory**: every buffer is reserved against [`GpuContext::set_memory_budget`] before it
+//!   is allocated: the film takes 100 bytes per pixel (more with splats, AOVs and technique
+//!   images), the path state 168 bytes per path in flight for pt (1 448 for bpt at max depth
+//!   10), bounded by [`RenderConfig::max_paths_in_flight`].
+//! - **Threads**: [`GpuContext`], [`Renderer`], [`ProgressiveRender`], [`CancelToken`] and
+//!   the data types are `Send + Sync`.
+//! - **Debug builds**: set `[profile.dev.package.veach] opt-level = 3` (and for `gltf`,
+//!   `image`, `naga`): the import and the BVH build are CPU work, many times slower
+//!   unoptimised.
+//!
+//! The repository's `docs/embedding.md` has the details and `examples/src/bin/viewer.rs` a
+//! window that uses all of it.
+//!
 //! # The methods
 //!
 //! | [`Method`] | techniques | good at | fails at |

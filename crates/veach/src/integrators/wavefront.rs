@@ -331,10 +331,17 @@ impl Wavefront {
         // An unused binding gets a placeholder of 256 bytes (at least one element of its
         // WGSL type).
         let size = |b: u64| b.max(256);
-        let memory = ctx.reserve_memory(
-            "the render's path state",
-            sizes.iter().map(|(_, b)| size(*b)).sum::<u64>() + 256,
-        )?;
+        let total = sizes.iter().map(|(_, b)| size(*b)).sum::<u64>() + 256;
+        let memory = ctx
+            .reserve_memory("the render's path state", total)
+            .map_err(|e| match e {
+                crate::Error::OutOfMemory(m) => crate::Error::OutOfMemory(format!(
+                    "{m} ({paths} paths in flight, {} bytes each: lower \
+                     RenderConfig::max_paths_in_flight)",
+                    total / u64::from(paths.max(1))
+                )),
+                e => e,
+            })?;
         let storage = wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_DST
             | wgpu::BufferUsages::COPY_SRC;
