@@ -580,7 +580,7 @@ fn from_device_names_missing_limits_and_the_minimum_limits_suffice() {
     match GpuContext::from_device(d, q, adapter.get_info()) {
         Err(Error::DeviceRequirements(m)) => {
             assert!(
-                m.contains("max_storage_buffers_per_shader_stage") && m.contains("16"),
+                m.contains("max_storage_buffers_per_shader_stage") && m.contains("12"),
                 "{m}"
             )
         }
@@ -810,9 +810,10 @@ fn a_progressive_render_is_owned_and_steered_without_uploading_again() {
 
 /// Cancellation within a pass: a bidirectional pass of 256 × 256 (one batch of paths, 2 × 10
 /// bounces) is stopped a quarter of the way in by its cancel token from another thread, and
-/// `run_pass` returns `false` within a third of a pass's time of the cancel (the bound is two
-/// bounces' work, a tenth of this pass; a third leaves room for lavapipe's jitter), with the
-/// accumulation restarted; the next pass renders normally.
+/// `run_pass` returns `false` within half a pass's time of the cancel (the bound is two
+/// bounces' work, a tenth of this pass, 10-15% measured alone; half leaves room for the other
+/// tests sharing the cores), with the accumulation restarted; the next pass renders
+/// normally.
 #[test]
 fn a_pass_is_cancelled_within_a_bounce_or_two() {
     let r = Renderer::new(gpu(), &veach_tests::cornell()).unwrap();
@@ -846,11 +847,15 @@ fn a_pass_is_cancelled_within_a_bounce_or_two() {
         "the pass finished before the cancel ({pass:?} a pass)"
     );
     assert_eq!(p.passes(), 0);
+    assert!(!token.is_cancelled());
+    // A full pass again, in the same conditions as the cancelled one (the machine's speed
+    // drifts, and other tests share its cores): the slower of the two is the yardstick.
+    let t = Instant::now();
+    assert!(p.run_pass().unwrap());
+    let pass = pass.max(t.elapsed());
+    assert_eq!(p.passes(), 1);
     assert!(
-        latency < pass / 3,
+        latency < pass / 2,
         "cancelling took {latency:?}; a pass takes {pass:?}"
     );
-    assert!(!token.is_cancelled());
-    assert!(p.run_pass().unwrap());
-    assert_eq!(p.passes(), 1);
 }

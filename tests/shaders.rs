@@ -315,3 +315,32 @@ fn kernel_headers_name_the_bindings_they_read_and_write() {
     }
     assert!(problems.is_empty(), "{}", problems.join("\n"));
 }
+
+/// Each kernel binds only the path-state bindings its entry point uses (the scheduler builds
+/// its layout from naga's analysis), so the storage buffers a device must offer per stage are
+/// the most any one kernel uses, in every variant a scene can select: `minimum_limits` asks
+/// for exactly that many (one more would be slack; one fewer fails a kernel).
+#[test]
+fn minimum_limits_are_the_most_storage_buffers_a_kernel_binds() {
+    let mut most = (0u32, String::new());
+    for (name, _) in KERNELS {
+        for splat in ["splat_f32", "splat_cas"] {
+            let src = veach::shader::kernel_source_with(name, &[("splat", splat)]).unwrap();
+            let used = veach::shader::used_bindings(name, &src).unwrap();
+            // Group 1's binding 0 is the frame uniform; group 0 holds textures and a uniform.
+            let storage = used
+                .iter()
+                .filter(|&&(g, b)| (g == 1 && b != 0) || g == 2)
+                .count() as u32;
+            if storage > most.0 {
+                most = (storage, format!("{name} ({splat})"));
+            }
+        }
+    }
+    assert_eq!(
+        veach::minimum_limits().max_storage_buffers_per_shader_stage,
+        most.0,
+        "the most storage buffers per stage, of {}",
+        most.1
+    );
+}

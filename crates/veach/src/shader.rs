@@ -274,6 +274,42 @@ pub fn validate(name: &str, source: &str) -> Result<naga::Module> {
     Ok(module)
 }
 
+/// Validates `source` (as [`validate`]) and returns `(group, binding)` of every resource its
+/// entry point `main` uses, sorted: what its pipeline layout must bind.
+pub fn used_bindings(name: &str, source: &str) -> Result<Vec<(u32, u32)>> {
+    let module = naga::front::wgsl::parse_str(source).map_err(|e| Error::Shader {
+        name: name.into(),
+        message: e.emit_to_string(source),
+    })?;
+    let info = naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::all(),
+    )
+    .validate(&module)
+    .map_err(|e| Error::Shader {
+        name: name.into(),
+        message: e.emit_to_string(source),
+    })?;
+    let entry = module
+        .entry_points
+        .iter()
+        .position(|e| e.name == "main")
+        .ok_or_else(|| Error::Shader {
+            name: name.into(),
+            message: "no entry point named main".into(),
+        })?;
+    let ep = info.get_entry_point(entry);
+    let mut out: Vec<(u32, u32)> = module
+        .global_variables
+        .iter()
+        .filter(|(h, _)| !ep[*h].is_empty())
+        .filter_map(|(_, v)| v.binding.as_ref().map(|b| (b.group, b.binding)))
+        .collect();
+    out.sort_unstable();
+    out.dedup();
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

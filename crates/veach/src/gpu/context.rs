@@ -64,15 +64,16 @@ pub const OPTIONAL_FEATURES: wgpu::Features = wgpu::Features::SHADER_FLOAT32_ATO
     .union(wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS)
     .union(wgpu::Features::SUBGROUP);
 
-/// The limits a device must have for Veach: WebGPU's defaults, with the 16 storage buffers
-/// per shader stage that the wavefront kernels bind (their path state). What bounds a
+/// The limits a device must have for Veach: WebGPU's defaults, with the 12 storage buffers
+/// per shader stage that the most demanding wavefront kernel binds (bidirectional camera
+/// shading: each kernel's layout holds only the path-state buffers it uses). What bounds a
 /// render's size (`max_storage_buffer_binding_size`, `max_buffer_size`,
 /// `max_texture_dimension_2d`) may stay at the defaults: Veach fits its paths in flight and
 /// its scene textures to what the device has, and fails with a typed error where a scene
 /// cannot fit at all.
 pub fn minimum_limits() -> wgpu::Limits {
     wgpu::Limits {
-        max_storage_buffers_per_shader_stage: 16,
+        max_storage_buffers_per_shader_stage: 12,
         ..wgpu::Limits::default()
     }
 }

@@ -122,14 +122,35 @@ pub(crate) fn stack_size(scene: &SceneBuffers) -> (&'static str, u32) {
     (STACK_SIZE, crate::bvh::shader_stack_size(scene.tree_depth))
 }
 
-/// [`kernel_pipeline_with`] for a [`Variant`] of the kernel.
-pub(crate) fn kernel_pipeline_from(
+/// A kernel's WGSL, assembled for a [`Variant`] and validated, with the bindings its entry
+/// point uses (naga's analysis, called functions included).
+pub(crate) struct AssembledKernel {
+    /// The kernel's name.
+    pub name: String,
+    /// The WGSL.
+    pub source: String,
+    /// `(group, binding)` of every resource the entry point uses, sorted.
+    pub bindings: Vec<(u32, u32)>,
+}
+
+impl AssembledKernel {
+    /// The bindings of `group` the entry point uses.
+    pub(crate) fn group(&self, group: u32) -> Vec<u32> {
+        self.bindings
+            .iter()
+            .filter(|(g, _)| *g == group)
+            .map(|(_, b)| *b)
+            .collect()
+    }
+}
+
+/// Assembles and validates kernel `name` for `variant` (with the adapter's subgroup variant
+/// of the traversal loops).
+pub(crate) fn assemble_kernel(
     ctx: &GpuContext,
     name: &str,
-    layouts: &[&wgpu::BindGroupLayout],
-    constants: &[(&str, f64)],
     variant: Variant,
-) -> Result<wgpu::ComputePipeline> {
+) -> Result<AssembledKernel> {
     // Traversal loops converge by subgroup where the adapter has subgroups (converge.wgsl).
     let mut aliases = variant.aliases.to_vec();
     if ctx.features.contains(wgpu::Features::SUBGROUP) {
@@ -139,13 +160,29 @@ pub(crate) fn kernel_pipeline_from(
         crate::shader::kernel_source_variant(name, &aliases, variant.without)?,
         variant.sizes,
     );
-    crate::shader::validate(name, &source)?;
+    let bindings = crate::shader::used_bindings(name, &source)?;
+    Ok(AssembledKernel {
+        name: name.to_string(),
+        source,
+        bindings,
+    })
+}
+
+/// The compute pipeline of an assembled kernel (entry point `main`) with bind group
+/// `layouts` and pipeline-overridable `constants`.
+pub(crate) fn kernel_pipeline_of(
+    ctx: &GpuContext,
+    kernel: AssembledKernel,
+    layouts: &[&wgpu::BindGroupLayout],
+    constants: &[(&str, f64)],
+) -> Result<wgpu::ComputePipeline> {
+    let name = kernel.name.as_str();
     ctx.scoped(|| {
         let module = ctx
             .device
             .create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some(name),
-                source: wgpu::ShaderSource::Wgsl(source.into()),
+                source: wgpu::ShaderSource::Wgsl(kernel.source.as_str().into()),
             });
         let layouts: Vec<Option<&wgpu::BindGroupLayout>> =
             layouts.iter().copied().map(Some).collect();
@@ -169,6 +206,22 @@ pub(crate) fn kernel_pipeline_from(
                 cache: None,
             })
     })
+}
+
+/// [`kernel_pipeline_with`] for a [`Variant`] of the kernel.
+pub(crate) fn kernel_pipeline_from(
+    ctx: &GpuContext,
+    name: &str,
+    layouts: &[&wgpu::BindGroupLayout],
+    constants: &[(&str, f64)],
+    variant: Variant,
+) -> Result<wgpu::ComputePipeline> {
+    kernel_pipeline_of(
+        ctx,
+        assemble_kernel(ctx, name, variant)?,
+        layouts,
+        constants,
+    )
 }
 
 /// Workgroup counts `(x, y)` and the row pitch in invocations for `count` items with

@@ -18,8 +18,8 @@ use crate::gpu::layout::{
 };
 use crate::gpu::profile::Profiler;
 use crate::gpu::{
-    GpuContext, SceneBuffers, SceneFeatures, Variant, grid_2d, kernel_pipeline_from, storage_entry,
-    uniform_entry,
+    GpuContext, SceneBuffers, SceneFeatures, Variant, assemble_kernel, grid_2d, kernel_pipeline_of,
+    storage_entry, uniform_entry,
 };
 use crate::scene::Camera;
 use std::sync::OnceLock;
@@ -29,7 +29,9 @@ use std::time::Instant;
 pub(crate) const WORKGROUP: u32 = 64;
 
 /// Bindings of the path-state group (group 1); binding 8 is unused (the dispatch arguments
-/// live in group 2).
+/// live in group 2). Each kernel's layout of the group holds only the bindings its entry
+/// point uses (naga's analysis), so a kernel needs as many storage buffers per stage as it
+/// uses, not as the group has.
 const PATH_BINDINGS: [u32; 16] = [0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16];
 
 /// Counter indices (`COUNT_*` in the generated WGSL constants): [`GpuCounters`]' fields.
@@ -123,13 +125,21 @@ pub(crate) fn plan_of(config: &RenderConfig) -> Plan {
 }
 
 pub(crate) struct Wavefront {
-    layout: wgpu::BindGroupLayout,
     args_layout: wgpu::BindGroupLayout,
     features: SceneFeatures,
     stack_size: (&'static str, u32),
     splat_module: &'static str,
     /// Compiled on first use, one slot per [`KERNELS`] entry.
-    pipelines: [OnceLock<wgpu::ComputePipeline>; KERNELS.len()],
+    pipelines: [OnceLock<KernelPipeline>; KERNELS.len()],
+}
+
+/// A compiled kernel with the layout of its path-state group.
+struct KernelPipeline {
+    pipeline: wgpu::ComputePipeline,
+    /// Group 1 with only the bindings the kernel uses.
+    layout: wgpu::BindGroupLayout,
+    /// Those bindings.
+    bindings: Vec<u32>,
 }
 
 /// Per-render GPU state: path slots, queues, counters.
@@ -139,8 +149,20 @@ struct PathBuffers {
     counters: wgpu::Buffer,
     dispatch_args: wgpu::Buffer,
     args_group: wgpu::BindGroup,
-    /// [0]: current = queue A, next = queue B; [1]: the reverse.
-    bind_groups: [wgpu::BindGroup; 2],
+    /// Per kernel of the plan ([`Kernel::index`]), its path-state groups: [0] with current =
+    /// queue A, next = queue B; [1] the reverse.
+    groups: Vec<Option<[wgpu::BindGroup; 2]>>,
+}
+
+impl PathBuffers {
+    /// Kernel `k`'s path-state group of `parity` (0: current queue A, 1: current queue B).
+    fn group(&self, k: Kernel, parity: usize) -> &wgpu::BindGroup {
+        match &self.groups[k.index()] {
+            Some(g) => &g[parity],
+            // Every kernel a plan records has its groups (Wavefront::buffers).
+            None => unreachable!("no bind group for {k:?}"),
+        }
+    }
 }
 
 /// The state of one render between sample passes.
@@ -204,22 +226,6 @@ impl CancelToken {
 
 impl Wavefront {
     pub(crate) fn new(ctx: &GpuContext, scene: &SceneBuffers) -> Result<Self> {
-        let entries: Vec<_> = PATH_BINDINGS
-            .iter()
-            .map(|&b| {
-                if b == 0 {
-                    uniform_entry(0)
-                } else {
-                    storage_entry(b, false)
-                }
-            })
-            .collect();
-        let layout = ctx
-            .device
-            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("path state"),
-                entries: &entries,
-            });
         let args_layout = ctx
             .device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -234,7 +240,6 @@ impl Wavefront {
         };
         log::info!("splat film: {splat_module}");
         Ok(Wavefront {
-            layout,
             args_layout,
             features: scene.features,
             stack_size: crate::gpu::stack_size(scene),
@@ -249,7 +254,7 @@ impl Wavefront {
         ctx: &GpuContext,
         scene: &SceneBuffers,
         kernel: Kernel,
-    ) -> Result<&wgpu::ComputePipeline> {
+    ) -> Result<&KernelPipeline> {
         let slot = &self.pipelines[kernel.index()];
         if let Some(p) = slot.get() {
             return Ok(p);
@@ -262,13 +267,42 @@ impl Wavefront {
             without: &without,
         };
         let constants = kernel.role_constants();
+        let assembled = assemble_kernel(ctx, kernel.source(), variant)?;
+        let bindings = assembled.group(1);
+        if let Some(b) = bindings.iter().find(|b| !PATH_BINDINGS.contains(b)) {
+            return Err(crate::Error::Shader {
+                name: kernel.source().into(),
+                message: format!("binding {b} of group 1 is not a path-state binding"),
+            });
+        }
+        let entries: Vec<_> = bindings
+            .iter()
+            .map(|&b| {
+                if b == 0 {
+                    uniform_entry(0)
+                } else {
+                    storage_entry(b, false)
+                }
+            })
+            .collect();
+        let layout = ctx.scoped(|| {
+            ctx.device
+                .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                    label: Some(kernel.label()),
+                    entries: &entries,
+                })
+        })?;
         let layouts: &[&wgpu::BindGroupLayout] = if kernel.sets_up_queue() {
-            &[&scene.layout, &self.layout, &self.args_layout]
+            &[&scene.layout, &layout, &self.args_layout]
         } else {
-            &[&scene.layout, &self.layout]
+            &[&scene.layout, &layout]
         };
-        let p = kernel_pipeline_from(ctx, kernel.source(), layouts, constants, variant)?;
-        let _ = slot.set(p);
+        let pipeline = kernel_pipeline_of(ctx, assembled, layouts, constants)?;
+        let _ = slot.set(KernelPipeline {
+            pipeline,
+            layout,
+            bindings,
+        });
         Ok(slot.get().expect("the pipeline was just set"))
     }
 
@@ -294,6 +328,7 @@ impl Wavefront {
     fn buffers(
         &self,
         ctx: &GpuContext,
+        scene: &SceneBuffers,
         film: &Film,
         plan: &Plan,
         paths: u32,
@@ -371,7 +406,7 @@ impl Wavefront {
             let args = make("dispatch args", 32, storage | wgpu::BufferUsages::INDIRECT);
             (frame, bufs, counters, args)
         })?;
-        let group = |cur: &wgpu::Buffer, next: &wgpu::Buffer| {
+        let group = |kp: &KernelPipeline, label: &str, cur: &wgpu::Buffer, next: &wgpu::Buffer| {
             let res = [
                 &frame,
                 &bufs[0],
@@ -390,20 +425,33 @@ impl Wavefront {
                 &film.techniques,
                 &film.loss,
             ];
+            let entries: Vec<_> = res
+                .iter()
+                .zip(PATH_BINDINGS)
+                .filter(|(_, i)| kp.bindings.contains(i))
+                .map(|(b, i)| wgpu::BindGroupEntry {
+                    binding: i,
+                    resource: b.as_entire_binding(),
+                })
+                .collect();
             ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("path state"),
-                layout: &self.layout,
-                entries: &res
-                    .iter()
-                    .zip(PATH_BINDINGS)
-                    .map(|(b, i)| wgpu::BindGroupEntry {
-                        binding: i,
-                        resource: b.as_entire_binding(),
-                    })
-                    .collect::<Vec<_>>(),
+                label: Some(label),
+                layout: &kp.layout,
+                entries: &entries,
             })
         };
-        let bind_groups = ctx.scoped(|| [group(&bufs[3], &bufs[4]), group(&bufs[4], &bufs[3])])?;
+        let mut groups: Vec<Option<[wgpu::BindGroup; 2]>> =
+            (0..KERNELS.len()).map(|_| None).collect();
+        for k in plan.kernels() {
+            let kp = self.pipeline(ctx, scene, k)?;
+            let pair = ctx.scoped(|| {
+                [
+                    group(kp, k.label(), &bufs[3], &bufs[4]),
+                    group(kp, k.label(), &bufs[4], &bufs[3]),
+                ]
+            })?;
+            groups[k.index()] = Some(pair);
+        }
         let args_group = ctx.scoped(|| {
             ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("dispatch args"),
@@ -420,7 +468,7 @@ impl Wavefront {
             counters,
             dispatch_args,
             args_group,
-            bind_groups,
+            groups,
         })
     }
 
@@ -445,7 +493,7 @@ impl Wavefront {
             .unwrap_or(limit_paths)
             .clamp(1, limit_paths)
             .min(pixels);
-        let bufs = self.buffers(ctx, film, &plan, in_flight, config)?;
+        let bufs = self.buffers(ctx, scene, film, &plan, in_flight, config)?;
         ctx.queue.write_buffer(
             &bufs.counters,
             0,
@@ -630,45 +678,28 @@ impl Wavefront {
         let mut in_flight: Option<wgpu::SubmissionIndex> = None;
         let (gx, gy, _) = grid_2d(ctx, count, WORKGROUP);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        // Generation appends to queue A, bind group 1's "next" queue; a phase's last stages
-        // (the gather, accumulation) read the slots, in either group.
-        let gen_group = &bufs.bind_groups[1];
+        // Generation appends to queue A, parity 1's "next" queue; a phase's last stages (the
+        // gather, accumulation) read the slots, in either parity.
         for step in &phase.steps {
             match *step {
                 Step::ClearCounter(c) => enc.clear_buffer(&bufs.counters, c * 4, Some(4)),
                 Step::OverPaths(k) => {
-                    let group = if k == Kernel::Accumulate {
-                        &bufs.bind_groups[0]
-                    } else {
-                        gen_group
-                    };
-                    let p = self.pipeline(ctx, scene, k)?;
+                    let parity = if k == Kernel::Accumulate { 0 } else { 1 };
                     let d = Dispatch::Direct(gx, gy);
-                    self.stage(&mut enc, scene, bufs, &mut profiler, k, p, group, d);
+                    self.stage(ctx, &mut enc, scene, bufs, &mut profiler, k, parity, d)?;
                 }
                 Step::Bounces { shade, shadow } => {
-                    let setup = self.pipeline(ctx, scene, Kernel::QueueSetupExtend)?;
-                    let extend = self.pipeline(ctx, scene, Kernel::Extend)?;
-                    let shade_p = self.pipeline(ctx, scene, shade)?;
-                    let shadow_p = match shadow {
-                        Some(k) => Some((
-                            k,
-                            self.pipeline(ctx, scene, Kernel::QueueSetupShadow)?,
-                            self.pipeline(ctx, scene, k)?,
-                        )),
-                        None => None,
-                    };
                     for bounce in 0..config.max_depth {
-                        let g = &bufs.bind_groups[(bounce % 2) as usize];
-                        let mut stage =
-                            |k, p, d| self.stage(&mut enc, scene, bufs, &mut profiler, k, p, g, d);
-                        stage(Kernel::QueueSetupExtend, setup, Dispatch::Direct(1, 1));
-                        stage(Kernel::Extend, extend, Dispatch::Indirect(ARGS_EXTEND));
-                        stage(shade, shade_p, Dispatch::Indirect(ARGS_EXTEND));
-                        if let Some((k, setup_shadow, shadow_p)) = shadow_p {
-                            let s = Kernel::QueueSetupShadow;
-                            stage(s, setup_shadow, Dispatch::Direct(1, 1));
-                            stage(k, shadow_p, Dispatch::Indirect(ARGS_SHADOW));
+                        let parity = (bounce % 2) as usize;
+                        let mut stage = |k, d| {
+                            self.stage(ctx, &mut enc, scene, bufs, &mut profiler, k, parity, d)
+                        };
+                        stage(Kernel::QueueSetupExtend, Dispatch::Direct(1, 1))?;
+                        stage(Kernel::Extend, Dispatch::Indirect(ARGS_EXTEND))?;
+                        stage(shade, Dispatch::Indirect(ARGS_EXTEND))?;
+                        if let Some(k) = shadow {
+                            stage(Kernel::QueueSetupShadow, Dispatch::Direct(1, 1))?;
+                            stage(k, Dispatch::Indirect(ARGS_SHADOW))?;
                         }
                         if let Some(token) = cancel {
                             // This bounce goes now; the one before must finish first, so at
@@ -693,12 +724,11 @@ impl Wavefront {
                 }
                 Step::GatherChunks => {
                     // In chunks of VPL_CHUNK lights, from the first, in one compute pass.
-                    let gather = self.pipeline(ctx, scene, Kernel::VplGather)?;
                     let next = self.pipeline(ctx, scene, Kernel::VplNextChunk)?;
-                    let g = &bufs.bind_groups[0];
+                    let next_group = bufs.group(Kernel::VplNextChunk, 0);
+                    let d = Dispatch::Chunked(gx, gy, chunks, &next.pipeline, next_group);
                     let k = Kernel::VplGather;
-                    let d = Dispatch::Chunked(gx, gy, chunks, next);
-                    self.stage(&mut enc, scene, bufs, &mut profiler, k, gather, g, d);
+                    self.stage(ctx, &mut enc, scene, bufs, &mut profiler, k, 0, d)?;
                 }
             }
         }
@@ -709,20 +739,23 @@ impl Wavefront {
         Ok(true)
     }
 
-    /// One stage: its own compute pass (timestamped when profiling) with the scene, the path
-    /// state `group` and the dispatch arguments bound, then `pipeline` dispatched.
+    /// One stage: its own compute pass (timestamped when profiling) with the scene, kernel
+    /// `k`'s path-state group of `parity` and the dispatch arguments bound, then `k`
+    /// dispatched.
     #[allow(clippy::too_many_arguments)]
     fn stage(
         &self,
+        ctx: &GpuContext,
         enc: &mut wgpu::CommandEncoder,
         scene: &SceneBuffers,
         bufs: &PathBuffers,
         profiler: &mut Option<&mut Profiler>,
         kernel: Kernel,
-        pipeline: &wgpu::ComputePipeline,
-        group: &wgpu::BindGroup,
+        parity: usize,
         dispatch: Dispatch,
-    ) {
+    ) -> Result<()> {
+        let pipeline = &self.pipeline(ctx, scene, kernel)?.pipeline;
+        let group = bufs.group(kernel, parity);
         let timestamp_writes = profiler.as_mut().and_then(|p| p.writes(kernel.label()));
         let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
             label: Some(kernel.label()),
@@ -737,15 +770,18 @@ impl Wavefront {
             Dispatch::Indirect(offset) => {
                 pass.dispatch_workgroups_indirect(&bufs.dispatch_args, offset)
             }
-            Dispatch::Chunked(x, y, chunks, next) => {
+            Dispatch::Chunked(x, y, chunks, next, next_group) => {
                 for _ in 0..chunks {
                     pass.set_pipeline(pipeline);
+                    pass.set_bind_group(1, group, &[]);
                     pass.dispatch_workgroups(x, y, 1);
                     pass.set_pipeline(next);
+                    pass.set_bind_group(1, next_group, &[]);
                     pass.dispatch_workgroups(1, 1, 1);
                 }
             }
         }
+        Ok(())
     }
 }
 
@@ -756,6 +792,13 @@ enum Dispatch<'a> {
     Direct(u32, u32),
     /// The indirect arguments at this byte offset of the dispatch-argument buffer.
     Indirect(u64),
-    /// `(x, y, chunks, next)`: `chunks` dispatches of (x, y), each followed by one of `next`.
-    Chunked(u32, u32, u32, &'a wgpu::ComputePipeline),
+    /// `(x, y, chunks, next, its group)`: `chunks` dispatches of (x, y), each followed by
+    /// one of `next` with its own path-state group.
+    Chunked(
+        u32,
+        u32,
+        u32,
+        &'a wgpu::ComputePipeline,
+        &'a wgpu::BindGroup,
+    ),
 }
