@@ -560,12 +560,12 @@ fn resolve_into_a_caller_buffer_and_texture_equals_the_read_back() {
 
 /// A renderer compiles only the kernels of the plans it runs, and a render allocates only the
 /// film its method needs: path tracing compiles its 7 kernels (no light kernel, no
-/// connections) and keeps no splat or clamp-loss image (the fixed-point sums, 52 bytes per
+/// connections) and keeps no splat or clamp-loss image (the fixed-point sums, 64 bytes per
 /// pixel, and squares, 48, and three 256-byte placeholders); bidirectional then adds its light kernels and the
 /// connecting camera_shade variant (9 kernels, 5 of them pt's: 11 in all) and a splat image of
 /// 12 bytes per pixel; clamped virtual point lights add their 3 (the gathering camera_shade
 /// variant, the gather and its next-chunk kernel: 14), a clamp-loss image and, for their
-/// caustic splats, a splat image; AOVs add 56 bytes per pixel to the squares' buffer.
+/// caustic splats, a splat image; AOVs add 64 bytes per pixel to the squares' buffer.
 #[test]
 fn a_renderer_compiles_and_allocates_only_what_its_methods_use() {
     let scene = veach_tests::cornell();
@@ -587,21 +587,21 @@ fn a_renderer_compiles_and_allocates_only_what_its_methods_use() {
     };
     let pt = r.render(&cfg(veach::Method::Pt)).unwrap().stats;
     assert_eq!(pt.pipelines, 7);
-    assert_eq!(pt.film_bytes, 100 * px + 3 * 256);
+    assert_eq!(pt.film_bytes, 112 * px + 3 * 256);
     let aovs = RenderConfig {
         aovs: true,
         ..cfg(veach::Method::Pt)
     };
     assert_eq!(
         r.render(&aovs).unwrap().stats.film_bytes,
-        156 * px + 3 * 256
+        176 * px + 3 * 256
     );
     let bpt = r.render(&cfg(veach::Method::Bpt)).unwrap().stats;
     assert_eq!(bpt.pipelines, 11);
-    assert_eq!(bpt.film_bytes, 100 * px + 12 * px + 2 * 256);
+    assert_eq!(bpt.film_bytes, 112 * px + 12 * px + 2 * 256);
     let vpl = r.render(&cfg(veach::Method::Vpl)).unwrap().stats;
     assert_eq!(vpl.pipelines, 14);
-    assert_eq!(vpl.film_bytes, 100 * px + 16 * px + 12 * px + 256);
+    assert_eq!(vpl.film_bytes, 112 * px + 16 * px + 12 * px + 256);
 }
 
 /// Every Khronos sample model renders under a constant sky with pt (32 × 32, 4 spp): finite,

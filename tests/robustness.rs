@@ -84,7 +84,7 @@ fn scenes_beyond_the_adapter_limits_render_or_fail_up_front_naming_the_limit() {
         .expect_err("a 13 MiB film passed a 1 MiB binding limit");
     assert!(matches!(err, Error::LimitExceeded { .. }), "{err}");
     // Paths in flight are bounded by the limit too: a fitting image (its fixed-point sums
-    // 52 bytes per pixel) renders in several submissions.
+    // 64 bytes per pixel) renders in several submissions.
     let out = r
         .render(&RenderConfig {
             width: 128,
@@ -811,9 +811,9 @@ fn a_progressive_render_is_owned_and_steered_without_uploading_again() {
 /// Cancellation within a pass: a bidirectional pass of 256 × 256 (one batch of paths, 2 × 10
 /// bounces) is stopped a quarter of the way in by its cancel token from another thread, and
 /// `run_pass` returns `false` within half a pass's time of the cancel (the bound is two
-/// bounces' work, a tenth of this pass, 10-15% measured alone; half leaves room for the other
-/// tests sharing the cores), with the accumulation restarted; the next pass renders
-/// normally.
+/// bounces' work, a tenth of this pass; measured alone, 6 ms of a 0.49 s pass; half leaves
+/// room for the other tests sharing the cores), with the accumulation restarted; the next
+/// pass renders normally.
 #[test]
 fn a_pass_is_cancelled_within_a_bounce_or_two() {
     let r = Renderer::new(gpu(), &veach_tests::cornell()).unwrap();
@@ -854,6 +854,10 @@ fn a_pass_is_cancelled_within_a_bounce_or_two() {
     assert!(p.run_pass().unwrap());
     let pass = pass.max(t.elapsed());
     assert_eq!(p.passes(), 1);
+    eprintln!(
+        "cancel latency {latency:?}, a pass {pass:?}: {:.0}%",
+        100.0 * latency.as_secs_f64() / pass.as_secs_f64()
+    );
     assert!(
         latency < pass / 2,
         "cancelling took {latency:?}; a pass takes {pass:?}"

@@ -6,13 +6,15 @@ use crate::gpu::GpuContext;
 use crate::image::Image;
 
 /// u32 words per pixel of the film's sums: rgb as 128-bit fixed point (four limbs each, least
-/// significant first, in units of 2^-48: `shaders/shared/film.wgsl`), then the sample count.
-pub const SUM_WORDS: u32 = 13;
+/// significant first, in units of 2^-48: `shaders/shared/film.wgsl`), then the sample count
+/// and three zero words (whole vec4s for the GPU).
+pub const SUM_WORDS: u32 = 16;
 /// u32 words per pixel of the film's sums of squares (rgb, fixed point as the sums).
 pub const SQ_WORDS: u32 = 12;
 /// u32 words per pixel of the AOV sums (after the squares, with AOVs on): seven values, each
-/// exact fixed point in two limbs, in units of 2^-24 (normals stored plus one).
-pub const AOV_WORDS: u32 = 14;
+/// exact fixed point in two limbs, in units of 2^-24 (normals stored plus one), then two zero
+/// words.
+pub const AOV_WORDS: u32 = 16;
 
 /// Word offsets of each AOV in a pixel's [`AOV_WORDS`].
 pub mod aov {

@@ -48,7 +48,7 @@
 //!   [`set_method`](ProgressiveRender::set_method), [`resize`](ProgressiveRender::resize);
 //!   stop a pass in progress with its [`CancelToken`] (within about two bounces' work).
 //! - **Memory**: every buffer is reserved against [`GpuContext::set_memory_budget`] before it
-//!   is allocated: the film takes 100 bytes per pixel (more with splats, AOVs and technique
+//!   is allocated: the film takes 112 bytes per pixel (more with splats, AOVs and technique
 //!   images), the path state 168 bytes per path in flight for pt (1 448 for bpt at max depth
 //!   10), bounded by [`RenderConfig::max_paths_in_flight`].
 //! - **Threads**: [`GpuContext`], [`Renderer`], [`ProgressiveRender`], [`CancelToken`] and

@@ -16,32 +16,30 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         return;
     }
     let st = paths[i];
-    var v = st.radiance.xyz;
+    let v = st.radiance.xyz;
     var keep = !is_non_finite3(v) && min(v.x, min(v.y, v.z)) >= 0.0 && max(v.x, max(v.y, v.z)) <= FIXED_MAX;
-    let s0 = st.pixel * FILM_SUM_WORDS;
-    let q0 = st.pixel * FILM_SQ_WORDS;
-    var sums: array<vec4<u32>, 3>;
-    var squares: array<vec4<u32>, 3>;
-    for (var c = 0u; c < 3u; c++) {
-        let s = s0 + 4u * c;
-        let q = q0 + 4u * c;
-        let vc = select(0.0, v[c], keep);
-        let a = fixed_add(vec4<u32>(film_sum[s], film_sum[s + 1u], film_sum[s + 2u], film_sum[s + 3u]), fixed_from(vc));
-        let b = fixed_add(vec4<u32>(film_sq[q], film_sq[q + 1u], film_sq[q + 2u], film_sq[q + 3u]), fixed_from(min(vc * vc, FIXED_MAX)));
-        keep = keep && !a.overflow && !b.overflow && vc * vc <= FIXED_MAX;
-        sums[c] = a.v;
-        squares[c] = b.v;
-    }
-    if !keep {
+    let c = select(vec3<f32>(0.0), v, keep);
+    let c2 = min(c * c, vec3<f32>(FIXED_MAX));
+    let s0 = st.pixel * (FILM_SUM_WORDS / 4u);
+    let q0 = st.pixel * (FILM_SQ_WORDS / 4u);
+    let r = fixed_add(film_sum[s0], fixed_from(c.x));
+    let g = fixed_add(film_sum[s0 + 1u], fixed_from(c.y));
+    let b = fixed_add(film_sum[s0 + 2u], fixed_from(c.z));
+    let r2 = fixed_add(film_sq[q0], fixed_from(c2.x));
+    let g2 = fixed_add(film_sq[q0 + 1u], fixed_from(c2.y));
+    let b2 = fixed_add(film_sq[q0 + 2u], fixed_from(c2.z));
+    keep = keep && !(r.overflow || g.overflow || b.overflow || r2.overflow || g2.overflow || b2.overflow)
+        && max(c.x * c.x, max(c.y * c.y, c.z * c.z)) <= FIXED_MAX;
+    if keep {
+        film_sum[s0] = r.v;
+        film_sum[s0 + 1u] = g.v;
+        film_sum[s0 + 2u] = b.v;
+        film_sq[q0] = r2.v;
+        film_sq[q0 + 1u] = g2.v;
+        film_sq[q0 + 2u] = b2.v;
+    } else {
         // Counted once; the sums stay as they were.
         atomicAdd(&counters[COUNT_NAN], 1u);
-    } else {
-        for (var c = 0u; c < 3u; c++) {
-            for (var k = 0u; k < 4u; k++) {
-                film_sum[s0 + 4u * c + k] = sums[c][k];
-                film_sq[q0 + 4u * c + k] = squares[c][k];
-            }
-        }
     }
-    film_sum[s0 + 12u] += 1u;
+    film_sum[s0 + 3u] = vec4<u32>(film_sum[s0 + 3u].x + 1u, 0u, 0u, 0u);
 }

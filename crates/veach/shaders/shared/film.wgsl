@@ -3,8 +3,9 @@
 // adding samples is exact and associative: a render's sums do not depend on the order of its
 // passes, and films of disjoint pass ranges merge into exactly the sums of one render of all
 // of them (film.rs: PartialFilm). A sample keeps f32's full precision from 2^-24 (6e-8) up;
-// a pixel's sum holds up to 2^80 (1.2e24). Per pixel: FILM_SUM_WORDS u32 (r, g, b limbs,
-// then the sample count), FILM_SQ_WORDS of squares (r, g, b limbs).
+// a pixel's sum holds up to 2^80 (1.2e24). Per pixel: FILM_SUM_WORDS / 4 vec4<u32> (r, g, b
+// limbs, then (sample count, 0, 0, 0)), FILM_SQ_WORDS / 4 of squares (r, g, b limbs): whole
+// vectors, since lavapipe stores a lane-dependent index one lane at a time per value.
 
 const FIXED_ONE: f32 = 281474976710656.0; // 2^48
 // The largest sample kept (2^79): larger ones are discarded as overflow, like non-finite ones.
@@ -25,22 +26,25 @@ fn fixed_from(v: f32) -> vec4<u32> {
     return vec4<u32>(u32(r1), u32(l1), u32(l2), u32(l3));
 }
 
-// a + b, and whether it overflowed 128 bits (w of the carry out).
+// a + b + carry_in of one limb: (the sum, the carry out).
+fn add_limb(a: u32, b: u32, carry_in: u32) -> vec2<u32> {
+    let s = a + b;
+    let s2 = s + carry_in;
+    return vec2<u32>(s2, select(0u, 1u, s < a) + select(0u, 1u, s2 < s));
+}
+
+// a + b, and whether it overflowed 128 bits.
 struct FixedSum {
     v: vec4<u32>,
     overflow: bool,
 }
 
 fn fixed_add(a: vec4<u32>, b: vec4<u32>) -> FixedSum {
-    var out = vec4<u32>(0u);
-    var carry = 0u;
-    for (var k = 0u; k < 4u; k++) {
-        let s = a[k] + b[k];
-        let s2 = s + carry;
-        carry = select(0u, 1u, s < a[k]) + select(0u, 1u, s2 < s);
-        out[k] = s2;
-    }
-    return FixedSum(out, carry != 0u);
+    let l0 = add_limb(a.x, b.x, 0u);
+    let l1 = add_limb(a.y, b.y, l0.y);
+    let l2 = add_limb(a.z, b.z, l1.y);
+    let l3 = add_limb(a.w, b.w, l2.y);
+    return FixedSum(vec4<u32>(l0.x, l1.x, l2.x, l3.x), l3.y != 0u);
 }
 
 // AOV sums (path.wgsl: aov_add) are exact fixed point too, coarser: two limbs in units of

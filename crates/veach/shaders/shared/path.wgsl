@@ -59,19 +59,24 @@ const PATH_AOV_DONE: u32 = 8u;
 // Film (film.wgsl): per pixel FILM_SUM_WORDS (rgb sums as fixed point, then the sample
 // count), and FILM_SQ_WORDS (rgb sums of squares), then, with AOVs on, FILM_AOV_WORDS of AOV
 // sums per pixel from word FILM_SQ_WORDS × pixels on (aov_add).
-@group(1) @binding(9) var<storage, read_write> film_sum: array<u32>;
-@group(1) @binding(10) var<storage, read_write> film_sq: array<u32>;
+@group(1) @binding(9) var<storage, read_write> film_sum: array<vec4<u32>>;
+@group(1) @binding(10) var<storage, read_write> film_sq: array<vec4<u32>>;
 
 // Adds the first n components of v to AOV `at` (AOV_*: two words per component, film.wgsl:
 // aov_fixed) of `pixel`: one camera path per pixel per sub-pass adds to them, so no atomics.
 fn aov_add(pixel: u32, at: u32, v: vec3<f32>, n: u32) {
-    let base = FILM_SQ_WORDS * frame.width * frame.height + pixel * FILM_AOV_WORDS + at;
+    let base = (FILM_SQ_WORDS * frame.width * frame.height + pixel * FILM_AOV_WORDS) / 4u;
     for (var c = 0u; c < n; c++) {
-        let k = base + 2u * c;
+        // Component c's limbs: words w and w + 1 of the pixel's AOVs (w even), one vector.
+        let w = at + 2u * c;
+        let k = base + w / 4u;
+        let j = w % 4u;
         let a = aov_fixed(v[c]);
-        let lo = film_sq[k] + a.x;
-        film_sq[k] = lo;
-        film_sq[k + 1u] += a.y + select(0u, 1u, lo < a.x);
+        var e = film_sq[k];
+        let lo = e[j] + a.x;
+        e[j + 1u] += a.y + select(0u, 1u, lo < a.x);
+        e[j] = lo;
+        film_sq[k] = e;
     }
 }
 

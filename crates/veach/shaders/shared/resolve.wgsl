@@ -15,18 +15,14 @@ struct ResolveParams {
 
 @group(0) @binding(0) var<uniform> params: ResolveParams;
 // Per pixel: rgb sums as fixed point, then the sample count (film.wgsl).
-@group(0) @binding(1) var<storage, read> resolve_sum: array<u32>;
+@group(0) @binding(1) var<storage, read> resolve_sum: array<vec4<u32>>;
 // Per pixel: rgb splat sums (three f32 per pixel).
 @group(0) @binding(2) var<storage, read> resolve_splat: array<f32>;
 
 // The mean of pixel i (rgb).
 fn resolved(i: u32) -> vec3<f32> {
-    let b = i * FILM_SUM_WORDS;
-    var s = vec4<f32>(0.0, 0.0, 0.0, f32(resolve_sum[b + 12u]));
-    for (var c = 0u; c < 3u; c++) {
-        let k = b + 4u * c;
-        s[c] = fixed_value(vec4<u32>(resolve_sum[k], resolve_sum[k + 1u], resolve_sum[k + 2u], resolve_sum[k + 3u]));
-    }
+    let b = i * (FILM_SUM_WORDS / 4u);
+    let s = vec4<f32>(fixed_value(resolve_sum[b]), fixed_value(resolve_sum[b + 1u]), fixed_value(resolve_sum[b + 2u]), f32(resolve_sum[b + 3u].x));
     var v = vec3<f32>(0.0);
     if params.splats != 0u {
         v = vec3<f32>(resolve_splat[3u * i], resolve_splat[3u * i + 1u], resolve_splat[3u * i + 2u]) / f32(max(params.passes, 1u));
