@@ -561,22 +561,7 @@ fn textures_count_against_the_memory_budget() {
 /// feature) renders every method, so the stated requirements are enough.
 #[test]
 fn from_device_names_missing_limits_and_the_minimum_limits_suffice() {
-    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
-    desc.backends = wgpu::Backends::VULKAN;
-    let instance = wgpu::Instance::new(desc);
-    let adapter = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::VULKAN))
-        .into_iter()
-        .find(|a| a.get_info().name == gpu().adapter_info.name)
-        .expect("the test adapter");
-    let device = |limits: wgpu::Limits| {
-        pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("application"),
-            required_limits: limits,
-            ..Default::default()
-        }))
-        .unwrap()
-    };
-    let (d, q) = device(wgpu::Limits::default());
+    let (adapter, d, q) = application_device(wgpu::Limits::default());
     match GpuContext::from_device(d, q, adapter.get_info()) {
         Err(Error::DeviceRequirements(m)) => {
             assert!(
@@ -586,7 +571,7 @@ fn from_device_names_missing_limits_and_the_minimum_limits_suffice() {
         }
         other => panic!("expected DeviceRequirements, got {:?}", other.err()),
     }
-    let (d, q) = device(veach::minimum_limits());
+    let (_, d, q) = application_device(veach::minimum_limits());
     let ctx = GpuContext::from_device(d, q, adapter.get_info()).unwrap();
     let r = Renderer::new(&ctx, &veach_tests::cornell()).unwrap();
     for method in [Method::Pt, Method::Lt, Method::Bpt, Method::Vpl] {

@@ -258,25 +258,11 @@ impl Expand<'_> {
 /// Parses and validates WGSL with naga, returning the module (used by tests and before
 /// pipeline creation so a broken shader fails with a readable message).
 pub fn validate(name: &str, source: &str) -> Result<naga::Module> {
-    let module = naga::front::wgsl::parse_str(source).map_err(|e| Error::Shader {
-        name: name.into(),
-        message: e.emit_to_string(source),
-    })?;
-    naga::valid::Validator::new(
-        naga::valid::ValidationFlags::all(),
-        naga::valid::Capabilities::all(),
-    )
-    .validate(&module)
-    .map_err(|e| Error::Shader {
-        name: name.into(),
-        message: e.emit_to_string(source),
-    })?;
-    Ok(module)
+    Ok(parse_and_validate(name, source)?.0)
 }
 
-/// Validates `source` (as [`validate`]) and returns `(group, binding)` of every resource its
-/// entry point `main` uses, sorted: what its pipeline layout must bind.
-pub fn used_bindings(name: &str, source: &str) -> Result<Vec<(u32, u32)>> {
+/// The naga module of `source` and its validation info, or the error naming `name`.
+fn parse_and_validate(name: &str, source: &str) -> Result<(naga::Module, naga::valid::ModuleInfo)> {
     let module = naga::front::wgsl::parse_str(source).map_err(|e| Error::Shader {
         name: name.into(),
         message: e.emit_to_string(source),
@@ -290,6 +276,13 @@ pub fn used_bindings(name: &str, source: &str) -> Result<Vec<(u32, u32)>> {
         name: name.into(),
         message: e.emit_to_string(source),
     })?;
+    Ok((module, info))
+}
+
+/// Validates `source` (as [`validate`]) and returns `(group, binding)` of every resource its
+/// entry point `main` uses, sorted: what its pipeline layout must bind.
+pub fn used_bindings(name: &str, source: &str) -> Result<Vec<(u32, u32)>> {
+    let (module, info) = parse_and_validate(name, source)?;
     let entry = module
         .entry_points
         .iter()
