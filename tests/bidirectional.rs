@@ -207,6 +207,10 @@ fn mis_weights_of_all_techniques_of_a_path_sum_to_one() {
             technique_depth: 0,
             light_store: 0,
             aovs: 0,
+            fold: 0,
+            pad0: 0,
+            pad1: 0,
+            pad2: 0,
         };
         let out: Vec<GpuPathState> =
             run_test_kernel("test_mis", &buffers, &frame, n as usize, (n / 64, 1));

@@ -47,9 +47,13 @@ pub struct Film {
     /// Per pixel: [`SQ_WORDS`] (rgb sums of squares), then with AOVs [`AOV_WORDS`] per
     /// pixel.
     pub sq: wgpu::Buffer,
-    /// Per pixel: rgb splat sums (f32 bits; light tracing and connections add here with
-    /// atomics, from any path); a placeholder of 256 bytes for methods that do not splat.
+    /// Per pixel: the pass's rgb splat sums (f32 bits; light tracing and connections add here
+    /// with atomics, from any path), folded into `sum` and `sq` at the end of every pass; a
+    /// placeholder of 256 bytes for methods that do not splat.
     pub splat: wgpu::Buffer,
+    /// Per pixel, with splats: the pass's camera-path sample (rgb, w = 1 if there was one),
+    /// squared with the pass's splats at its end; else a placeholder of 256 bytes.
+    pub pass_sample: wgpu::Buffer,
     /// Whether `splat` is the image's (else a placeholder).
     pub splats: bool,
     /// Sample passes rendered (the splat sums' divisor).
@@ -110,9 +114,8 @@ pub struct FilmImage {
     /// Mean of each pixel's samples.
     pub mean: Image,
     /// Estimated variance of each pixel's mean: the sample variance over n − 1, divided by n,
-    /// of the per-path (camera) estimates. Splatted contributions (light tracing, and
-    /// bidirectional connections) are not in it: estimate their variance from independent
-    /// renders.
+    /// of the pixel's per-pass estimates (its camera path's sample plus, for the methods that
+    /// splat, everything splatted onto it in that pass).
     pub variance: Image,
     /// Samples per pixel (sample passes).
     pub samples: u32,
@@ -273,8 +276,6 @@ pub struct FilmSums {
     pub sq: Vec<u32>,
     /// [`AOV_WORDS`] per pixel, or empty without AOVs.
     pub aov: Vec<u32>,
-    /// Rgb splat sums per pixel, or empty for methods that do not splat.
-    pub splat: Vec<f32>,
     /// Rgba clamp-loss sums per pixel, or empty.
     pub loss: Vec<f32>,
     /// Largest path length of the technique images (0: none).
@@ -306,17 +307,8 @@ impl FilmSums {
     pub fn add(&mut self, other: &FilmSums) -> Result<()> {
         let same = (self.width, self.height, self.technique_depth)
             == (other.width, other.height, other.technique_depth)
-            && (
-                self.aov.len(),
-                self.splat.len(),
-                self.loss.len(),
-                self.techniques.len(),
-            ) == (
-                other.aov.len(),
-                other.splat.len(),
-                other.loss.len(),
-                other.techniques.len(),
-            );
+            && (self.aov.len(), self.loss.len(), self.techniques.len())
+                == (other.aov.len(), other.loss.len(), other.techniques.len());
         if !same || self.sum.len() != other.sum.len() || self.sq.len() != other.sq.len() {
             return Err(Error::InvalidConfig(
                 "films of different sizes or outputs cannot be added".into(),
@@ -346,7 +338,6 @@ impl FilmSums {
             }
         }
         for (a, b) in [
-            (&mut self.splat, &other.splat),
             (&mut self.loss, &other.loss),
             (&mut self.techniques, &other.techniques),
         ] {
@@ -380,15 +371,12 @@ impl FilmSums {
             let q = &self.sq[i * SQ_WORDS as usize..(i + 1) * SQ_WORDS as usize];
             let count = f64::from(s[12]);
             for c in 0..3 {
-                if !self.splat.is_empty() {
-                    mean.pixels[i][c] = (f64::from(self.splat[3 * i + c]) / passes) as f32;
-                }
                 if count > 0.0 {
                     if !self.loss.is_empty() {
                         clamp_loss.pixels[i][c] = (f64::from(self.loss[4 * i + c]) / count) as f32;
                     }
                     let m = fixed_value(&s[4 * c..4 * c + 4]) / count;
-                    mean.pixels[i][c] += m as f32;
+                    mean.pixels[i][c] = m as f32;
                     if count > 1.0 {
                         let sq = fixed_value(&q[4 * c..4 * c + 4]);
                         let var = (sq / count - m * m).max(0.0) * count / (count - 1.0);
@@ -471,10 +459,16 @@ impl Film {
         let tech_bytes = pixels * 24 * u64::from(technique_count(technique_depth));
         ctx.check_binding("per-technique images", tech_bytes)?;
         let splat_bytes = if splats { pixels * 12 } else { 0 }.max(256);
+        let pass_bytes = if splats { pixels * 16 } else { 0 }.max(256);
         let loss_bytes = if clamp_loss { pixels * 16 } else { 0 }.max(256);
         let memory = ctx.reserve_memory(
             "the film",
-            sum_bytes.max(256) + sq_bytes.max(256) + splat_bytes + loss_bytes + tech_bytes.max(256),
+            sum_bytes.max(256)
+                + sq_bytes.max(256)
+                + splat_bytes
+                + pass_bytes
+                + loss_bytes
+                + tech_bytes.max(256),
         )?;
         let make = |label, size: u64| {
             ctx.device.create_buffer(&wgpu::BufferDescriptor {
@@ -486,11 +480,12 @@ impl Film {
                 mapped_at_creation: false,
             })
         };
-        let (sum, sq, splat, loss, techniques) = ctx.scoped(|| {
+        let (sum, sq, splat, pass_sample, loss, techniques) = ctx.scoped(|| {
             (
                 make("film sum", sum_bytes.max(256)),
                 make("film squares", sq_bytes.max(256)),
                 make("film splat", splat_bytes),
+                make("film pass sample", pass_bytes),
                 make("film clamp loss", loss_bytes),
                 make("film techniques", tech_bytes.max(256)),
             )
@@ -501,6 +496,7 @@ impl Film {
             sum,
             sq,
             splat,
+            pass_sample,
             splats,
             passes: 0,
             technique_depth,
@@ -539,6 +535,7 @@ impl Film {
             &self.sum,
             &self.sq,
             &self.splat,
+            &self.pass_sample,
             &self.techniques,
             &self.loss,
         ] {
@@ -577,7 +574,6 @@ impl Film {
             sum,
             sq: sq_aov,
             aov,
-            splat: floats(self.splats, &self.splat, n * 3)?,
             loss: floats(self.clamp_loss, &self.loss, n * 4)?,
             technique_depth: self.technique_depth,
             techniques: floats(self.technique_depth > 0, &self.techniques, tech_len)?,
@@ -609,8 +605,8 @@ pub(crate) struct Resolver {
 struct ResolveParams {
     width: u32,
     height: u32,
-    passes: u32,
-    splats: u32,
+    pad0: u32,
+    pad1: u32,
 }
 
 impl Resolver {
@@ -620,12 +616,7 @@ impl Resolver {
             ctx.device
                 .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                     label: Some("resolve"),
-                    entries: &[
-                        uniform_entry(0),
-                        storage_entry(1, true),
-                        storage_entry(2, true),
-                        out,
-                    ],
+                    entries: &[uniform_entry(0), storage_entry(1, true), out],
                 })
         };
         let buffer_layout = layout(storage_entry(3, false));
@@ -672,8 +663,8 @@ impl Resolver {
         let params = ResolveParams {
             width: film.width,
             height: film.height,
-            passes: film.passes,
-            splats: u32::from(film.splats),
+            pad0: 0,
+            pad1: 0,
         };
         ctx.scoped(|| {
             let buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
@@ -694,10 +685,6 @@ impl Resolver {
                     wgpu::BindGroupEntry {
                         binding: 1,
                         resource: film.sum.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: film.splat.as_entire_binding(),
                     },
                     wgpu::BindGroupEntry {
                         binding: 3,

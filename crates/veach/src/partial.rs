@@ -7,8 +7,9 @@
 //! The film's sums, squares and AOVs are exact fixed point (`shaders/shared/film.wgsl`), so for the
 //! methods whose samples reach the film through camera paths alone (pt, vpl without caustic
 //! splats) a merge equals the one-process render bit for bit, on the same adapter. Splats
-//! (lt, bpt, vpl's caustics) are f32 sums of GPU atomics, whose order varies from run to run
-//! even in one process: merged, they agree with one render to rounding.
+//! (lt, bpt, vpl's caustics) are summed within each pass by GPU atomics, whose order varies
+//! from run to run even in one process, before the pass is folded into the exact sums:
+//! merged, they agree with one render to that rounding.
 //!
 //! The file: the line `veach partial film 1`, then `key=value` lines (the key entries, then
 //! `passes=A..B` once per range), a blank line, then the sums' arrays as little-endian 32-bit
@@ -20,7 +21,7 @@ use crate::integrators::{Method, RenderConfig};
 use std::io::{Read, Write};
 use std::path::Path;
 
-const MAGIC: &str = "veach partial film 1";
+const MAGIC: &str = "veach partial film 2";
 
 /// The sums of some sample passes of a render, with what identifies the render.
 #[derive(Clone, Debug, PartialEq)]
@@ -186,7 +187,7 @@ impl PartialFilm {
         words(&s.sum).map_err(&io)?;
         words(&s.sq).map_err(&io)?;
         words(&s.aov).map_err(&io)?;
-        for v in [&s.splat, &s.loss, &s.techniques] {
+        for v in [&s.loss, &s.techniques] {
             words(&bits(v)).map_err(&io)?;
         }
         w.flush().map_err(io)
@@ -263,14 +264,12 @@ impl PartialFilm {
         let sum = array()?;
         let sq = array()?;
         let aov = array()?;
-        let splat = floats(array()?);
         let loss = floats(array()?);
         let techniques = floats(array()?);
         let n = width as usize * height as usize;
         let fits = sum.len() == n * crate::film::SUM_WORDS as usize
             && sq.len() == n * crate::film::SQ_WORDS as usize
             && [0, n * crate::film::AOV_WORDS as usize].contains(&aov.len())
-            && [0, n * 3].contains(&splat.len())
             && [0, n * 4].contains(&loss.len())
             && techniques.len()
                 == n * 6
@@ -289,7 +288,6 @@ impl PartialFilm {
                 sum,
                 sq,
                 aov,
-                splat,
                 loss,
                 technique_depth,
                 techniques,

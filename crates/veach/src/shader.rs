@@ -69,6 +69,7 @@ pub const KERNELS: &[(&str, &str)] = embed!(
         "splat_shadow",
         "vpl_gather",
         "vpl_next_chunk",
+        "fold_splats",
         "resolve_buffer",
         "resolve_texture_rgba32float",
         "resolve_texture_rgba16float"

@@ -4,7 +4,9 @@
 // pixel's sums are discarded — counted, and added as zero so the estimator stays a mean over
 // all samples.
 // Dispatch: one invocation per path slot (frame.path_count), 2D grid of 64-wide workgroups.
-// Reads: frame, paths. Writes: film_sum, film_sq, counters (COUNT_NAN).
+// With frame.fold (methods that splat) the sample's square waits for the pass's splats: the
+// sample goes to film_pass and fold_splats.wgsl adds the square of the pass's whole estimate.
+// Reads: frame, paths. Writes: film_sum, film_sq, film_pass, counters (COUNT_NAN).
 #import path
 #import film
 #import math
@@ -34,12 +36,20 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         film_sum[s0] = r.v;
         film_sum[s0 + 1u] = g.v;
         film_sum[s0 + 2u] = b.v;
-        film_sq[q0] = r2.v;
-        film_sq[q0 + 1u] = g2.v;
-        film_sq[q0 + 2u] = b2.v;
+        if frame.fold != 0u {
+            // The square waits for the pass's splats (fold_splats.wgsl).
+            film_pass[st.pixel] = vec4<f32>(c, 1.0);
+        } else {
+            film_sq[q0] = r2.v;
+            film_sq[q0 + 1u] = g2.v;
+            film_sq[q0 + 2u] = b2.v;
+        }
     } else {
         // Counted once; the sums stay as they were.
         atomicAdd(&counters[COUNT_NAN], 1u);
+        if frame.fold != 0u {
+            film_pass[st.pixel] = vec4<f32>(0.0, 0.0, 0.0, 1.0);
+        }
     }
     film_sum[s0 + 3u] = vec4<u32>(film_sum[s0 + 3u].x + 1u, 0u, 0u, 0u);
 }

@@ -1,7 +1,7 @@
 // Writes the film's mean image into a caller's storage buffer: one vec4<f32> (rgb, a = 1) per
 // pixel, row-major from the top-left.
 // Dispatch: one invocation per pixel, workgroups of 8×8 over width × height.
-// Reads: params, resolve_sum (the film's sums), resolve_splat (its splats). Writes: resolve_out.
+// Reads: params, resolve_sum (the film's sums). Writes: resolve_out.
 #import resolve
 
 @group(0) @binding(3) var<storage, read_write> resolve_out: array<vec4<f32>>;

@@ -1,6 +1,6 @@
 // Writes the film's mean image into a caller's rgba16float storage texture (rgb, a = 1).
 // Dispatch: one invocation per pixel, workgroups of 8×8 over width × height.
-// Reads: params, resolve_sum (the film's sums), resolve_splat (its splats).
+// Reads: params, resolve_sum (the film's sums).
 // Writes: resolve_texture.
 #import resolve
 

@@ -28,6 +28,12 @@ struct Frame {
     light_store: u32,
     // 1 if the film has AOVs (path.wgsl: the film; accumulate.wgsl: aov_add), else 0.
     aovs: u32,
+    // 1 if the method splats: camera samples wait in film_pass for the pass's splats
+    // (accumulate.wgsl, fold_splats.wgsl), else 0.
+    fold: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 }
 
 @group(1) @binding(0) var<uniform> frame: Frame;

@@ -61,6 +61,9 @@ const PATH_AOV_DONE: u32 = 8u;
 // sums per pixel from word FILM_SQ_WORDS × pixels on (aov_add).
 @group(1) @binding(9) var<storage, read_write> film_sum: array<vec4<u32>>;
 @group(1) @binding(10) var<storage, read_write> film_sq: array<vec4<u32>>;
+// Methods that splat: each pixel's camera-path sample of the pass in progress (rgb, w = 1 if
+// it had one), squared with the pass's splats at its end (fold_splats.wgsl).
+@group(1) @binding(17) var<storage, read_write> film_pass: array<vec4<f32>>;
 
 // Adds the first n components of v to AOV `at` (AOV_*: two words per component, film.wgsl:
 // aov_fixed) of `pixel`: one camera path per pixel per sub-pass adds to them, so no atomics.

@@ -1,36 +1,28 @@
 // Film resolve (its own bind group 0): the mean image — per-pixel sums over their sample
-// count plus the splats over the passes, as Film::read computes it on the CPU — for output
-// into a caller's buffer or texture without a CPU round trip.
+// count, as Film::read computes it on the CPU (splats are folded into the sums at the end of
+// every pass) — for output into a caller's buffer or texture without a CPU round trip.
 #import constants
 #import film
 
 struct ResolveParams {
     width: u32,
     height: u32,
-    passes: u32,
-    // 1 if the film has a splat image (light tracing, bidirectional), else 0: its binding is
-    // then a placeholder, not read.
-    splats: u32,
+    pad0: u32,
+    pad1: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: ResolveParams;
 // Per pixel: rgb sums as fixed point, then the sample count (film.wgsl).
 @group(0) @binding(1) var<storage, read> resolve_sum: array<vec4<u32>>;
-// Per pixel: rgb splat sums (three f32 per pixel).
-@group(0) @binding(2) var<storage, read> resolve_splat: array<f32>;
 
 // The mean of pixel i (rgb).
 fn resolved(i: u32) -> vec3<f32> {
     let b = i * (FILM_SUM_WORDS / 4u);
-    let s = vec4<f32>(fixed_value(resolve_sum[b]), fixed_value(resolve_sum[b + 1u]), fixed_value(resolve_sum[b + 2u]), f32(resolve_sum[b + 3u].x));
-    var v = vec3<f32>(0.0);
-    if params.splats != 0u {
-        v = vec3<f32>(resolve_splat[3u * i], resolve_splat[3u * i + 1u], resolve_splat[3u * i + 2u]) / f32(max(params.passes, 1u));
+    let n = f32(resolve_sum[b + 3u].x);
+    if n == 0.0 {
+        return vec3<f32>(0.0);
     }
-    if s.w > 0.0 {
-        v += s.xyz / s.w;
-    }
-    return v;
+    return vec3<f32>(fixed_value(resolve_sum[b]), fixed_value(resolve_sum[b + 1u]), fixed_value(resolve_sum[b + 2u])) / n;
 }
 
 // Whether invocation `gid` of the 8×8-workgroup grid lies inside the image.

@@ -208,6 +208,14 @@ pub struct GpuFrame {
     pub light_store: u32,
     /// 1 if the film has AOVs, else 0.
     pub aovs: u32,
+    /// 1 if the method splats (camera samples wait for the pass's splats), else 0.
+    pub fold: u32,
+    /// Padding.
+    pub pad0: u32,
+    /// Padding.
+    pub pad1: u32,
+    /// Padding.
+    pub pad2: u32,
 }
 
 /// The wavefront's counters (WGSL `array<atomic<u32>, COUNTERS>`, indexed by the `COUNT_*`
@@ -391,7 +399,11 @@ pub fn all_layouts() -> Vec<StructLayout> {
                 vpl_clamp,
                 technique_depth,
                 light_store,
-                aovs
+                aovs,
+                fold,
+                pad0,
+                pad1,
+                pad2
             ]
         ),
         layout!(

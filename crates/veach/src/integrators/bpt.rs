@@ -11,6 +11,7 @@
 //!                camera_generate
 //!                max_depth × (queue_setup_extend, extend, bpt_shade, queue_setup_shadow, splat_shadow)
 //!                accumulate
+//! per pass end:  fold_splats
 //! ```
 
 use super::plan::{Kernel, LightStore, Phase, Plan, Step, technique};
@@ -61,6 +62,7 @@ pub(crate) fn plan(config: &RenderConfig) -> Plan {
         // Light sampling and one connection per stored light vertex.
         shadow_rays_per_bounce: u64::from(config.max_depth) + 1,
         splats: true,
+        pass_end: None,
         clamp_loss: false,
         // Every technique needs an edge between two non-delta vertices, or an area light hit.
         cannot_sample: "L_δ S … S E with no two adjacent non-delta vertices: a point light's caustic seen in a mirror or through glass",

@@ -4,6 +4,7 @@
 //! ```text
 //! per sub-pass:  light_generate
 //!                max_depth × (queue_setup_extend, extend, light_shade, queue_setup_shadow, splat_shadow)
+//! per pass end:  fold_splats (every method that splats: the pass's splats into the sums)
 //! ```
 //! No camera subpaths: no camera kernels, nothing accumulated per path.
 
@@ -30,6 +31,7 @@ pub(crate) fn plan(_config: &RenderConfig) -> Plan {
         light_store: LightStore::None,
         shadow_rays_per_bounce: 1,
         splats: true,
+        pass_end: None,
         clamp_loss: false,
         // t = 1 connects a non-delta vertex to the pinhole, and nothing else reaches it.
         cannot_sample: "… S E: paths seen by the camera in a mirror or through glass; the environment seen by the camera",

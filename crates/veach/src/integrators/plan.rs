@@ -40,10 +40,13 @@ pub(crate) enum Kernel {
     VplGather,
     /// Advances the gather to the next chunk.
     VplNextChunk,
+    /// At the end of a pass, over all pixels: the pass's splats into the sums, and the
+    /// squares of the pixels' whole estimates.
+    FoldSplats,
 }
 
 /// Every kernel variant (the scheduler's pipeline slots are indexed by position here).
-pub(crate) const KERNELS: [Kernel; 14] = [
+pub(crate) const KERNELS: [Kernel; 15] = [
     Kernel::CameraGenerate,
     Kernel::LightGenerate,
     Kernel::QueueSetupExtend,
@@ -58,6 +61,7 @@ pub(crate) const KERNELS: [Kernel; 14] = [
     Kernel::Accumulate,
     Kernel::VplGather,
     Kernel::VplNextChunk,
+    Kernel::FoldSplats,
 ];
 
 impl Kernel {
@@ -83,6 +87,7 @@ impl Kernel {
             Kernel::Accumulate => "accumulate",
             Kernel::VplGather => "vpl_gather",
             Kernel::VplNextChunk => "vpl_next_chunk",
+            Kernel::FoldSplats => "fold_splats",
         }
     }
 
@@ -228,6 +233,9 @@ pub(crate) struct Plan {
     pub per_pass: Option<Phase>,
     /// Once per sub-pass (a batch of the image's pixels, one path each).
     pub sub_pass: Phase,
+    /// Once per pass, after its sub-passes, over all pixels at once (the splats folded into
+    /// the sums: [`Plan::with_splats`]).
+    pub pass_end: Option<Phase>,
     /// Where light subpaths store their vertices.
     pub light_store: LightStore,
     /// Shadow rays a path may queue per bounce.
@@ -243,6 +251,17 @@ pub(crate) struct Plan {
 }
 
 impl Plan {
+    /// The plan with its splats folded into the film's sums at the end of every pass
+    /// ([`Kernel::FoldSplats`]) if `splats`: what every method that splats runs.
+    pub(crate) fn with_splats(mut self, splats: bool) -> Self {
+        self.splats = splats;
+        self.pass_end = splats.then(|| Phase {
+            techniques: 0,
+            steps: vec![Step::OverPaths(Kernel::FoldSplats)],
+        });
+        self
+    }
+
     /// Every kernel the plan dispatches, each once.
     pub(crate) fn kernels(&self) -> Vec<Kernel> {
         let mut all = self
@@ -251,6 +270,7 @@ impl Plan {
             .flat_map(Phase::kernels)
             .collect::<Vec<_>>();
         all.extend(self.sub_pass.kernels());
+        all.extend(self.pass_end.iter().flat_map(Phase::kernels));
         let mut out = Vec::new();
         for k in all {
             if !out.contains(&k) {

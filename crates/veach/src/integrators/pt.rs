@@ -34,6 +34,7 @@ pub(crate) fn plan(config: &RenderConfig) -> Plan {
         light_store: LightStore::None,
         shadow_rays_per_bounce: 1,
         splats: false,
+        pass_end: None,
         clamp_loss: false,
         // Neither s = 0 (a delta light is never hit) nor s = 1 (light sampling needs a
         // non-delta vertex) reaches a delta light behind a mirror or glass: point-light caustics.

@@ -16,6 +16,7 @@
 //!                max_depth × (queue_setup_extend, extend, camera_shade, queue_setup_shadow, shadow)
 //!                chunks × (vpl_gather, vpl_next_chunk)
 //!                accumulate
+//! per pass end:  fold_splats (with splats: vpl's only with its caustics)
 //! ```
 
 use super::RenderConfig;
@@ -58,6 +59,7 @@ pub(crate) fn plan(config: &RenderConfig) -> Plan {
         light_store: LightStore::Shared,
         shadow_rays_per_bounce: 1,
         splats: caustics,
+        pass_end: None,
         clamp_loss: config.vpl.clamp.is_some(),
         cannot_sample: if caustics {
             "… S D S+ E: a caustic seen in a mirror or through glass (the camera path stops at its first non-delta vertex, which no VPL reaches through a delta bounce)"

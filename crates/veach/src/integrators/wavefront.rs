@@ -32,7 +32,7 @@ pub(crate) const WORKGROUP: u32 = 64;
 /// live in group 2). Each kernel's layout of the group holds only the bindings its entry
 /// point uses (naga's analysis), so a kernel needs as many storage buffers per stage as it
 /// uses, not as the group has.
-const PATH_BINDINGS: [u32; 16] = [0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16];
+const PATH_BINDINGS: [u32; 17] = [0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16, 17];
 
 /// Counter indices (`COUNT_*` in the generated WGSL constants): [`GpuCounters`]' fields.
 pub(crate) const COUNT_CUR: u64 = 0;
@@ -116,12 +116,14 @@ pub(crate) fn shared_constants() -> Vec<(&'static str, u32)> {
 
 /// The plan of `config`'s method.
 pub(crate) fn plan_of(config: &RenderConfig) -> Plan {
-    match config.method {
+    let plan = match config.method {
         Method::Pt => super::pt::plan(config),
         Method::Lt => super::lt::plan(config),
         Method::Bpt => super::bpt::plan(config),
         Method::Vpl => super::vpl::plan(config),
-    }
+    };
+    let splats = plan.splats;
+    plan.with_splats(splats)
 }
 
 pub(crate) struct Wavefront {
@@ -424,6 +426,7 @@ impl Wavefront {
                 &bufs[8],
                 &film.techniques,
                 &film.loss,
+                &film.pass_sample,
             ];
             let entries: Vec<_> = res
                 .iter()
@@ -500,11 +503,17 @@ impl Wavefront {
             bytemuck::bytes_of(&GpuCounters::default()),
         );
         let stages = plan.sub_pass.stages(config.max_depth);
-        let stages = stages.max(
-            plan.per_pass
-                .as_ref()
-                .map_or(0, |p| p.stages(config.max_depth)),
-        );
+        let stages = stages
+            .max(
+                plan.per_pass
+                    .as_ref()
+                    .map_or(0, |p| p.stages(config.max_depth)),
+            )
+            .max(
+                plan.pass_end
+                    .as_ref()
+                    .map_or(0, |p| p.stages(config.max_depth)),
+            );
         let profiler = if config.profile {
             Profiler::new(ctx, stages)
         } else {
@@ -558,6 +567,10 @@ impl Wavefront {
             technique_depth: film.technique_depth,
             light_store,
             aovs: u32::from(film.aovs),
+            fold: u32::from(film.splats),
+            pad0: 0,
+            pad1: 0,
+            pad2: 0,
         };
         let plan = &state.plan;
         let bufs = &state.bufs;
@@ -633,6 +646,12 @@ impl Wavefront {
             }
             stats.paths += u64::from(count);
             offset += count;
+        }
+        if let Some(end) = &plan.pass_end {
+            // Over all pixels at once: the splats of the whole pass into the sums.
+            if !submit(frame(0, pixels, light_paths, end.techniques), end, 0, stats)? {
+                return Ok(false);
+            }
         }
         film.passes = pass + 1;
         Ok(true)
