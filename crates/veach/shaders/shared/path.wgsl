@@ -65,6 +65,42 @@ const PATH_AOV_DONE: u32 = 8u;
 // it had one), squared with the pass's splats at its end (fold_splats.wgsl).
 @group(1) @binding(17) var<storage, read_write> film_pass: array<vec4<f32>>;
 
+// Adds `sums` to `pixel`'s fixed-point sums and, if `squared`, `squares` to its squares (film.wgsl),
+// all or nothing: false, and nothing added, if any sum or square would overflow. The caller
+// screens the values (finite, 0 ≤ v ≤ FIXED_MAX). One pixel is written by one invocation
+// at a time (accumulate: one path per pixel per sub-pass; fold_splats: one per pixel), so
+// no atomics.
+fn film_add(pixel: u32, sums: vec3<f32>, squares: vec3<f32>, squared: bool) -> bool {
+    let s0 = pixel * (FILM_SUM_WORDS / 4u);
+    let q0 = pixel * (FILM_SQ_WORDS / 4u);
+    let q = min(squares, vec3<f32>(FIXED_MAX));
+    let r = fixed_add(film_sum[s0], fixed_from(sums.x));
+    let g = fixed_add(film_sum[s0 + 1u], fixed_from(sums.y));
+    let b = fixed_add(film_sum[s0 + 2u], fixed_from(sums.z));
+    let r2 = fixed_add(film_sq[q0], fixed_from(q.x));
+    let g2 = fixed_add(film_sq[q0 + 1u], fixed_from(q.y));
+    let b2 = fixed_add(film_sq[q0 + 2u], fixed_from(q.z));
+    let ok = !(r.overflow || g.overflow || b.overflow || r2.overflow || g2.overflow || b2.overflow)
+        && max(squares.x, max(squares.y, squares.z)) <= FIXED_MAX;
+    if ok {
+        film_sum[s0] = r.v;
+        film_sum[s0 + 1u] = g.v;
+        film_sum[s0 + 2u] = b.v;
+        if squared {
+            film_sq[q0] = r2.v;
+            film_sq[q0 + 1u] = g2.v;
+            film_sq[q0 + 2u] = b2.v;
+        }
+    }
+    return ok;
+}
+
+// Counts one more sample of `pixel`.
+fn film_count(pixel: u32) {
+    let k = pixel * (FILM_SUM_WORDS / 4u) + 3u;
+    film_sum[k] = vec4<u32>(film_sum[k].x + 1u, 0u, 0u, 0u);
+}
+
 // Adds the first n components of v to AOV `at` (AOV_*: two words per component, film.wgsl:
 // aov_fixed) of `pixel`: one camera path per pixel per sub-pass adds to them, so no atomics.
 fn aov_add(pixel: u32, at: u32, v: vec3<f32>, n: u32) {
