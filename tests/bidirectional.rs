@@ -177,7 +177,8 @@ fn point_light_caustic_is_rendered_by_lt_and_bpt_but_not_pt() {
 /// the real WGSL weight code (`test_mis.wgsl`): 2^18 random paths, over 10^4 of every length 1 … 10, an
 /// area or a point (delta) light, a quarter of the interior vertices perfect mirrors (delta),
 /// for the power and the balance heuristic, with every technique on (bpt) and with only the
-/// camera-side ones (pt: the weights are computed from the set that is on).
+/// camera-side ones (pt: the weights are computed from the set that is on), and with vertex
+/// merging at every non-delta interior vertex too (vcm; η = π r² N from 21 down to 0.2).
 #[test]
 fn mis_weights_of_all_techniques_of_a_path_sum_to_one() {
     let mut scene = Scene::new();
@@ -186,8 +187,18 @@ fn mis_weights_of_all_techniques_of_a_path_sum_to_one() {
     scene.add_mesh(&p, &[], &t, m).unwrap();
     let buffers = SceneBuffers::new(gpu(), &scene).unwrap();
     let n = 1u32 << 18;
-    // bpt (all techniques) and pt (s = 0 and s = 1 only), power and balance heuristic.
-    for techniques in [15u32, 15 | 32, 3, 3 | 32] {
+    // bpt (all techniques) and pt (s = 0 and s = 1 only), power and balance heuristic; vcm
+    // (bpt and merging) with two radii.
+    let merge = 512u32;
+    for (techniques, merge_radius) in [
+        (15u32, 0.0f32),
+        (15 | 32, 0.0),
+        (3, 0.0),
+        (3 | 32, 0.0),
+        (15 | merge, 0.005),
+        (15 | 32 | merge, 0.005),
+        (15 | merge, 0.0005),
+    ] {
         let frame = GpuFrame {
             world_from_camera: glam::Mat4::IDENTITY.to_cols_array_2d(),
             camera_from_world: glam::Mat4::IDENTITY.to_cols_array_2d(),
@@ -208,9 +219,9 @@ fn mis_weights_of_all_techniques_of_a_path_sum_to_one() {
             light_store: 0,
             aovs: 0,
             fold: 0,
+            merge_radius,
+            grid_cells: 0,
             pad0: 0,
-            pad1: 0,
-            pad2: 0,
         };
         let out: Vec<GpuPathState> =
             run_test_kernel("test_mis", &buffers, &frame, n as usize, (n / 64, 1));

@@ -3,8 +3,8 @@
 // invocations with odd index / 3) through random Lambertian or mirror (delta) vertices to the
 // pinhole, runs the light and camera subpath MIS recursions over it with the real functions
 // (mis_after_hit, mis_after_scatter, bsdf_pdf), and sums the weights of every technique that
-// can sample the path (weight_emission, weight_nee, weight_connect, weight_camera). The sum
-// must be 1.
+// can sample the path (weight_emission, weight_nee, weight_connect, weight_camera, and with
+// TECHNIQUE_MERGE weight_merge at every non-delta interior vertex). The sum must be 1.
 // Dispatch: one invocation per path, 1D grid of 64-wide workgroups (x only).
 // Reads: frame (max_depth, light_paths, image plane). Writes: paths[i] as the result record:
 // throughput = (Σ weights, technique count, k, delta vertex count).
@@ -91,7 +91,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let cos_cam = dot(forward, to_first);
 
     // Light subpath quantities at vertices 1 .. k-1 (after each hit).
-    var lq: array<vec2<f32>, 13>;
+    var lq: array<vec3<f32>, 13>;
     let cos0 = select(abs(dot(n[0], dir(p[0], p[1]))), 1.0, point_light);
     var emission_pdf_w = (1.0 / area) * cos0 * INV_PI;
     var direct_pdf_a = 1.0 / area;
@@ -99,7 +99,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         emission_pdf_w = uniform_sphere_pdf();
         direct_pdf_a = 1.0;
     }
-    var q = vec2<f32>(mis(direct_pdf_a / emission_pdf_w), select(mis(cos0 / emission_pdf_w), 0.0, point_light));
+    let dvc0 = select(mis(cos0 / emission_pdf_w), 0.0, point_light);
+    var q = vec3<f32>(mis(direct_pdf_a / emission_pdf_w), dvc0, dvc0 * vc_factor());
     for (var j = 1u; j < k; j++) {
         q = mis_after_hit(q, distance(p[j - 1u], p[j]), abs(dot(n[j], dir(p[j], p[j - 1u]))), true);
         lq[j] = q;
@@ -109,9 +110,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         q = mis_after_scatter(q, abs(dot(n[j], wi)), select(bsdf_pdf(m, n[j], wo, wi), 1.0, delta[j]), select(bsdf_pdf(m, n[j], wi, wo), 1.0, delta[j]), delta[j]);
     }
     // Camera subpath quantities at vertices k-1 .. 0 (after each hit).
-    var cq: array<vec2<f32>, 13>;
+    var cq: array<vec3<f32>, 13>;
     let d_img = image_plane_distance() / cos_cam;
-    var c = vec2<f32>(mis(f32(frame.light_paths) / (d_img * d_img / cos_cam)), 0.0);
+    var c = vec3<f32>(mis(f32(frame.light_paths) / (d_img * d_img / cos_cam)), 0.0, 0.0);
     for (var jj = 0u; jj < k; jj++) {
         let j = k - 1u - jj;
         c = mis_after_hit(c, distance(p[j + 1u], p[j]), abs(dot(n[j], dir(p[j], p[j + 1u]))), true);
@@ -135,7 +136,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         // s = 0: the camera subpath hits the (area) light.
         if !point_light {
             let cos_l = abs(dot(n[0], dir(p[0], p[1])));
-            sum += weight_emission(cq[0], 1.0 / area, (1.0 / area) * cos_l * INV_PI);
+            sum += weight_emission(cq[0].xy, 1.0 / area, (1.0 / area) * cos_l * INV_PI);
             count += 1.0;
         }
         // s = 1: light sampling from vertex 1.
@@ -148,7 +149,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             if point_light {
                 direct_pdf_w = d2;
             }
-            sum += weight_nee(cq[1], bsdf_pdf(m, n[1], wo, wl), bsdf_pdf(m, n[1], wl, wo), direct_pdf_w, emission_pdf_w, abs(dot(n[1], wl)), cos0, point_light);
+            sum += weight_nee(cq[1].xy, bsdf_pdf(m, n[1], wo, wl), bsdf_pdf(m, n[1], wl, wo), direct_pdf_w, emission_pdf_w, abs(dot(n[1], wl)), cos0, point_light);
             count += 1.0;
         }
         // 2 ≤ s ≤ k − 1: light vertex s − 1 connected to camera vertex s.
@@ -166,7 +167,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let light_wo = dir(p[a], p[a - 1u]);
             let cam_to_light_a = bsdf_pdf(m, n[s], cam_wo, wd) * cos_a / d2;
             let light_to_cam_a = bsdf_pdf(m, n[a], light_wo, -wd) * cos_s / d2;
-            sum += weight_connect(lq[a], cq[s], cam_to_light_a, light_to_cam_a, bsdf_pdf(m, n[a], -wd, light_wo), bsdf_pdf(m, n[s], wd, cam_wo));
+            sum += weight_connect(lq[a].xy, cq[s].xy, cam_to_light_a, light_to_cam_a, bsdf_pdf(m, n[a], -wd, light_wo), bsdf_pdf(m, n[s], wd, cam_wo));
             count += 1.0;
         }
         // s = k (t = 1): light vertex k − 1 connected to the camera.
@@ -176,7 +177,19 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let wc = dir(p[a], p[k]);
             let d2 = dot(p[k] - p[a], p[k] - p[a]);
             let camera_pdf_a = d_img * d_img / cos_cam * abs(dot(n[a], wc)) / d2;
-            sum += weight_camera(lq[a], camera_pdf_a, bsdf_pdf(m, n[a], wc, dir(p[a], p[a - 1u])));
+            sum += weight_camera(lq[a].xy, camera_pdf_a, bsdf_pdf(m, n[a], wc, dir(p[a], p[a - 1u])));
+            count += 1.0;
+        }
+        // Vertex merging at every non-delta interior vertex j: light subpath 0 … j, camera
+        // subpath k … j.
+        for (var j = 1u; j < k; j++) {
+            if delta[j] || (frame.techniques & TECHNIQUE_MERGE) == 0u {
+                continue;
+            }
+            let m = lambert(0.7);
+            let wo = dir(p[j], p[j + 1u]);
+            let wi = dir(p[j], p[j - 1u]);
+            sum += weight_merge(lq[j], cq[j], bsdf_pdf(m, n[j], wo, wi), bsdf_pdf(m, n[j], wi, wo));
             count += 1.0;
         }
     }

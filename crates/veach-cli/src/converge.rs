@@ -16,11 +16,16 @@ pub struct ConvergeArgs {
     /// A .gltf or .glb file; without it, the built-in default scene (the Cornell box).
     scene: Option<PathBuf>,
     /// Reference image (linear EXR) to measure the error against; without it, one is rendered
-    /// with bpt for --reference-multiple × --budget seconds (and saved as reference.exr).
+    /// with --reference-method for --reference-multiple × --budget seconds (and saved as
+    /// reference.exr).
     #[arg(long)]
     reference: Option<PathBuf>,
+    /// The method of the rendered reference (an unbiased one, or vcm for the paths only
+    /// merging samples well).
+    #[arg(long, default_value = "bpt")]
+    reference_method: Method,
     /// Methods to compare, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "pt,lt,bpt,vpl")]
+    #[arg(long, value_delimiter = ',', default_value = "pt,lt,bpt,vpl,vcm,ppm")]
     methods: Vec<Method>,
     /// Wall-clock rendering seconds per method (the time axis counts rendering only, after an
     /// untimed warm-up pass, not the read-backs that measure the error).
@@ -49,6 +54,13 @@ pub struct ConvergeArgs {
     /// (vpl itself stays unclamped), with the energy clamping removed in the CSV.
     #[arg(long)]
     clamp: Option<f32>,
+    /// vcm, ppm: the first pass's merge radius in scene units (default: 0.01 of the scene's
+    /// bounding-sphere radius).
+    #[arg(long)]
+    radius: Option<f32>,
+    /// vcm, ppm: the radius schedule's alpha (pass i merges within r · i^((alpha − 1)/2)).
+    #[arg(long, default_value_t = 0.75)]
+    alpha: f32,
     /// bpt: also run bpt with per-path light vertices (`--light-vertices per-path` of `veach
     /// render`; bpt itself uses the light vertex cache), as `bpt-per-path`.
     #[arg(long)]
@@ -85,6 +97,8 @@ struct Run {
     name: String,
     points: Vec<Point>,
     image: Image,
+    /// vcm, ppm: the last pass's merge radius.
+    merge_radius: Option<f32>,
 }
 
 const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
@@ -98,6 +112,8 @@ fn colour(r: &Run) -> RGBColor {
         Method::Bpt => RGBColor(86, 180, 233),
         Method::Vpl if r.name == "vpl" => RGBColor(204, 121, 167),
         Method::Vpl => RGBColor(213, 94, 0),
+        Method::Vcm => RGBColor(0, 0, 0),
+        Method::Ppm => RGBColor(150, 150, 150),
     }
 }
 
@@ -112,7 +128,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
         bail!("--reference-multiple must be positive");
     }
     if args.methods.is_empty() {
-        bail!("--methods: name at least one of pt, lt, bpt, vpl");
+        bail!("--methods: name at least one of pt, lt, bpt, vpl, vcm, ppm");
     }
     let mut methods = args.methods.clone();
     methods.dedup();
@@ -172,6 +188,10 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
             clamp: None,
             ..Default::default()
         },
+        merge: veach::MergeOptions {
+            radius: args.radius,
+            alpha: args.alpha,
+        },
         ..Default::default()
     };
     let (reference, reference_note) = match reference {
@@ -182,11 +202,11 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
         None => {
             let secs = args.budget * args.reference_multiple;
             eprintln!(
-                "no --reference: rendering one with bpt for {} × the budget = {secs:.1} s (max depth {})",
-                args.reference_multiple, args.max_depth
+                "no --reference: rendering one with {} for {} × the budget = {secs:.1} s (max depth {})",
+                args.reference_method, args.reference_multiple, args.max_depth
             );
             let out = renderer.render(&RenderConfig {
-                method: Method::Bpt,
+                method: args.reference_method,
                 spp: 0,
                 time_budget: Some(Duration::from_secs_f64(secs)),
                 seed: args.seed ^ 0x5eed_0001,
@@ -194,10 +214,11 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
             })?;
             let path = args.out.join("reference.exr");
             out.film.mean.save(&path, 1.0)?;
-            eprintln!("{}: bpt, {} spp", path.display(), out.film.samples);
+            let m = args.reference_method;
+            eprintln!("{}: {m}, {} spp", path.display(), out.film.samples);
             (
                 out.film.mean,
-                format!("reference: bpt {secs:.0} s, {} spp", out.film.samples),
+                format!("reference: {m} {secs:.0} s, {} spp", out.film.samples),
             )
         }
     };
@@ -355,6 +376,7 @@ fn converge_method(
                     },
                     points,
                     image: out.film.mean,
+                    merge_radius: out.stats.merge_radius,
                 });
             }
         }
@@ -461,6 +483,10 @@ fn summary(scene: &str, adapter: &str, args: &ConvergeArgs, runs: &[Run]) -> ser
         "max_depth": args.max_depth,
         "final": finals_j,
         "slopes": slopes,
+        "final_merge_radius": runs
+            .iter()
+            .filter_map(|r| r.merge_radius.map(|m| (r.name.clone(), json!(m))))
+            .collect::<serde_json::Map<_, _>>(),
         "time_to_relmse": { "target": target, "seconds": times },
     })
 }

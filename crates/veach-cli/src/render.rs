@@ -17,7 +17,8 @@ pub struct RenderArgs {
     #[arg(short, long, default_value = "render.png")]
     output: PathBuf,
     /// Rendering method: pt (path tracing), lt (light tracing), bpt (bidirectional), vpl
-    /// (virtual point lights / instant radiosity).
+    /// (virtual point lights / instant radiosity), vcm (vertex connection and merging), ppm
+    /// (progressive photon mapping).
     #[arg(long, default_value = "pt")]
     method: Method,
     /// Samples per pixel.
@@ -69,6 +70,13 @@ pub struct RenderArgs {
     /// connects to every vertex of its own light subpath).
     #[arg(long)]
     light_vertices: Option<veach::LightVertices>,
+    /// With --method vcm or ppm: the first pass's merge radius in scene units (default: 0.01
+    /// of the scene's bounding-sphere radius); pass i merges within r · i^((alpha − 1)/2).
+    #[arg(long)]
+    radius: Option<f32>,
+    /// With --method vcm or ppm: the radius schedule's alpha, in (0, 1] (1: constant radius).
+    #[arg(long)]
+    alpha: Option<f32>,
     /// Time each GPU stage (timestamp queries) and report it in the stats.
     #[arg(long)]
     profile: bool,
@@ -207,6 +215,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             caustics: !args.no_vpl_caustics,
         },
         light_vertices: args.light_vertices.unwrap_or_default(),
+        merge: veach::MergeOptions {
+            radius: args.radius,
+            alpha: args.alpha.unwrap_or(veach::MergeOptions::default().alpha),
+        },
         aovs: aovs.iter().any(|a| a.needs_render_aovs()),
         first_pass: range.map_or(0, |r| r.0),
     };
@@ -219,6 +231,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     }
     if args.clamp.is_some() && args.method != Method::Vpl {
         bail!("--clamp needs --method vpl");
+    }
+    if (args.radius.is_some() || args.alpha.is_some()) && !args.method.merges() {
+        bail!("--radius and --alpha need --method vcm or ppm");
     }
     if args.no_vpl_caustics && args.method != Method::Vpl {
         bail!("--no-vpl-caustics needs --method vpl");
@@ -424,6 +439,14 @@ fn render(
                     "caustics": config.vpl.caustics,
                     "virtual_point_lights": s.virtual_point_lights,
                     "clamped_energy_fraction": s.vpl_clamped_energy,
+                })
+            } else {
+                serde_json::Value::Null
+            },
+            "merge": if config.method.merges() {
+                json!({
+                    "alpha": config.merge.alpha,
+                    "final_radius": s.merge_radius,
                 })
             } else {
                 serde_json::Value::Null

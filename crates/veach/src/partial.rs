@@ -73,6 +73,19 @@ pub fn render_key(
             add("clamp_bits", clamp);
             add("caustics", config.vpl.caustics.to_string());
         }
+        Method::Vcm | Method::Ppm => {
+            if config.method == Method::Vcm {
+                add("balance_heuristic", config.balance_heuristic.to_string());
+            }
+            let radius = config
+                .merge
+                .radius
+                .map_or("default".into(), |r| r.to_bits().to_string());
+            add("radius_bits", radius);
+            add("alpha_bits", config.merge.alpha.to_bits().to_string());
+            // The light subpaths a camera vertex merges with are its sub-pass's.
+            add("paths_in_flight", paths_in_flight.to_string());
+        }
     }
     key
 }

@@ -44,6 +44,7 @@ pub const MODULES: &[(&str, &str)] = embed!(
         "bpt",
         "connect",
         "shade",
+        "grid",
         "resolve",
         "splat_f32",
         "splat_cas"
@@ -70,6 +71,10 @@ pub const KERNELS: &[(&str, &str)] = embed!(
         "vpl_gather",
         "vpl_next_chunk",
         "fold_splats",
+        "grid_count",
+        "grid_scan",
+        "grid_scatter",
+        "merge",
         "resolve_buffer",
         "resolve_texture_rgba32float",
         "resolve_texture_rgba16float"

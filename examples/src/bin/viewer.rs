@@ -6,7 +6,7 @@
 //!
 //! Drag with the left button to orbit, with the right (or shift + left) to pan, wheel to
 //! zoom: each move restarts the accumulation (`ProgressiveRender::set_camera`, nothing is
-//! uploaded again). Keys 1–4 switch the method (pt, lt, bpt, vpl), Escape quits. The title
+//! uploaded again). Keys 1–6 switch the method (pt, lt, bpt, vpl, vcm, ppm), Escape quits. The title
 //! shows the method, the samples per pixel and the paths per second.
 //!
 //! `--frames N` quits after N presented frames and prints how many were presented (for a
@@ -482,6 +482,8 @@ impl App {
                     PhysicalKey::Code(KeyCode::Digit2) => Some(Method::Lt),
                     PhysicalKey::Code(KeyCode::Digit3) => Some(Method::Bpt),
                     PhysicalKey::Code(KeyCode::Digit4) => Some(Method::Vpl),
+                    PhysicalKey::Code(KeyCode::Digit5) => Some(Method::Vcm),
+                    PhysicalKey::Code(KeyCode::Digit6) => Some(Method::Ppm),
                     _ => None,
                 };
                 if let (Some(m), Some(g)) = (method, self.gpu.as_mut()) {
@@ -523,12 +525,9 @@ impl App {
                     && self.presented > 0
                     && let Some(g) = self.gpu.as_mut()
                 {
-                    let next = match g.render.config().method {
-                        Method::Pt => Method::Lt,
-                        Method::Lt => Method::Bpt,
-                        Method::Bpt => Method::Vpl,
-                        Method::Vpl => Method::Pt,
-                    };
+                    let all = Method::ALL;
+                    let at = all.iter().position(|&m| m == g.render.config().method);
+                    let next = all[at.map_or(0, |i| (i + 1) % all.len())];
                     g.render.set_method(next)?;
                 }
                 let last = self.options.frames.is_some_and(|n| self.presented + 1 >= n);

@@ -121,7 +121,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let m = sp.m;
     let wo = sp.wo;
     let ns = sp.ns;
-    var mq = mis_after_hit(vec2<f32>(pm.dvcm, pm.dvc), h.t, abs(dot(ns, wo)), true);
+    var mq = mis_after_hit(vec3<f32>(pm.dvcm, pm.dvc, st.radiance.w), h.t, abs(dot(ns, wo)), true);
     let edges = bounce + 1u;
 
     // s = 0: emission.
@@ -131,7 +131,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         let li = triangle_light(h.prim);
         if bounce > 0u && li != NO_LIGHT {
             let pdfs = triangle_emission_pdfs(li, sp.ng, wo);
-            w = weight_emission(mq, pdfs.x, pdfs.y);
+            w = weight_emission(mq.xy, pdfs.x, pdfs.y);
         }
         radiance += beta * m.emission.xyz * w;
         technique_add(technique_tag(0u, edges), pixel, beta * m.emission.xyz * w, w);
@@ -161,7 +161,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             if max3(ep.xyz) > 0.0 && sides_agree(ns, sp.ng, wo, ls.wi) {
                 let cos_v = abs(dot(ns, ls.wi));
                 let rev = bsdf_pdf(m, ns, ls.wi, wo);
-                let w = weight_nee(mq, ep.w, rev, ls.pdf_w, ls.emission_pdf_w, cos_v, ls.cos_light, ls.is_delta);
+                let w = weight_nee(mq.xy, ep.w, rev, ls.pdf_w, ls.emission_pdf_w, cos_v, ls.cos_light, ls.is_delta);
                 let contrib = beta * ep.xyz * ls.li * (w * cos_v / ls.pdf_w);
                 if max3(contrib) > 0.0 {
                     let tag = technique_tag(1u, edges + 1u);
@@ -180,7 +180,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     // s ≥ 2: connections to the stored vertices of this slot's light subpath, or to vertices
     // drawn from the light vertex cache.
     if CONNECTIONS && non_delta {
-        let cv = CameraVertex(m, sp.p, ns, sp.ng, wo, mq, beta, pixel, edges);
+        let cv = CameraVertex(m, sp.p, ns, sp.ng, wo, mq.xy, beta, pixel, edges);
         if frame.light_store == LIGHT_STORE_CACHE {
             // The cache is every slot's stored vertices (V of them, counted in
             // counters[COUNT_VPLS], from N = path_count light subpaths). Each of `picks` draws
@@ -243,9 +243,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         st.bounce = bounce + 1u;
         st.flags &= PATH_AOV_DONE;
         st.rng = rng.state;
-        st.radiance = vec4<f32>(radiance, 0.0);
+        st.radiance = vec4<f32>(radiance, mq.z);
         paths[pi] = st;
-        store_path_mis_quantities(pi, mq);
+        store_path_mis_quantities(pi, mq.xy);
         return;
     }
     st.radiance = vec4<f32>(radiance, 0.0);
@@ -253,5 +253,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     paths[pi] = st;
     // Only the MIS quantities: other invocations read the slot's stored light vertex count
     // for the light vertex cache.
-    store_path_mis_quantities(pi, mq);
+    store_path_mis_quantities(pi, mq.xy);
 }

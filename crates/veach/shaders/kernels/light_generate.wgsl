@@ -2,7 +2,7 @@
 // (cosine-weighted for area lights, the light's distribution for punctual ones), and
 // initialises throughput and the MIS quantities (SmallVCM's GenerateLightSample):
 //   throughput = Le |cos| / pdf_emit,  dVCM = mis(pdf_direct_a / pdf_emit),
-//   dVC = mis(|cos| / pdf_emit) (0 for delta lights).
+//   dVC = mis(|cos| / pdf_emit) (0 for delta lights), dVM = dVC · vc_factor() (PathState.radiance.w).
 // With TECHNIQUE_LIGHT_CAMERA (light tracing), an area light's point y0 is also connected to
 // the camera (s = 1, t = 1), its shadow ray traced here and the result splatted:
 //   contribution = Le(y0 → camera) · image_to_surface / (pdf_a(y0) · light_paths).
@@ -48,7 +48,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         o = offset_ray_origin(e.origin, e.n);
     }
     path_rays[i] = Ray(vec4<f32>(o, 0.0), vec4<f32>(e.dir, F32_MAX));
-    paths[i] = PathState(vec4<f32>(beta, 0.0), vec4<f32>(0.0), slot_id, 0u, 0u, rng.state);
+    let dvm = dvc * vc_factor();
+    paths[i] = PathState(vec4<f32>(beta, 0.0), vec4<f32>(0.0, 0.0, 0.0, dvm), slot_id, 0u, 0u, rng.state);
     store_path_mis(i, PathMis(dvcm, dvc, 0u, select(0u, LIGHT_PATH_FINITE, e.is_finite)));
     append_next(i);
 }

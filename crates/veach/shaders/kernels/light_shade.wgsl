@@ -3,7 +3,10 @@
 // cache; vpl: in the shared set), connects it to the camera (t = 1, light tracing: a shadow
 // ray whose contribution is splatted at the vertex's pixel; vpl: only at vertices reached
 // through a delta bounce, the caustics no other vpl technique samples), and samples the
-// adjoint BSDF (importance transport, shading-normal corrected) to continue.
+// adjoint BSDF (importance transport, shading-normal corrected) to continue. With vertex
+// merging (TECHNIQUE_MERGE) a stored vertex keeps its dVM in light_vertex_vm, and vertices
+// are stored while a merge can still use them (b + 1 ≤ max_depth edges: a merge adds the
+// camera subpath's, at least one).
 // A vertex reached after b bounces is b + 1 edges from the light; connecting it to the camera
 // makes a path of b + 2 edges, so it is connected if b + 2 ≤ max_depth and extended if
 // b + 3 ≤ max_depth.
@@ -13,9 +16,10 @@
 //   w = 1 / (1 + mis(image_to_surface / light_paths) · (dVCM + dVC · mis(pdf_rev)))
 // Dispatch: indirect, one invocation per entry of queue_cur (counters[COUNT_CUR]).
 // Reads: scene, frame, queue_cur, path_hits.
-// Writes: paths, path_rays, path_mis, light_vertices, queue_next, shadow_queue, shadow_extra
-// (with per-technique images), counters.
+// Writes: paths, path_rays, path_mis, light_vertices, light_vertex_vm (with merging),
+// queue_next, shadow_queue, shadow_extra (with per-technique images), counters.
 #import bpt
+#import grid
 #import shade
 #import lights
 #import bsdf
@@ -48,12 +52,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let wo = sp.wo;
     let ns = sp.ns;
     let finite = (light_flags & LIGHT_PATH_FINITE) != 0u;
-    var mq = mis_after_hit(vec2<f32>(pm.dvcm, pm.dvc), h.t, abs(dot(ns, wo)), bounce > 0u || finite);
+    var mq = mis_after_hit(vec3<f32>(pm.dvcm, pm.dvc, st.radiance.w), h.t, abs(dot(ns, wo)), bounce > 0u || finite);
+    let merging = (frame.techniques & TECHNIQUE_MERGE) != 0u;
     let edges = bounce + 1u;
 
     if !bsdf_is_delta(m) {
         // Store the vertex for connections from camera vertices.
-        if frame.light_store != LIGHT_STORE_NONE && edges + 2u <= frame.max_depth && stored < frame.max_depth {
+        if frame.light_store != LIGHT_STORE_NONE && edges + select(2u, 1u, merging) <= frame.max_depth && stored < frame.max_depth {
             // The material index, or with textures the triangle and the barycentrics, from
             // which connections evaluate the material at this point (connect.wgsl).
             var at = vec2<u32>(sp.material, 0u);
@@ -77,6 +82,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 light_vertices[atomicAdd(&counters[COUNT_VPLS], 1u)] = v;
             } else {
                 light_vertices[pi * frame.max_depth + stored] = v;
+                if merging {
+                    light_vertex_vm[pi * frame.max_depth + stored] = mq.z;
+                }
             }
             stored += 1u;
         }
@@ -91,7 +99,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             if cc.valid && sides_agree(ns, sp.ng, wo, cc.wc) {
                 let f = bsdf_eval(m, ns, wo, cc.wc, BSDF_IMPORTANCE) * shading_correction(wo, cc.wc, ns, sp.ng);
                 let rev_pdf = bsdf_pdf(m, ns, cc.wc, wo);
-                let w = weight_camera(mq, cc.image_to_surface, rev_pdf);
+                let w = weight_camera(mq.xy, cc.image_to_surface, rev_pdf);
                 let contrib = beta * f * (w * cc.image_to_surface / f32(frame.light_paths));
                 if max3(contrib) > 0.0 {
                     enqueue_shadow(cc.ray, contrib, cc.pixel, w, technique_tag(edges + 1u, edges + 1u));
@@ -108,6 +116,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             st.throughput = vec4<f32>(beta, 0.0);
             st.bounce = bounce + 1u;
             st.flags = select(0u, PATH_AFTER_DELTA, (bs.flags & BSDF_DELTA) != 0u);
+            st.radiance.w = mq.z;
             st.rng = rng.state;
             paths[pi] = st;
             store_path_mis(pi, PathMis(mq.x, mq.y, stored, light_flags));

@@ -15,7 +15,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let s = shadow_queue[q];
     if !trace_any(s.ray) {
         let p = bitcast<u32>(s.contribution.w);
-        paths[p].radiance = vec4<f32>(paths[p].radiance.xyz + s.contribution.xyz, 0.0);
+        let r = paths[p].radiance;
+        paths[p].radiance = vec4<f32>(r.xyz + s.contribution.xyz, r.w);
     }
     report_cut_short();
 }

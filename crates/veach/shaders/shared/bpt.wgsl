@@ -1,7 +1,9 @@
 // Bidirectional path sampling state (bind group 1, bindings 11-12): stored light vertices and
 // the recursive MIS quantities of Georgiev et al., "Implementing Vertex Connection and
-// Merging" (2012, tech. report) — SmallVCM's dVCM and dVC without the merging terms — which
-// make the MIS weight of every (s, t) technique O(1) to evaluate. Names carry the measure:
+// Merging" (2012, tech. report) — SmallVCM's dVCM, dVC and dVM — which make the MIS weight of
+// every (s, t) technique, and of vertex merging, O(1) to evaluate. A subpath's quantities are
+// a vec3 (dVCM, dVC, dVM); dVM is kept in PathState.radiance.w between bounces (path.wgsl)
+// and, for stored light vertices, in light_vertex_vm (grid.wgsl). Names carry the measure:
 // pdf_w solid angle, pdf_a area; `rev` is the pdf of sampling in the opposite direction.
 // Mirrors GpuLightVertex in crates/veach/src/gpu/layout.rs.
 #import path
@@ -11,7 +13,7 @@
 // defined with their meaning in crates/veach/src/integrators/plan.rs): EMISSION (s = 0),
 // NEE (s = 1), CAMERA (t = 1, splatted), CONNECT (s ≥ 2, t ≥ 2), NO_MIS (each technique alone),
 // BALANCE (the balance heuristic), LIGHT_CAMERA (s = 1, t = 1: an area light's point connected
-// to the camera). Where light subpaths store their vertices is Frame.light_store (LIGHT_STORE_*:
+// to the camera), MERGE (vertex merging: its terms in every weight, merge.wgsl). Where light subpaths store their vertices is Frame.light_store (LIGHT_STORE_*:
 // none, per path slot, per slot and counted for the light vertex cache of Davidovič et al.
 // 2014, or appended to one shared set, the virtual point lights).
 
@@ -118,26 +120,46 @@ fn shading_correction(wo: vec3<f32>, wi: vec3<f32>, ns: vec3<f32>, ng: vec3<f32>
     return select(abs(dot(wo, ns)) * abs(dot(wi, ng)) / den, 0.0, den <= 1e-12);
 }
 
+// Vertex merging (TECHNIQUE_MERGE): η_VCM = π r² N, the ratio of a merge's pdf to a
+// connection's, with r the pass's merge radius and N the light subpaths merged with (the
+// sub-pass's: frame.path_count). vm_factor() = mis(η) enters every connection technique's
+// weight, vc_factor() = mis(1/η) the merge weights; both 0 without merging (SmallVCM's
+// mMisVmWeightFactor and mMisVcWeightFactor).
+fn merge_eta() -> f32 {
+    let r = frame.merge_radius;
+    return PI * r * r * f32(frame.path_count);
+}
+
+fn vm_factor() -> f32 {
+    return select(0.0, mis(merge_eta()), (frame.techniques & TECHNIQUE_MERGE) != 0u);
+}
+
+fn vc_factor() -> f32 {
+    return select(0.0, mis(1.0 / merge_eta()), (frame.techniques & TECHNIQUE_MERGE) != 0u);
+}
+
 // MIS quantities after the subpath's ray of unit direction travelled `dist` to a vertex with
-// |cos| `cos_hit`: dVCM ·= d² (except on the first edge from an infinite light), both ÷ |cos|.
-fn mis_after_hit(q: vec2<f32>, dist: f32, cos_hit: f32, scale_dist: bool) -> vec2<f32> {
+// |cos| `cos_hit`: dVCM ·= d² (except on the first edge from an infinite light), all ÷ |cos|.
+fn mis_after_hit(q: vec3<f32>, dist: f32, cos_hit: f32, scale_dist: bool) -> vec3<f32> {
     var dvcm = q.x;
     if scale_dist {
         dvcm *= mis(dist * dist);
     }
     let c = mis(max(cos_hit, 1e-12));
-    return vec2<f32>(dvcm / c, q.y / c);
+    return vec3<f32>(dvcm, q.y, q.z) / c;
 }
 
 // MIS quantities after BSDF sampling a direction with |cos| `cos_out`, forward pdf `pdf_w`
-// and reverse pdf `rev_pdf_w` (Georgiev 2012, eqs. for dVCM and dVC; for a delta lobe dVCM = 0
-// and dVC ·= cos).
-fn mis_after_scatter(q: vec2<f32>, cos_out: f32, pdf_w: f32, rev_pdf_w: f32, delta: bool) -> vec2<f32> {
+// and reverse pdf `rev_pdf_w` (Georgiev 2012, eqs. for dVCM, dVC and dVM; for a delta lobe
+// dVCM = 0 and dVC, dVM ·= cos).
+fn mis_after_scatter(q: vec3<f32>, cos_out: f32, pdf_w: f32, rev_pdf_w: f32, delta: bool) -> vec3<f32> {
     if delta {
-        return vec2<f32>(0.0, q.y * mis(cos_out));
+        return vec3<f32>(0.0, q.y * mis(cos_out), q.z * mis(cos_out));
     }
-    let dvc = mis(cos_out / pdf_w) * (q.y * mis(rev_pdf_w) + q.x);
-    return vec2<f32>(mis(1.0 / pdf_w), dvc);
+    let g = mis(cos_out / pdf_w);
+    let dvc = g * (q.y * mis(rev_pdf_w) + q.x + vm_factor());
+    let dvm = g * (q.z * mis(rev_pdf_w) + q.x * vc_factor() + 1.0);
+    return vec3<f32>(mis(1.0 / pdf_w), dvc, dvm);
 }
 
 // ---- MIS weights of the techniques, one function each (used by the shading kernels and by
@@ -162,7 +184,7 @@ fn weight_nee(cam: vec2<f32>, bsdf_pdf_w: f32, bsdf_rev_pdf_w: f32, direct_pdf_w
     if camera_side_only() {
         return mis_weight(w_light);
     }
-    let w_camera = mis(emission_pdf_w * cos_v / (direct_pdf_w * cos_l)) * (cam.x + cam.y * mis(bsdf_rev_pdf_w));
+    let w_camera = mis(emission_pdf_w * cos_v / (direct_pdf_w * cos_l)) * (vm_factor() + cam.x + cam.y * mis(bsdf_rev_pdf_w));
     return mis_weight(w_light + w_camera);
 }
 
@@ -170,7 +192,7 @@ fn weight_nee(cam: vec2<f32>, bsdf_pdf_w: f32, bsdf_rev_pdf_w: f32, direct_pdf_w
 // generating the vertex is camera_pdf_a (area, per pixel); bsdf_rev_pdf_w: the light
 // vertex's BSDF pdf of sampling its incoming direction given the direction to the camera.
 fn weight_camera(light: vec2<f32>, camera_pdf_a: f32, bsdf_rev_pdf_w: f32) -> f32 {
-    return mis_weight(mis(camera_pdf_a / f32(frame.light_paths)) * (light.x + light.y * mis(bsdf_rev_pdf_w)));
+    return mis_weight(mis(camera_pdf_a / f32(frame.light_paths)) * (vm_factor() + light.x + light.y * mis(bsdf_rev_pdf_w)));
 }
 
 // s ≥ 2, t ≥ 2: a light vertex connected to a camera vertex. cam_to_light_a: the camera
@@ -178,8 +200,17 @@ fn weight_camera(light: vec2<f32>, camera_pdf_a: f32, bsdf_rev_pdf_w: f32) -> f3
 // light_rev / cam_rev: each vertex's pdf of sampling its incoming direction given the
 // connecting one.
 fn weight_connect(light: vec2<f32>, cam: vec2<f32>, cam_to_light_a: f32, light_to_cam_a: f32, light_rev: f32, cam_rev: f32) -> f32 {
-    let w_light = mis(cam_to_light_a) * (light.x + light.y * mis(light_rev));
-    let w_camera = mis(light_to_cam_a) * (cam.x + cam.y * mis(cam_rev));
+    let w_light = mis(cam_to_light_a) * (vm_factor() + light.x + light.y * mis(light_rev));
+    let w_camera = mis(light_to_cam_a) * (vm_factor() + cam.x + cam.y * mis(cam_rev));
+    return mis_weight(w_light + w_camera);
+}
+
+// Vertex merging: a camera vertex (quantities `cam` after the hit) merged with a light vertex
+// (`light`, after its hit) at the same point. cam_pdf_w: the camera vertex's BSDF pdf of the
+// light vertex's incoming direction, cam_rev_pdf_w the reverse (SmallVCM's MergeAtVertex).
+fn weight_merge(light: vec3<f32>, cam: vec3<f32>, cam_pdf_w: f32, cam_rev_pdf_w: f32) -> f32 {
+    let w_light = light.x * vc_factor() + light.z * mis(cam_pdf_w);
+    let w_camera = cam.x * vc_factor() + cam.z * mis(cam_rev_pdf_w);
     return mis_weight(w_light + w_camera);
 }
 

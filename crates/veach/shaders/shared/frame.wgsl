@@ -31,9 +31,11 @@ struct Frame {
     // 1 if the method splats: camera samples wait in film_pass for the pass's splats
     // (accumulate.wgsl, fold_splats.wgsl), else 0.
     fold: u32,
+    // Vertex merging (grid.wgsl, merge.wgsl): the pass's merge radius (scene units), and the
+    // hash grid's bucket count (a power of two ≥ 256; 0 without merging).
+    merge_radius: f32,
+    grid_cells: u32,
     pad0: u32,
-    pad1: u32,
-    pad2: u32,
 }
 
 @group(1) @binding(0) var<uniform> frame: Frame;

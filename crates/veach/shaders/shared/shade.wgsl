@@ -63,7 +63,7 @@ fn enqueue_shadow_between(from_p: vec3<f32>, ng: vec3<f32>, to_p: vec3<f32>, to_
 // sample's weight (and, for importance transport, the shading-normal correction), the MIS
 // quantities after the scatter, Russian roulette, and the spawned ray queued for the next
 // bounce. Returns whether the subpath goes on.
-fn scatter(sp: ShadingPoint, bs: BsdfSample, importance: bool, slot: u32, bounce: u32, beta: ptr<function, vec3<f32>>, mq: ptr<function, vec2<f32>>, rng: ptr<function, Rng>) -> bool {
+fn scatter(sp: ShadingPoint, bs: BsdfSample, importance: bool, slot: u32, bounce: u32, beta: ptr<function, vec3<f32>>, mq: ptr<function, vec3<f32>>, rng: ptr<function, Rng>) -> bool {
     if !(bs.pdf_w > 0.0 && max3(bs.weight) > 0.0 && sides_agree(sp.ns, sp.ng, sp.wo, bs.wi)) {
         return false;
     }

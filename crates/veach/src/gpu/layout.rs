@@ -210,12 +210,12 @@ pub struct GpuFrame {
     pub aovs: u32,
     /// 1 if the method splats (camera samples wait for the pass's splats), else 0.
     pub fold: u32,
+    /// Vertex merging: the pass's merge radius (scene units).
+    pub merge_radius: f32,
+    /// Vertex merging: the hash grid's bucket count (a power of two ≥ 256; 0 without merging).
+    pub grid_cells: u32,
     /// Padding.
     pub pad0: u32,
-    /// Padding.
-    pub pad1: u32,
-    /// Padding.
-    pub pad2: u32,
 }
 
 /// The wavefront's counters (WGSL `array<atomic<u32>, COUNTERS>`, indexed by the `COUNT_*`
@@ -401,9 +401,9 @@ pub fn all_layouts() -> Vec<StructLayout> {
                 light_store,
                 aovs,
                 fold,
-                pad0,
-                pad1,
-                pad2
+                merge_radius,
+                grid_cells,
+                pad0
             ]
         ),
         layout!(

@@ -39,6 +39,9 @@ pub struct SceneBuffers {
     /// A 64-bit FNV-1a hash of everything uploaded (BVH, shading data, textures, lights):
     /// two uploads with the same hash render the same samples.
     pub content_hash: u64,
+    /// The radius of the scene's bounding sphere (half the bounding box's diagonal; 0 for an
+    /// empty scene): what vertex merging's default radius is a fraction of.
+    pub bounding_radius: f32,
     _memory: crate::gpu::MemoryReservation,
 }
 
@@ -418,6 +421,9 @@ impl SceneBuffers {
             bytes: memory.bytes(),
             texture_bytes: self::texture_bytes(scene),
             content_hash,
+            bounding_radius: scene
+                .bounds()
+                .map_or(0.0, |(lo, hi)| (hi - lo).length() * 0.5),
             _memory: memory,
         })
     }

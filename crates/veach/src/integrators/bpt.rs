@@ -36,11 +36,13 @@ pub(crate) fn plan(config: &RenderConfig) -> Plan {
         Step::Bounces {
             shade: Kernel::LightShade,
             shadow: Some(Kernel::SplatShadow),
+            merge: None,
         },
         Step::OverPaths(Kernel::CameraGenerate),
         Step::Bounces {
             shade: Kernel::CameraShadeConnect,
             shadow: Some(Kernel::SplatShadow),
+            merge: None,
         },
         Step::OverPaths(Kernel::Accumulate),
     ]);
@@ -64,6 +66,7 @@ pub(crate) fn plan(config: &RenderConfig) -> Plan {
         splats: true,
         pass_end: None,
         clamp_loss: false,
+        merges: false,
         // Every technique needs an edge between two non-delta vertices, or an area light hit.
         cannot_sample: "L_δ S … S E with no two adjacent non-delta vertices: a point light's caustic seen in a mirror or through glass",
     }

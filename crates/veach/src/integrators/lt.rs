@@ -25,6 +25,7 @@ pub(crate) fn plan(_config: &RenderConfig) -> Plan {
                 Step::Bounces {
                     shade: Kernel::LightShade,
                     shadow: Some(Kernel::SplatShadow),
+                    merge: None,
                 },
             ],
         },
@@ -33,6 +34,7 @@ pub(crate) fn plan(_config: &RenderConfig) -> Plan {
         splats: true,
         pass_end: None,
         clamp_loss: false,
+        merges: false,
         // t = 1 connects a non-delta vertex to the pinhole, and nothing else reaches it.
         cannot_sample: "… S E: paths seen by the camera in a mirror or through glass; the environment seen by the camera",
     }

@@ -1,7 +1,8 @@
 //! Rendering methods. Each is a set of techniques built from the same wavefront stages
 //! (docs/architecture.md): start subpaths, extend them, connect them. Each method's
 //! plan — its techniques, per-path state and ordered stages — is written in its own file
-//! (`pt.rs`, `lt.rs`, `bpt.rs`, `vpl.rs`) and run by one scheduler (`wavefront.rs`).
+//! (`pt.rs`, `lt.rs`, `bpt.rs`, `vpl.rs`, `vcm.rs`, `ppm.rs`) and run by one scheduler
+//! (`wavefront.rs`).
 //!
 //! - [`Method::Pt`]: path tracing — camera subpaths with emission hits (s = 0) and next-event
 //!   estimation (s = 1), combined by MIS (power heuristic).
@@ -14,11 +15,18 @@
 //!   by light sampling (s = 1) and emission seen directly or through delta bounces (s = 0).
 //!   The connection term can be clamped ([`VplOptions::clamp`]); the energy clamping removes
 //!   is measured ([`RenderStats::vpl_clamped_energy`], [`FilmImage::clamp_loss`]).
+//! - [`Method::Vcm`]: vertex connection and merging — bpt's every (s, t) plus vertex merging
+//!   (camera vertices gather the light vertices within a shrinking radius from a hash grid
+//!   built on the GPU), all combined by MIS ([`MergeOptions`]).
+//! - [`Method::Ppm`]: progressive photon mapping — merging alone, at each camera path's first
+//!   non-delta vertex, with emission seen directly or through delta bounces.
 
 mod bpt;
 mod lt;
 pub(crate) mod plan;
+mod ppm;
 mod pt;
+mod vcm;
 mod vpl;
 pub(crate) mod wavefront;
 
@@ -41,6 +49,28 @@ pub enum Method {
     Bpt,
     /// Virtual point lights (instant radiosity), optionally clamped.
     Vpl,
+    /// Vertex connection and merging: bpt's techniques and vertex merging, MIS over all.
+    Vcm,
+    /// Progressive photon mapping: vertex merging at the first non-delta camera vertex.
+    Ppm,
+}
+
+impl Method {
+    /// Every method, in the order the CLI lists them.
+    pub const ALL: [Method; 6] = [
+        Method::Pt,
+        Method::Lt,
+        Method::Bpt,
+        Method::Vpl,
+        Method::Vcm,
+        Method::Ppm,
+    ];
+
+    /// Whether the method merges vertices (its estimate is biased, consistent: the bias
+    /// vanishes as the merge radius shrinks over passes).
+    pub fn merges(self) -> bool {
+        matches!(self, Method::Vcm | Method::Ppm)
+    }
 }
 
 impl std::str::FromStr for Method {
@@ -51,8 +81,10 @@ impl std::str::FromStr for Method {
             "lt" => Ok(Method::Lt),
             "bpt" => Ok(Method::Bpt),
             "vpl" => Ok(Method::Vpl),
+            "vcm" => Ok(Method::Vcm),
+            "ppm" => Ok(Method::Ppm),
             other => Err(Error::InvalidConfig(format!(
-                "unknown method {other:?}: the methods are pt, lt, bpt, vpl"
+                "unknown method {other:?}: the methods are pt, lt, bpt, vpl, vcm, ppm"
             ))),
         }
     }
@@ -65,6 +97,8 @@ impl std::fmt::Display for Method {
             Method::Lt => "lt",
             Method::Bpt => "bpt",
             Method::Vpl => "vpl",
+            Method::Vcm => "vcm",
+            Method::Ppm => "ppm",
         })
     }
 }
@@ -94,6 +128,37 @@ impl Default for VplOptions {
             count: 2048,
             clamp: None,
             caustics: true,
+        }
+    }
+}
+
+/// Options of the methods that merge vertices ([`Method::Vcm`], [`Method::Ppm`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MergeOptions {
+    /// The merge radius of the first pass, r_0, in scene units; `None`:
+    /// [`MergeOptions::DEFAULT_RADIUS_FRACTION`] of the scene's bounding-sphere radius.
+    pub radius: Option<f32>,
+    /// The radius of pass i (from 1) is r_0 · i^((α−1)/2) (Knaus and Zwicker 2011): in (0, 1];
+    /// 1 keeps it constant (a biased, not consistent, estimate).
+    pub alpha: f32,
+}
+
+impl MergeOptions {
+    /// The default first-pass radius as a fraction of the scene's bounding-sphere radius.
+    pub const DEFAULT_RADIUS_FRACTION: f32 = 0.01;
+
+    /// The radius of pass `pass` (from 0) for a first-pass radius `r0`.
+    pub fn radius_of_pass(&self, r0: f32, pass: u32) -> f32 {
+        let i = f64::from(pass) + 1.0;
+        (f64::from(r0) * i.powf((f64::from(self.alpha) - 1.0) * 0.5)) as f32
+    }
+}
+
+impl Default for MergeOptions {
+    fn default() -> Self {
+        MergeOptions {
+            radius: None,
+            alpha: 0.75,
         }
     }
 }
@@ -167,6 +232,8 @@ pub struct RenderConfig {
     pub profile: bool,
     /// Options of [`Method::Vpl`].
     pub vpl: VplOptions,
+    /// Options of [`Method::Vcm`] and [`Method::Ppm`].
+    pub merge: MergeOptions,
     /// For [`Method::Bpt`]: which light vertices a camera vertex connects to.
     pub light_vertices: LightVertices,
     /// Also accumulate the AOVs (albedo, normal, depth: [`crate::film::Aovs`]) into
@@ -194,6 +261,7 @@ impl Default for RenderConfig {
             balance_heuristic: false,
             technique_depth: 0,
             vpl: VplOptions::default(),
+            merge: MergeOptions::default(),
             light_vertices: LightVertices::default(),
             aovs: false,
             first_pass: 0,
@@ -239,6 +307,19 @@ impl RenderConfig {
         {
             return Err(Error::InvalidConfig(format!(
                 "virtual point light clamp {c}: must be a positive finite number"
+            )));
+        }
+        if let Some(r) = self.merge.radius
+            && !(r.is_finite() && r > 0.0)
+        {
+            return Err(Error::InvalidConfig(format!(
+                "merge radius {r}: must be a positive finite number"
+            )));
+        }
+        if !(self.merge.alpha > 0.0 && self.merge.alpha <= 1.0) {
+            return Err(Error::InvalidConfig(format!(
+                "merge radius exponent alpha {}: must be in (0, 1]",
+                self.merge.alpha
             )));
         }
         if self.aovs && self.method == Method::Lt {
@@ -295,6 +376,9 @@ pub struct RenderStats {
     /// [`Method::Vpl`] with clamping: the energy clamping removed, as a fraction of the
     /// unclamped estimate (summed over the image and its rgb channels); 0 otherwise.
     pub vpl_clamped_energy: f64,
+    /// [`Method::Vcm`] and [`Method::Ppm`]: the merge radius of the last pass rendered
+    /// (scene units); `None` for the other methods.
+    pub merge_radius: Option<f32>,
     /// Whether the render was cancelled by the progress callback.
     pub cancelled: bool,
     /// GPU seconds per stage (kernel name), when profiling was asked for and is available.

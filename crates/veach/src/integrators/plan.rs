@@ -1,7 +1,7 @@
 //! A method's render plan as data: the techniques it evaluates, the per-path state it needs,
 //! and the ordered stages of its phases, which the scheduler ([`super::wavefront`]) records
 //! and submits. Each method's plan is written out in its own file (`pt.rs`, `lt.rs`,
-//! `bpt.rs`, `vpl.rs`); reading one tells what that method runs.
+//! `bpt.rs`, `vpl.rs`, `vcm.rs`, `ppm.rs`); reading one tells what that method runs.
 
 use crate::gpu::layout::GpuLightVertex;
 
@@ -43,10 +43,20 @@ pub(crate) enum Kernel {
     /// At the end of a pass, over all pixels: the pass's splats into the sums, and the
     /// squares of the pixels' whole estimates.
     FoldSplats,
+    /// Vertex merging's grid: every stored light vertex counted in its bucket.
+    GridCount,
+    /// The buckets' counts into their first entries (one workgroup).
+    GridScan,
+    /// Every stored light vertex's index appended to its bucket.
+    GridScatter,
+    /// Vertex merging at every queued camera hit, before camera shading (vcm).
+    Merge,
+    /// Vertex merging at the camera paths stopped at their first non-delta vertex (ppm).
+    MergeGathered,
 }
 
 /// Every kernel variant (the scheduler's pipeline slots are indexed by position here).
-pub(crate) const KERNELS: [Kernel; 15] = [
+pub(crate) const KERNELS: [Kernel; 20] = [
     Kernel::CameraGenerate,
     Kernel::LightGenerate,
     Kernel::QueueSetupExtend,
@@ -62,6 +72,11 @@ pub(crate) const KERNELS: [Kernel; 15] = [
     Kernel::VplGather,
     Kernel::VplNextChunk,
     Kernel::FoldSplats,
+    Kernel::GridCount,
+    Kernel::GridScan,
+    Kernel::GridScatter,
+    Kernel::Merge,
+    Kernel::MergeGathered,
 ];
 
 impl Kernel {
@@ -88,6 +103,10 @@ impl Kernel {
             Kernel::VplGather => "vpl_gather",
             Kernel::VplNextChunk => "vpl_next_chunk",
             Kernel::FoldSplats => "fold_splats",
+            Kernel::GridCount => "grid_count",
+            Kernel::GridScan => "grid_scan",
+            Kernel::GridScatter => "grid_scatter",
+            Kernel::Merge | Kernel::MergeGathered => "merge",
         }
     }
 
@@ -123,6 +142,8 @@ impl Kernel {
                 ("SHADOW_TO_PATH", 1.0),
                 ("GATHER", 1.0),
             ],
+            Kernel::Merge => &[("GATHERED", 0.0)],
+            Kernel::MergeGathered => &[("GATHERED", 1.0)],
             _ => &[],
         }
     }
@@ -146,6 +167,9 @@ pub(crate) mod technique {
     pub const LIGHT_CAMERA: u32 = 128;
     /// t = 1 only at light vertices reached through a delta bounce (vpl's caustics).
     pub const CAMERA_AFTER_DELTA: u32 = 256;
+    /// Vertex merging: camera vertices merge with the light vertices within the merge radius
+    /// (its terms enter every technique's MIS weight).
+    pub const MERGE: u32 = 512;
 }
 
 /// Where light subpaths store their vertices (`Frame.light_store`, `LIGHT_STORE_*`).
@@ -176,7 +200,13 @@ pub(crate) enum Step {
         shade: Kernel,
         /// The shadow-ray kernel, if the shading kernel queues shadow rays.
         shadow: Option<Kernel>,
+        /// A kernel over the same queued hits before `shade` (vertex merging), if any.
+        merge: Option<Kernel>,
     },
+    /// Empties vertex merging's grid (its bucket words).
+    ClearGrid,
+    /// One workgroup of the kernel (the grid's prefix sum).
+    Once(Kernel),
     /// The virtual point light gather, over path slots, in chunks of `VPL_CHUNK` lights:
     /// [`Kernel::VplGather`] alternating with [`Kernel::VplNextChunk`].
     GatherChunks,
@@ -197,10 +227,16 @@ impl Phase {
         let mut out = Vec::new();
         for s in &self.steps {
             match *s {
-                Step::ClearCounter(_) => {}
-                Step::OverPaths(k) => out.push(k),
-                Step::Bounces { shade, shadow } => {
-                    out.extend([Kernel::QueueSetupExtend, Kernel::Extend, shade]);
+                Step::ClearCounter(_) | Step::ClearGrid => {}
+                Step::OverPaths(k) | Step::Once(k) => out.push(k),
+                Step::Bounces {
+                    shade,
+                    shadow,
+                    merge,
+                } => {
+                    out.extend([Kernel::QueueSetupExtend, Kernel::Extend]);
+                    out.extend(merge);
+                    out.push(shade);
                     if let Some(shadow) = shadow {
                         out.extend([Kernel::QueueSetupShadow, shadow]);
                     }
@@ -216,9 +252,12 @@ impl Phase {
         self.steps
             .iter()
             .map(|s| match s {
-                Step::ClearCounter(_) => 0,
-                Step::OverPaths(_) => 1,
-                Step::Bounces { shadow, .. } => max_depth * if shadow.is_some() { 5 } else { 3 },
+                Step::ClearCounter(_) | Step::ClearGrid => 0,
+                Step::OverPaths(_) | Step::Once(_) => 1,
+                Step::Bounces { shadow, merge, .. } => {
+                    max_depth
+                        * (3 + if shadow.is_some() { 2 } else { 0 } + u32::from(merge.is_some()))
+                }
                 Step::GatherChunks => 1,
             })
             .sum()
@@ -244,6 +283,9 @@ pub(crate) struct Plan {
     pub splats: bool,
     /// Whether the film keeps what clamping removed (clamped virtual point lights).
     pub clamp_loss: bool,
+    /// Whether camera vertices merge with light vertices (the merge grid and the light
+    /// vertices' dVM are allocated).
+    pub merges: bool,
     /// The light paths the method's techniques cannot sample (they are missing from its
     /// image), in Heckbert's notation: L light, E camera, S a delta (specular) vertex, D a
     /// non-delta one; L_δ a point, spot or directional light.

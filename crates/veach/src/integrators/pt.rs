@@ -27,6 +27,7 @@ pub(crate) fn plan(config: &RenderConfig) -> Plan {
                 Step::Bounces {
                     shade: Kernel::CameraShade,
                     shadow: Some(Kernel::Shadow),
+                    merge: None,
                 },
                 Step::OverPaths(Kernel::Accumulate),
             ],
@@ -36,6 +37,7 @@ pub(crate) fn plan(config: &RenderConfig) -> Plan {
         splats: false,
         pass_end: None,
         clamp_loss: false,
+        merges: false,
         // Neither s = 0 (a delta light is never hit) nor s = 1 (light sampling needs a
         // non-delta vertex) reaches a delta light behind a mirror or glass: point-light caustics.
         cannot_sample: "L_δ S …: paths from a point, spot or directional light whose first bounce is specular (their caustics)",

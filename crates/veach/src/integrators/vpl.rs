@@ -40,6 +40,7 @@ pub(crate) fn plan(config: &RenderConfig) -> Plan {
                 Step::Bounces {
                     shade: Kernel::LightShade,
                     shadow: caustics.then_some(Kernel::SplatShadow),
+                    merge: None,
                 },
             ],
         }),
@@ -50,6 +51,7 @@ pub(crate) fn plan(config: &RenderConfig) -> Plan {
                 Step::Bounces {
                     shade: Kernel::CameraShadeGather,
                     shadow: Some(Kernel::Shadow),
+                    merge: None,
                 },
                 Step::ClearCounter(COUNT_GATHER),
                 Step::GatherChunks,
@@ -61,6 +63,7 @@ pub(crate) fn plan(config: &RenderConfig) -> Plan {
         splats: caustics,
         pass_end: None,
         clamp_loss: config.vpl.clamp.is_some(),
+        merges: false,
         cannot_sample: if caustics {
             "… S D S+ E: a caustic seen in a mirror or through glass (the camera path stops at its first non-delta vertex, which no VPL reaches through a delta bounce)"
         } else {

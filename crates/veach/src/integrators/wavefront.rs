@@ -32,7 +32,9 @@ pub(crate) const WORKGROUP: u32 = 64;
 /// live in group 2). Each kernel's layout of the group holds only the bindings its entry
 /// point uses (naga's analysis), so a kernel needs as many storage buffers per stage as it
 /// uses, not as the group has.
-const PATH_BINDINGS: [u32; 17] = [0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16, 17];
+const PATH_BINDINGS: [u32; 20] = [
+    0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20,
+];
 
 /// Counter indices (`COUNT_*` in the generated WGSL constants): [`GpuCounters`]' fields.
 pub(crate) const COUNT_CUR: u64 = 0;
@@ -101,6 +103,7 @@ pub(crate) fn shared_constants() -> Vec<(&'static str, u32)> {
         ("TECHNIQUE_BALANCE", t::BALANCE),
         ("TECHNIQUE_LIGHT_CAMERA", t::LIGHT_CAMERA),
         ("TECHNIQUE_CAMERA_AFTER_DELTA", t::CAMERA_AFTER_DELTA),
+        ("TECHNIQUE_MERGE", t::MERGE),
         ("LIGHT_STORE_NONE", LightStore::None as u32),
         ("LIGHT_STORE_PER_PATH", LightStore::PerPath as u32),
         ("LIGHT_STORE_CACHE", LightStore::Cache as u32),
@@ -121,6 +124,8 @@ pub(crate) fn plan_of(config: &RenderConfig) -> Plan {
         Method::Lt => super::lt::plan(config),
         Method::Bpt => super::bpt::plan(config),
         Method::Vpl => super::vpl::plan(config),
+        Method::Vcm => super::vcm::plan(config),
+        Method::Ppm => super::ppm::plan(config),
     };
     let splats = plan.splats;
     plan.with_splats(splats)
@@ -151,6 +156,10 @@ struct PathBuffers {
     counters: wgpu::Buffer,
     dispatch_args: wgpu::Buffer,
     args_group: wgpu::BindGroup,
+    /// Vertex merging's grid (binding 19; a placeholder without merging) and its bucket
+    /// count (0 without merging).
+    grid: wgpu::Buffer,
+    grid_cells: u32,
     /// Per kernel of the plan ([`Kernel::index`]), its path-state groups: [0] with current =
     /// queue A, next = queue B; [1] the reverse.
     groups: Vec<Option<[wgpu::BindGroup; 2]>>,
@@ -174,6 +183,8 @@ pub(crate) struct RenderState {
     in_flight: u32,
     world_from_camera: glam::Mat4,
     tan_half_fov: f32,
+    /// Vertex merging's first-pass radius (0 without merging).
+    merge_r0: f32,
     profiler: Option<Profiler>,
     stats: RenderStats,
 }
@@ -361,6 +372,30 @@ impl Wavefront {
                     0
                 },
             ),
+            (
+                "light vertex dVM",
+                if plan.merges {
+                    n * u64::from(config.max_depth) * 4
+                } else {
+                    0
+                },
+            ),
+            (
+                "merge grid",
+                if plan.merges {
+                    u64::from(grid_cells(paths)) * 4
+                } else {
+                    0
+                },
+            ),
+            (
+                "merge points",
+                if plan.merges {
+                    n * u64::from(config.max_depth) * 16
+                } else {
+                    0
+                },
+            ),
         ];
         for (what, bytes) in sizes {
             ctx.check_binding(what, bytes)?;
@@ -427,6 +462,9 @@ impl Wavefront {
                 &film.techniques,
                 &film.loss,
                 &film.pass_sample,
+                &bufs[9],
+                &bufs[10],
+                &bufs[11],
             ];
             let entries: Vec<_> = res
                 .iter()
@@ -471,6 +509,8 @@ impl Wavefront {
             counters,
             dispatch_args,
             args_group,
+            grid: bufs[10].clone(),
+            grid_cells: if plan.merges { grid_cells(paths) } else { 0 },
             groups,
         })
     }
@@ -519,12 +559,20 @@ impl Wavefront {
         } else {
             None
         };
+        let merge_r0 = if plan.merges {
+            config.merge.radius.unwrap_or(
+                (scene.bounding_radius * super::MergeOptions::DEFAULT_RADIUS_FRACTION).max(1e-6),
+            )
+        } else {
+            0.0
+        };
         Ok(RenderState {
             plan,
             bufs,
             in_flight,
             world_from_camera: camera.world_from_camera,
             tan_half_fov: (camera.yfov * 0.5).tan(),
+            merge_r0,
             profiler,
             stats: RenderStats::default(),
         })
@@ -548,6 +596,13 @@ impl Wavefront {
         let in_flight = state.in_flight;
         let m = state.world_from_camera;
         let light_store = state.plan.light_store as u32;
+        let merge_radius = config
+            .merge
+            .radius_of_pass(state.merge_r0, config.first_pass + pass);
+        let grid_cells = state.bufs.grid_cells;
+        if state.plan.merges {
+            state.stats.merge_radius = Some(merge_radius);
+        }
         let frame = |offset: u32, count: u32, light_paths: u32, techniques: u32| GpuFrame {
             world_from_camera: m.to_cols_array_2d(),
             camera_from_world: m.inverse().to_cols_array_2d(),
@@ -568,9 +623,9 @@ impl Wavefront {
             light_store,
             aovs: u32::from(film.aovs),
             fold: u32::from(film.splats),
+            merge_radius,
+            grid_cells,
             pad0: 0,
-            pad1: 0,
-            pad2: 0,
         };
         let plan = &state.plan;
         let bufs = &state.bufs;
@@ -702,12 +757,23 @@ impl Wavefront {
         for step in &phase.steps {
             match *step {
                 Step::ClearCounter(c) => enc.clear_buffer(&bufs.counters, c * 4, Some(4)),
+                Step::ClearGrid => {
+                    enc.clear_buffer(&bufs.grid, 0, Some(u64::from(bufs.grid_cells) * 4))
+                }
+                Step::Once(k) => {
+                    let d = Dispatch::Direct(1, 1);
+                    self.stage(ctx, &mut enc, scene, bufs, &mut profiler, k, 1, d)?;
+                }
                 Step::OverPaths(k) => {
                     let parity = if k == Kernel::Accumulate { 0 } else { 1 };
                     let d = Dispatch::Direct(gx, gy);
                     self.stage(ctx, &mut enc, scene, bufs, &mut profiler, k, parity, d)?;
                 }
-                Step::Bounces { shade, shadow } => {
+                Step::Bounces {
+                    shade,
+                    shadow,
+                    merge,
+                } => {
                     for bounce in 0..config.max_depth {
                         let parity = (bounce % 2) as usize;
                         let mut stage = |k, d| {
@@ -715,6 +781,9 @@ impl Wavefront {
                         };
                         stage(Kernel::QueueSetupExtend, Dispatch::Direct(1, 1))?;
                         stage(Kernel::Extend, Dispatch::Indirect(ARGS_EXTEND))?;
+                        if let Some(k) = merge {
+                            stage(k, Dispatch::Indirect(ARGS_EXTEND))?;
+                        }
                         stage(shade, Dispatch::Indirect(ARGS_EXTEND))?;
                         if let Some(k) = shadow {
                             stage(Kernel::QueueSetupShadow, Dispatch::Direct(1, 1))?;
@@ -802,6 +871,14 @@ impl Wavefront {
         }
         Ok(())
     }
+}
+
+/// Vertex merging's bucket count for `paths` path slots: four per slot, as a power of two,
+/// at least 256 (one per thread of the prefix sum) and at most 2^22 (16 384 per thread,
+/// within lavapipe's loop budget), so that a sub-pass's light vertices (a few per light
+/// subpath) share a bucket with few vertices of other cells.
+fn grid_cells(paths: u32) -> u32 {
+    (paths.next_power_of_two() * 4).clamp(256, 1 << 22)
 }
 
 /// How a stage is dispatched.
