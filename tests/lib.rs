@@ -251,6 +251,7 @@ pub const TEST_KERNELS: &[(&str, &str)] = &[
     ("test_lights", include_str!("shaders/test_lights.wgsl")),
     ("test_mis", include_str!("shaders/test_mis.wgsl")),
     ("test_film", include_str!("shaders/test_film.wgsl")),
+    ("test_grid", include_str!("shaders/test_grid.wgsl")),
 ];
 
 /// Test kernel `name` of [`TEST_KERNELS`], assembled with the library's shared modules.
@@ -423,6 +424,48 @@ pub fn cornell() -> Scene {
         "/../assets/scenes/cornell-box.gltf"
     ))
     .unwrap()
+}
+
+/// Pixels whose footprint (an 8×8 grid of primary rays, traced on the CPU by
+/// `brute_force_closest`) sees more than one plane: where two surfaces meet in a pixel, a connection
+/// (s ≥ 2, t = 2) can join points on both arbitrarily close to the edge, and its G = cos·cos/d²
+/// has infinite variance over the pixel (∫ G² over the wall near a floor point at distance x
+/// from the edge grows as 1/x², and ∫ dx/x² diverges), so no z-test applies there.
+pub fn pixels_seeing_more_than_one_plane(scene: &Scene, w: u32, h: u32) -> Vec<bool> {
+    let cam = &scene.camera;
+    let eye = cam.world_from_camera.transform_point3(Vec3::ZERO);
+    let tan = (cam.yfov * 0.5).tan();
+    let aspect = w as f32 / h as f32;
+    let plane_of = |tri: &[u32; 3]| {
+        let [a, b, c] = tri.map(|v| scene.positions[v as usize]);
+        let n = (b - a).cross(c - a).normalize();
+        (n, n.dot(a))
+    };
+    let hit = |dir: Vec3| {
+        brute_force_closest(scene, eye, dir, f32::MAX)
+            .map(|h| plane_of(&scene.triangles[h.prim as usize]))
+    };
+    let same = |a: (Vec3, f32), b: (Vec3, f32)| a.0.dot(b.0) > 0.999 && (a.1 - b.1).abs() < 1e-3;
+    (0..w * h)
+        .map(|i| {
+            let (px, py) = ((i % w) as f32, (i / w) as f32);
+            let mut first = None;
+            for j in 0..64 {
+                let fx = px + ((j % 8) as f32 + 0.5) / 8.0;
+                let fy = py + ((j / 8) as f32 + 0.5) / 8.0;
+                let ndc = (2.0 * fx / w as f32 - 1.0, 1.0 - 2.0 * fy / h as f32);
+                let d_cam = Vec3::new(ndc.0 * tan * aspect, ndc.1 * tan, -1.0);
+                let dir = cam.world_from_camera.transform_vector3(d_cam).normalize();
+                let Some(plane) = hit(dir) else { continue };
+                match first {
+                    None => first = Some(plane),
+                    Some(f) if !same(f, plane) => return true,
+                    _ => {}
+                }
+            }
+            false
+        })
+        .collect()
 }
 
 /// Per-pixel z-test of luminance (one test per pixel, so a pixel passes or fails once): a pixel

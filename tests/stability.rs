@@ -8,7 +8,11 @@
 //!   samples is below 0.35× the one at 1×, averaged over 8 seeds. Expected: 0.25 plus the
 //!   reference's own error (≤ 1/32 of the 1× renders'); 0.35 leaves room for the noise of the
 //!   error estimates themselves. The 1× sample count is 8 spp, more where rare huge samples
-//!   dominate at 8 spp (see `base_spp`).
+//!   dominate at 8 spp (see `base_spp`). The methods that merge (vcm, ppm) are consistent,
+//!   not unbiased: their radius shrinks over passes, so a pass's variance grows as i^(1−α)
+//!   and the error falls as n^−α (α = 0.75): 4^−0.75 = 0.354 is expected at 4×, below 0.5
+//!   is asserted. The reference of sds-caustic is vcm at 1024 passes (its radius by then
+//!   0.42 of the first pass's), the only method that samples its caustic well.
 //! - Where a method provably cannot render part of a scene, the failure is asserted, so that a
 //!   change in behaviour is noticed: at 4× the samples, averaged over the seeds, at least 3
 //!   pixels (1 for vpl) brighter than 0.05 in the reference stay below half of it; and so that a
@@ -26,6 +30,11 @@
 //!     sampling (blocked by the glass), a VPL (which needs a diffuse vertex before the specular
 //!     chain) nor the caustic splats (which reach the camera directly, not through glass)
 //!     reach. The caustic seen directly (L S S D E) it renders, with its caustic splats.
+//!   - `vpl` on sds-caustic: the same caustic seen through the glass slab in front of the
+//!     camera (L S S D S S E).
+//! - `lt` on sds-caustic renders nothing, which is asserted (every bright pixel dark): the
+//!   camera sees the scene only through a glass slab, and no light vertex can be connected to
+//!   the pinhole through it.
 //! - Where a method is unbiased but its error is dominated by rare, huge samples at the
 //!   suite's budget, that is asserted too (the error does not fall at the 1/n rate: ratio
 //!   ≥ 0.35): `vpl` on indirect-room and veach-mis (connections to VPLs close to the shading
@@ -36,13 +45,21 @@
 //!   (averaged over the seeds at 4×) must be within 50% of the reference's: at this budget the
 //!   rare huge samples have not all averaged in (measured: vpl 0.1% off on indirect-room, 31%
 //!   on veach-mis; lt 10% on veach-mis).
+//! - `pt` and `bpt` on sds-caustic sample its caustic (seen through the slab) only by camera
+//!   paths that reach the small light through the sphere by BSDF sampling (s = 0): at this
+//!   budget their error is a few fireflies, and the ratio is whatever the seeds make it
+//!   (measured 2227 for pt, 0.045 for bpt); only their image mean (within 50%) is asserted.
+//!   So with merging where a 16×16 pass merges with only 256 light subpaths and the light
+//!   is small or the receiver glossy: vcm on caustic-point (ratio 1.85: a merge firefly at
+//!   32 spp) and veach-mis (0.77), ppm on caustic-point (0.54), glossy-corner (0.94) and
+//!   veach-mis (1.04); their image means were within 0.4% (vcm) and 31% (ppm on veach-mis).
 //! - Intended bias is measured: clamped `vpl` (clamp 0.1) is darker than unclamped `vpl` with
 //!   the same seed by exactly the energy it reports (1e-4 relative), on every scene.
 
 use veach::{Image, Method, RenderConfig, Renderer, Scene, VplOptions};
 use veach_tests::{gpu, luminance};
 
-const SCENES: [&str; 7] = [
+const SCENES: [&str; 8] = [
     "cornell-box",
     "cornell-specular",
     "caustic-point",
@@ -50,18 +67,30 @@ const SCENES: [&str; 7] = [
     "veach-mis",
     "glossy-corner",
     "furnace",
+    "sds-caustic",
 ];
 
-const METHODS: [Method; 4] = [Method::Pt, Method::Lt, Method::Bpt, Method::Vpl];
+const METHODS: [Method; 6] = [
+    Method::Pt,
+    Method::Lt,
+    Method::Bpt,
+    Method::Vpl,
+    Method::Vcm,
+    Method::Ppm,
+];
 
 /// (method, scene, dark pixels at least) of the methods that cannot render part of a scene
 /// (see the module docs).
-const MISSES_LIGHT: [(Method, &str, usize); 4] = [
+const MISSES_LIGHT: [(Method, &str, usize); 5] = [
     (Method::Pt, "caustic-point", 3),
     (Method::Lt, "cornell-specular", 3),
     (Method::Lt, "caustic-point", 3),
     (Method::Vpl, "caustic-point", 1),
+    (Method::Vpl, "sds-caustic", 1),
 ];
+
+/// (method, scene) pairs that render nothing of the scene (see the module docs).
+const RENDERS_NOTHING: [(Method, &str); 1] = [(Method::Lt, "sds-caustic")];
 
 /// (method, scene) pairs whose error is dominated by rare, huge samples at this budget, so
 /// that it does not fall at the 1/n rate (see the module docs).
@@ -71,10 +100,24 @@ const HEAVY_TAILED: [(Method, &str); 3] = [
     (Method::Lt, "veach-mis"),
 ];
 
+/// (method, scene) pairs whose error at this budget is a few fireflies, so that its ratio
+/// is whatever the seeds' fireflies make it (see the module docs).
+const FIREFLIES: [(Method, &str); 7] = [
+    (Method::Pt, "sds-caustic"),
+    (Method::Bpt, "sds-caustic"),
+    (Method::Vcm, "caustic-point"),
+    (Method::Vcm, "veach-mis"),
+    (Method::Ppm, "caustic-point"),
+    (Method::Ppm, "glossy-corner"),
+    (Method::Ppm, "veach-mis"),
+];
+
 /// The reference of each scene: the method that renders all of it best, and its spp.
 fn reference_of(scene: &str) -> (Method, u32) {
     match scene {
         "caustic-point" | "indirect-room" | "cornell-specular" => (Method::Bpt, 1024),
+        // Only merging samples the caustic seen through the slab well.
+        "sds-caustic" => (Method::Vcm, 1024),
         _ => (Method::Pt, 4096),
     }
 }
@@ -207,6 +250,7 @@ fn every_method_is_finite_converges_or_fails_as_documented(name: &str) {
                 .map(|e| e.2);
             let misses = min_dark.is_some();
             let heavy = HEAVY_TAILED.contains(&(method, name));
+            let fireflies = FIREFLIES.contains(&(method, name));
             report.push(format!(
                 "{what:<28} relMSE {spp} spp {:.3e}, {} spp {:.3e}, ratio {ratio:.3}, dark pixels {dark} of {bright}, lit pixels off by {lit_error:.3}, image mean off by {mean_error:.3}{}",
                 one / f64::from(SEEDS),
@@ -216,6 +260,8 @@ fn every_method_is_finite_converges_or_fails_as_documented(name: &str) {
                     " (documented: misses light)"
                 } else if heavy {
                     " (documented: heavy-tailed)"
+                } else if fireflies {
+                    " (documented: fireflies)"
                 } else {
                     ""
                 }
@@ -237,12 +283,22 @@ fn every_method_is_finite_converges_or_fails_as_documented(name: &str) {
                     "{what}: documented as heavy-tailed, but its error fell at the 1/n rate (ratio {ratio:.3})"
                 ));
             }
-            if heavy && mean_error > 0.5 {
+            if (heavy || fireflies) && mean_error > 0.5 {
                 problems.push(format!(
                     "{what}: documented as heavy-tailed, but its image mean is off by {mean_error:.3}"
                 ));
             }
-            if !misses && !heavy && ratio >= 0.35 {
+            let nothing = RENDERS_NOTHING.contains(&(method, name));
+            if nothing && dark < bright {
+                problems.push(format!(
+                    "{what}: documented to render nothing, but {} of {bright} bright pixels are lit",
+                    bright - dark
+                ));
+            }
+            // Merging's error falls as n^−α (α = 0.75: the radius shrinks as the passes go
+            // on, so each pass's variance grows as i^(1−α)): 4^−0.75 = 0.354 at 4×.
+            let limit = if method.merges() { 0.5 } else { 0.35 };
+            if !misses && !heavy && !fireflies && !nothing && ratio >= limit {
                 problems.push(format!(
                     "{what}: the relMSE at 4x the samples is {ratio:.3}x the relMSE at 1x"
                 ));
@@ -294,4 +350,5 @@ scene_tests! {
     veach_mis: "veach-mis",
     glossy_corner: "glossy-corner",
     furnace: "furnace",
+    sds_caustic: "sds-caustic",
 }

@@ -7,7 +7,8 @@ Outputs (paths relative to the repository root; the output is deterministic):
 
     assets/scenes/cornell-box.gltf   the Cornell box (see assets/scenes/README.md)
     assets/scenes/cornell-specular.gltf, caustic-point.gltf, indirect-room.gltf,
-        veach-mis.gltf, glossy-corner.gltf, furnace.gltf   (see assets/scenes/README.md)
+        veach-mis.gltf, glossy-corner.gltf, furnace.gltf, sds-caustic.gltf
+        (see assets/scenes/README.md)
     tests/data/*.gltf, *.glb, *.bin  small valid files for tests/import.rs
     tests/data/malformed/*           one malformed file per importer error case
 
@@ -577,6 +578,54 @@ def furnace():
     write("assets/scenes/furnace.gltf", b.gltf())
 
 
+SDS_EYE = [0.0, 2.2, 4.5]
+SDS_TARGET = [0.0, 0.7, 0.0]
+SDS_LIGHT_Y, SDS_LIGHT_HALF = 3.0, 0.075  # the light quad: 0.15 × 0.15 at Y = 3, facing −Y
+SDS_SPHERE = ([0.0, 1.5, 0.0], 0.5)  # f = 1.5 R = 0.75: light and floor both 2f from the centre
+SDS_SLAB = (0.3, 0.05, 0.25)  # the slab's centre distance from the eye, thickness, half-size
+
+
+def sds_caustic():
+    b = Builder()
+    b.doc["extensionsUsed"] = ["KHR_materials_specular", "KHR_materials_emissive_strength"] + GLASS_EXTENSIONS
+    white = b.material(diffuse("white", (0.75, 0.75, 0.75)))
+    clear = b.material(glass("glass", 2.0 * SDS_SPHERE[1]))
+    pane = b.material(glass("glass slab", SDS_SLAB[1]))
+    lamp_m = b.material(emitter("light", (0.8, 0.8, 0.8), (500.0, 500.0, 500.0)))
+    room = Quads()
+    room.add([[-3.0, 0.0, -2.0], [3.0, 0.0, -2.0], [3.0, 0.0, 3.0], [-3.0, 0.0, 3.0]], lambda n, _: n[1] > 0)  # floor
+    room.add([[-3.0, 0.0, -2.0], [3.0, 0.0, -2.0], [3.0, 4.0, -2.0], [-3.0, 4.0, -2.0]], lambda n, _: n[2] > 0)  # back wall
+    lamp = Quads()
+    y, h = SDS_LIGHT_Y, SDS_LIGHT_HALF
+    lamp.add([[-h, y, -h], [h, y, -h], [h, y, h], [-h, y, h]], lambda n, _: n[1] < 0)
+    # The slab: a closed box square to the line of sight, covering the whole field of view, so
+    # that the camera sees everything through two smooth glass interfaces.
+    f = normalize(sub(SDS_TARGET, SDS_EYE))
+    r = normalize(cross(f, [0.0, 1.0, 0.0]))
+    u = cross(r, f)
+    d, t, w = SDS_SLAB
+    centre = [SDS_EYE[k] + d * f[k] for k in range(3)]
+
+    def corner(sf, sr, su):
+        return [centre[k] + sf * t / 2.0 * f[k] + sr * w * r[k] + su * w * u[k] for k in range(3)]
+
+    slab, square, out = Quads(), [(-1, -1), (1, -1), (1, 1), (-1, 1)], away_from(centre)
+    for side in (-1, 1):
+        slab.add([corner(side, a, c) for a, c in square], out)  # across the line of sight
+        slab.add([corner(a, side, c) for a, c in square], out)  # the sides across r
+        slab.add([corner(a, c, side) for a, c in square], out)  # across u
+    p, n, i = uv_sphere(*SDS_SPHERE)
+    nodes = [
+        camera(b, SDS_EYE, SDS_TARGET, 0.7, 1.0),
+        mesh_node(b, "room", [quads_part(room, white)]),
+        mesh_node(b, "glass sphere", [(p, n, i, clear)]),
+        mesh_node(b, "glass slab", [quads_part(slab, pane)]),
+        mesh_node(b, "light", [quads_part(lamp, lamp_m)]),
+    ]
+    b.scene(nodes, "caustic seen through glass")
+    write("assets/scenes/sds-caustic.gltf", b.gltf())
+
+
 # ---------------------------------------------------------------------------------------------
 # Test files
 
@@ -748,4 +797,5 @@ if __name__ == "__main__":
     veach_mis()
     glossy_corner()
     furnace()
+    sds_caustic()
     test_files()

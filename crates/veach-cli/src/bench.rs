@@ -313,6 +313,8 @@ fn bench_methods(
         ("bpt", veach::Method::Bpt, Cache),
         ("bpt-per-path", veach::Method::Bpt, PerPath),
         ("vpl", veach::Method::Vpl, PerPath),
+        ("vcm", veach::Method::Vcm, PerPath),
+        ("ppm", veach::Method::Ppm, PerPath),
     ] {
         let cfg = veach::RenderConfig {
             method,
@@ -345,6 +347,42 @@ fn bench_methods(
             "{:>12} {:>12.3} {:>12.3} {:>12} {:>12} {:>10} {:>10.0}",
             name, paths_s, rays_s, s.extension_rays, s.shadow_rays, s.paths_in_flight, per_path
         );
+        // Vertex merging: the grid's build and the merges per pass, from one profiled render
+        // (GPU timestamps; null where the adapter has none).
+        let merge_stages = if method.merges() {
+            let p = renderer.render(&veach::RenderConfig {
+                profile: true,
+                ..cfg.clone()
+            })?;
+            let stage = |names: &[&str]| -> Option<f64> {
+                let t: Vec<f64> = p
+                    .stats
+                    .stage_seconds
+                    .iter()
+                    .filter(|(k, _)| names.contains(&k.as_str()))
+                    .map(|(_, v)| *v)
+                    .collect();
+                (!t.is_empty()).then(|| t.iter().sum::<f64>() / f64::from(cfg.spp))
+            };
+            let grid = stage(&["grid_count", "grid_scan", "grid_scatter"]);
+            let merge = stage(&["merge"]);
+            if let (Some(g), Some(m)) = (grid, merge) {
+                println!(
+                    "{:>12} grid build {:.2} ms per pass, merging {:.2} ms per pass, final radius {:.4}",
+                    "",
+                    g * 1e3,
+                    m * 1e3,
+                    p.stats.merge_radius.unwrap_or(0.0)
+                );
+            }
+            json!({
+                "grid_build_s_per_pass": grid,
+                "merge_s_per_pass": merge,
+                "final_radius": p.stats.merge_radius,
+            })
+        } else {
+            json!(null)
+        };
         methods.push(json!({
             "method": method.to_string(),
             "name": name,
@@ -360,6 +398,7 @@ fn bench_methods(
             "paths_in_flight": s.paths_in_flight,
             "path_state_bytes": s.path_state_bytes,
             "gpu_bytes_per_path_in_flight": per_path,
+            "merging": merge_stages,
         }));
     }
     Ok(methods)
