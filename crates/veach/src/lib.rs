@@ -92,7 +92,7 @@
 //!
 //! The host uploads the scene once (triangles in BVH leaf order, a binned-SAH BVH collapsed
 //! into a 4-wide tree of compressed 64-byte nodes, materials, a power CDF over emitters), then
-//! dispatches its method's plan of kernels (`integrators/{pt,lt,bpt,vpl}.rs`) per sample pass
+//! dispatches its method's plan of kernels (`integrators/{pt,lt,bpt,vpl,vcm,ppm}.rs`) per sample pass
 //! over a bounded number of paths in flight (read from the adapter's limits): generate, then
 //! per bounce extend (closest hit), shade (evaluate the techniques, queue shadow rays, sample
 //! the BSDF), shadow (any hit), and accumulate. Queues are compacted with atomics between
