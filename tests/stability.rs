@@ -70,14 +70,7 @@ const SCENES: [&str; 8] = [
     "sds-caustic",
 ];
 
-const METHODS: [Method; 6] = [
-    Method::Pt,
-    Method::Lt,
-    Method::Bpt,
-    Method::Vpl,
-    Method::Vcm,
-    Method::Ppm,
-];
+const METHODS: [Method; 6] = Method::ALL;
 
 /// (method, scene, dark pixels at least) of the methods that cannot render part of a scene
 /// (see the module docs).
