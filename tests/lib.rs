@@ -263,6 +263,20 @@ pub fn test_kernel_source(name: &str) -> String {
     veach::shader::assemble(name, src, &[("splat", "splat_f32")]).unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// A compute-stage buffer binding of a test kernel's layout.
+pub fn buffer_entry(binding: u32, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
 /// Runs a test kernel of [`TEST_KERNELS`] (entry `main`) with the scene bind group as group 0 and, as group 1, a
 /// uniform `params` (binding 0) and a read-write storage buffer of `out_len` × `T` (binding 1);
 /// returns the output. `groups` = (x, y) workgroup counts.
@@ -282,16 +296,7 @@ pub fn run_test_kernel<P: bytemuck::Pod, T: bytemuck::Pod>(
         label: Some(kernel),
         source: wgpu::ShaderSource::Wgsl(src.into()),
     });
-    let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    };
+    let entry = buffer_entry;
     let layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: None,
         entries: &[

@@ -77,16 +77,7 @@ fn grid_queries(
     let grid_buf = init(&vec![0u8; cells as usize * 4], storage);
     let points_buf = init(&vec![0u8; vertices.len().max(1) * 16], storage);
     let io_buf = init(bytemuck::cast_slice(&io), storage);
-    let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    };
+    let entry = buffer_entry;
     let rw = wgpu::BufferBindingType::Storage { read_only: false };
     let layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: None,
@@ -120,7 +111,7 @@ fn grid_queries(
         bind_group_layouts: &[Some(&buffers.layout), Some(&layout)],
         immediate_size: 0,
     });
-    let pipeline = |name: &str, src: String| {
+    let pipeline = |name: &str, src: String, constants: &[(&str, f64)]| {
         veach::shader::validate(name, &src).unwrap();
         let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(name),
@@ -131,35 +122,34 @@ fn grid_queries(
             layout: Some(&pl),
             module: &module,
             entry_point: Some("main"),
-            compilation_options: Default::default(),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants,
+                ..Default::default()
+            },
             cache: None,
         })
     };
     let slot_groups = slots.div_ceil(64);
+    let insert = || veach::shader::kernel_source("grid_insert").unwrap();
     let steps = [
         (
-            pipeline(
-                "grid_count",
-                veach::shader::kernel_source("grid_count").unwrap(),
-            ),
+            pipeline("grid_count", insert(), &[("SCATTER", 0.0)]),
             slot_groups,
         ),
         (
             pipeline(
                 "grid_scan",
                 veach::shader::kernel_source("grid_scan").unwrap(),
+                &[],
             ),
             1,
         ),
         (
-            pipeline(
-                "grid_scatter",
-                veach::shader::kernel_source("grid_scatter").unwrap(),
-            ),
+            pipeline("grid_scatter", insert(), &[("SCATTER", 1.0)]),
             slot_groups,
         ),
         (
-            pipeline("test_grid", test_kernel_source("test_grid")),
+            pipeline("test_grid", test_kernel_source("test_grid"), &[]),
             (queries.len() as u32).div_ceil(64),
         ),
     ];

@@ -103,9 +103,8 @@ impl Kernel {
             Kernel::VplGather => "vpl_gather",
             Kernel::VplNextChunk => "vpl_next_chunk",
             Kernel::FoldSplats => "fold_splats",
-            Kernel::GridCount => "grid_count",
+            Kernel::GridCount | Kernel::GridScatter => "grid_insert",
             Kernel::GridScan => "grid_scan",
-            Kernel::GridScatter => "grid_scatter",
             Kernel::Merge | Kernel::MergeGathered => "merge",
         }
     }
@@ -115,6 +114,8 @@ impl Kernel {
         match self {
             Kernel::CameraShadeConnect => "bpt_shade",
             Kernel::CameraShade | Kernel::CameraShadeGather => "camera_shade",
+            Kernel::GridCount => "grid_count",
+            Kernel::GridScatter => "grid_scatter",
             k => k.source(),
         }
     }
@@ -142,6 +143,8 @@ impl Kernel {
                 ("SHADOW_TO_PATH", 1.0),
                 ("GATHER", 1.0),
             ],
+            Kernel::GridCount => &[("SCATTER", 0.0)],
+            Kernel::GridScatter => &[("SCATTER", 1.0)],
             Kernel::Merge => &[("GATHERED", 0.0)],
             Kernel::MergeGathered => &[("GATHERED", 1.0)],
             _ => &[],

@@ -17,9 +17,8 @@
 //! per pass end:  fold_splats
 //! ```
 
-use super::RenderConfig;
-use super::plan::{Kernel, LightStore, Phase, Plan, Step, technique};
-use super::wavefront::COUNT_NEXT;
+use super::plan::{Kernel, Plan, Step, technique};
+use super::{LightVertices, RenderConfig};
 
 /// The light vertices' grid, built after the light subpaths of a sub-pass.
 pub(crate) fn grid_steps() -> [Step; 4] {
@@ -31,51 +30,66 @@ pub(crate) fn grid_steps() -> [Step; 4] {
     ]
 }
 
-/// The plan of [`super::Method::Vcm`].
+/// The plan of [`super::Method::Vcm`]: bpt's with per-path light vertices, the grid built
+/// after the light subpaths, and a merge stage before every camera bounce's shading.
 pub(crate) fn plan(config: &RenderConfig) -> Plan {
-    let balance = if config.balance_heuristic {
-        technique::BALANCE
-    } else {
-        0
-    };
-    let mut steps = vec![
-        Step::ClearCounter(COUNT_NEXT),
-        Step::OverPaths(Kernel::LightGenerate),
-        Step::Bounces {
-            shade: Kernel::LightShade,
-            shadow: Some(Kernel::SplatShadow),
-            merge: None,
-        },
-    ];
-    steps.extend(grid_steps());
-    steps.extend([
-        Step::OverPaths(Kernel::CameraGenerate),
-        Step::Bounces {
+    let mut plan = super::bpt::plan(&RenderConfig {
+        light_vertices: LightVertices::PerPath,
+        ..config.clone()
+    });
+    let steps = &mut plan.sub_pass.steps;
+    for step in steps.iter_mut() {
+        if let Step::Bounces {
             shade: Kernel::CameraShadeConnect,
+            merge,
+            ..
+        } = step
+        {
+            *merge = Some(Kernel::Merge);
+        }
+    }
+    let after_light = steps
+        .iter()
+        .position(|s| *s == Step::OverPaths(Kernel::CameraGenerate))
+        .unwrap_or(steps.len());
+    steps.splice(after_light..after_light, grid_steps());
+    plan.sub_pass.techniques |= technique::MERGE;
+    plan.merges = true;
+    // Merging samples every path with a non-delta vertex between light and camera.
+    plan.cannot_sample = "L_δ S* E: a point, spot or directional light seen through delta vertices alone (a set of measure zero, which no method samples)";
+    plan
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::plan::{Kernel, LightStore, Step};
+    use super::super::wavefront::COUNT_NEXT;
+
+    /// vcm's plan is the one its header shows.
+    #[test]
+    fn the_plan_is_bpt_with_the_grid_and_merges() {
+        let plan = super::plan(&Default::default());
+        let bounces = |shade, merge| Step::Bounces {
+            shade,
             shadow: Some(Kernel::SplatShadow),
-            merge: Some(Kernel::Merge),
-        },
-        Step::OverPaths(Kernel::Accumulate),
-    ]);
-    Plan {
-        per_pass: None,
-        sub_pass: Phase {
-            techniques: technique::EMISSION
-                | technique::NEE
-                | technique::CAMERA
-                | technique::CONNECT
-                | technique::MERGE
-                | balance,
-            steps,
-        },
-        light_store: LightStore::PerPath,
-        // Light sampling and one connection per stored light vertex.
-        shadow_rays_per_bounce: u64::from(config.max_depth) + 1,
-        splats: true,
-        pass_end: None,
-        clamp_loss: false,
-        merges: true,
-        // Merging samples every path with a non-delta vertex between light and camera.
-        cannot_sample: "L_δ S* E: a point, spot or directional light seen through delta vertices alone (a set of measure zero, which no method samples)",
+            merge,
+        };
+        assert_eq!(
+            plan.sub_pass.steps,
+            [
+                Step::ClearCounter(COUNT_NEXT),
+                Step::OverPaths(Kernel::LightGenerate),
+                bounces(Kernel::LightShade, None),
+                Step::ClearGrid,
+                Step::OverPaths(Kernel::GridCount),
+                Step::Once(Kernel::GridScan),
+                Step::OverPaths(Kernel::GridScatter),
+                Step::OverPaths(Kernel::CameraGenerate),
+                bounces(Kernel::CameraShadeConnect, Some(Kernel::Merge)),
+                Step::OverPaths(Kernel::Accumulate),
+            ]
+        );
+        assert_eq!(plan.light_store, LightStore::PerPath);
+        assert!(plan.merges && plan.splats);
     }
 }
