@@ -49,10 +49,14 @@
 //!   paths that reach the small light through the sphere by BSDF sampling (s = 0): at this
 //!   budget their error is a few fireflies, and the ratio is whatever the seeds make it
 //!   (measured 2227 for pt, 0.045 for bpt); only their image mean (within 50%) is asserted.
-//!   So with merging where a 16×16 pass merges with only 256 light subpaths and the light
-//!   is small or the receiver glossy: vcm on caustic-point (ratio 1.85: a merge firefly at
-//!   32 spp) and veach-mis (0.77), ppm on caustic-point (0.54), glossy-corner (0.94) and
-//!   veach-mis (1.04); their image means were within 0.4% (vcm) and 31% (ppm on veach-mis).
+//!   So with merging where a 16×16 pass merges with only 256 light subpaths: on
+//!   caustic-point vcm and ppm render the caustic seen through the glass sphere
+//!   (L_δ S S D S S E, which only merging samples and the bpt reference lacks: at 64×64 and
+//!   256 spp vcm has 0.56 in the sphere's middle where bpt has 0.018), in a few large merges
+//!   at this size (ratios 1.85 and 0.54); on veach-mis (small bright lights over glossy
+//!   plates) vcm 0.77, ppm 1.04; ppm on glossy-corner 0.94 (its merges on the glossy floor
+//!   are heavily skewed: tests/merge.rs). Their image means were within 0.4% (vcm) and 31%
+//!   (ppm on veach-mis).
 //! - Intended bias is measured: clamped `vpl` (clamp 0.1) is darker than unclamped `vpl` with
 //!   the same seed by exactly the energy it reports (1e-4 relative), on every scene.
 
