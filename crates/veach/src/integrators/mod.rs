@@ -217,8 +217,9 @@ pub struct RenderConfig {
     /// Maximum path length in edges (direct light is 2).
     pub max_depth: u32,
     /// Seed: the same seed gives the same image on the same adapter, bit for bit for pt and
-    /// vpl; lt and bpt splat onto the film with f32 atomic adds, whose order can vary between
-    /// runs, so their images agree only to rounding.
+    /// vpl; lt, bpt and vcm splat onto the film with f32 atomic adds, and vcm and ppm merge
+    /// light vertices in the order of the grid's atomic appends, both of which can vary
+    /// between runs, so their images agree only to rounding.
     pub seed: u32,
     /// Paths in flight per submission; `None` picks it from the adapter's limits (at most 2^20).
     pub max_paths_in_flight: Option<u32>,
