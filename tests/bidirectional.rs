@@ -4,7 +4,7 @@
 
 use glam::Vec3;
 use veach::gpu::SceneBuffers;
-use veach::gpu::layout::{GpuFrame, GpuPathState};
+use veach::gpu::layout::{GpuFrame, GpuPathSlot};
 use veach::scene::procedural::{quad, uv_sphere};
 use veach::{
     Camera, LightVertices, Material, Method, PunctualLight, RenderConfig, Renderer, Scene,
@@ -223,13 +223,13 @@ fn mis_weights_of_all_techniques_of_a_path_sum_to_one() {
             grid_cells: 0,
             pad0: 0,
         };
-        let out: Vec<GpuPathState> =
+        let out: Vec<GpuPathSlot> =
             run_test_kernel("test_mis", &buffers, &frame, n as usize, (n / 64, 1));
         let mut by_k = [0usize; 11];
         let mut with_delta = 0;
         let mut worst = 0.0f32;
         for (i, r) in out.iter().enumerate() {
-            let [sum, count, k, deltas] = r.throughput;
+            let [sum, count, k, deltas] = r.state.throughput;
             if count == 0.0 {
                 continue; // a point light seen directly: no technique samples it
             }

@@ -555,17 +555,22 @@ fn textures_count_against_the_memory_budget() {
     assert!(out.stats.scene_bytes >= out.stats.texture_bytes + plain_bytes);
 }
 
-/// An application's device with wgpu's default limits is refused by `GpuContext::from_device`
-/// with `Error::DeviceRequirements` naming the limit short (storage buffers per shader stage)
-/// and the value needed; a device with exactly `veach::minimum_limits()` (and no optional
-/// feature) renders every method, so the stated requirements are enough.
+/// An application's device short of WebGPU's default limits (7 storage buffers per shader
+/// stage) is refused by `GpuContext::from_device` with `Error::DeviceRequirements` naming the
+/// limit short and the value needed; a device with exactly `veach::minimum_limits()`, which
+/// are `wgpu::Limits::default()`, and no optional feature renders every method, with the
+/// per-technique images and AOVs that bind the most, so the stated requirements are enough.
 #[test]
 fn from_device_names_missing_limits_and_the_minimum_limits_suffice() {
-    let (adapter, d, q) = application_device(wgpu::Limits::default());
+    assert_eq!(veach::minimum_limits(), wgpu::Limits::default());
+    let (adapter, d, q) = application_device(wgpu::Limits {
+        max_storage_buffers_per_shader_stage: 7,
+        ..wgpu::Limits::default()
+    });
     match GpuContext::from_device(d, q, adapter.get_info()) {
         Err(Error::DeviceRequirements(m)) => {
             assert!(
-                m.contains("max_storage_buffers_per_shader_stage") && m.contains("12"),
+                m.contains("max_storage_buffers_per_shader_stage") && m.contains("needs 8"),
                 "{m}"
             )
         }
@@ -574,13 +579,15 @@ fn from_device_names_missing_limits_and_the_minimum_limits_suffice() {
     let (_, d, q) = application_device(veach::minimum_limits());
     let ctx = GpuContext::from_device(d, q, adapter.get_info()).unwrap();
     let r = Renderer::new(&ctx, &veach_tests::cornell()).unwrap();
-    for method in [Method::Pt, Method::Lt, Method::Bpt, Method::Vpl] {
+    for method in Method::ALL {
         let out = r
             .render(&RenderConfig {
                 method,
                 width: 16,
                 height: 16,
                 spp: 1,
+                technique_depth: if method == Method::Bpt { 3 } else { 0 },
+                aovs: method != Method::Lt,
                 vpl: veach::VplOptions {
                     count: 16,
                     ..Default::default()

@@ -82,7 +82,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         n[j] = nn;
     }
     if !valid {
-        paths[i] = PathState(vec4<f32>(0.0), vec4<f32>(0.0), 0u, 0u, 0u, 0u);
+        paths[i].state = PathState(vec4<f32>(0.0), vec4<f32>(0.0), 0u, 0u, 0u, 0u);
         return;
     }
     // Pinhole looking roughly at v_{k-1}.
@@ -193,5 +193,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             count += 1.0;
         }
     }
-    paths[i] = PathState(vec4<f32>(sum, count, f32(k), f32(deltas)), vec4<f32>(0.0), 0u, 0u, 0u, 0u);
+    paths[i].state = PathState(vec4<f32>(sum, count, f32(k), f32(deltas)), vec4<f32>(0.0), 0u, 0u, 0u, 0u);
 }

@@ -546,11 +546,17 @@ impl Film {
     }
 
     /// Reads the film's sums back.
+    #[cfg(not(target_arch = "wasm32"))]
     pub fn read_sums(&self, ctx: &GpuContext) -> Result<FilmSums> {
+        pollster::block_on(self.read_sums_async(ctx))
+    }
+
+    /// [`read_sums`](Self::read_sums) without blocking.
+    pub async fn read_sums_async(&self, ctx: &GpuContext) -> Result<FilmSums> {
         let n = self.width as usize * self.height as usize;
-        let mut sum: Vec<u32> = ctx.read_buffer(&self.sum)?;
+        let mut sum: Vec<u32> = ctx.read_buffer_async(&self.sum).await?;
         sum.truncate(n * SUM_WORDS as usize);
-        let mut sq_aov: Vec<u32> = ctx.read_buffer(&self.sq)?;
+        let mut sq_aov: Vec<u32> = ctx.read_buffer_async(&self.sq).await?;
         let sq_words = n * SQ_WORDS as usize;
         let aov = if self.aovs {
             sq_aov[sq_words..sq_words + n * AOV_WORDS as usize].to_vec()
@@ -558,15 +564,22 @@ impl Film {
             Vec::new()
         };
         sq_aov.truncate(sq_words);
-        let floats = |on: bool, buffer: &wgpu::Buffer, len: usize| -> Result<Vec<f32>> {
+        async fn floats(
+            ctx: &GpuContext,
+            on: bool,
+            buffer: &wgpu::Buffer,
+            len: usize,
+        ) -> Result<Vec<f32>> {
             if !on {
                 return Ok(Vec::new());
             }
-            let mut v: Vec<f32> = ctx.read_buffer(buffer)?;
+            let mut v: Vec<f32> = ctx.read_buffer_async(buffer).await?;
             v.truncate(len);
             Ok(v)
-        };
+        }
         let tech_len = n * 6 * technique_count(self.technique_depth) as usize;
+        let loss = floats(ctx, self.clamp_loss, &self.loss, n * 4).await?;
+        let techniques = floats(ctx, self.technique_depth > 0, &self.techniques, tech_len).await?;
         Ok(FilmSums {
             width: self.width,
             height: self.height,
@@ -574,13 +587,14 @@ impl Film {
             sum,
             sq: sq_aov,
             aov,
-            loss: floats(self.clamp_loss, &self.loss, n * 4)?,
+            loss,
             technique_depth: self.technique_depth,
-            techniques: floats(self.technique_depth > 0, &self.techniques, tech_len)?,
+            techniques,
         })
     }
 
     /// Reads the film back.
+    #[cfg(not(target_arch = "wasm32"))]
     pub fn read(&self, ctx: &GpuContext) -> Result<FilmImage> {
         Ok(self.read_sums(ctx)?.image())
     }

@@ -142,6 +142,47 @@ impl Image {
         })
     }
 
+    /// The image as a linear f32 RGB OpenEXR file, in memory (what [`save_exr`](Self::save_exr)
+    /// writes; for a browser's download, where there are no files).
+    pub fn encode_exr(&self) -> Result<Vec<u8>> {
+        use exr::prelude::*;
+        let w = self.width as usize;
+        let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
+            let px = self.pixels[p.y() * w + p.x()];
+            (px[0], px[1], px[2])
+        });
+        let image = exr::image::Image::from_channels((w, self.height as usize), channels);
+        let mut out = std::io::Cursor::new(Vec::new());
+        image
+            .write()
+            .non_parallel()
+            .to_buffered(&mut out)
+            .map_err(|e| crate::error::Error::Image {
+                path: "(memory)".into(),
+                message: e.to_string(),
+            })?;
+        Ok(out.into_inner())
+    }
+
+    /// The image as an 8-bit sRGB PNG file in memory, after multiplying by `exposure` (what
+    /// [`save_png`](Self::save_png) writes).
+    pub fn encode_png(&self, exposure: f32) -> Result<Vec<u8>> {
+        use image::ImageEncoder;
+        let mut out = Vec::new();
+        image::codecs::png::PngEncoder::new(&mut out)
+            .write_image(
+                &self.to_srgb8(exposure),
+                self.width,
+                self.height,
+                image::ExtendedColorType::Rgb8,
+            )
+            .map_err(|e| Error::Image {
+                path: "(memory)".into(),
+                message: e.to_string(),
+            })?;
+        Ok(out)
+    }
+
     /// 8-bit sRGB bytes (rgb, row-major) after multiplying by `exposure` and clamping to
     /// [0, 1]; NaN/Inf pixels become black.
     pub fn to_srgb8(&self, exposure: f32) -> Vec<u8> {

@@ -17,7 +17,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if i >= frame.path_count {
         return;
     }
-    let st = paths[i];
+    let st = paths[i].state;
     let v = st.radiance.xyz;
     let screened = !is_non_finite3(v) && min(v.x, min(v.y, v.z)) >= 0.0 && max(v.x, max(v.y, v.z)) <= FIXED_MAX;
     let keep = screened && film_add(st.pixel, v, v * v, frame.fold == 0u);

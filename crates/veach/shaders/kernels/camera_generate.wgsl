@@ -4,8 +4,8 @@
 // It also starts the MIS quantities (SmallVCM's
 // GenerateCameraSample): dVCM = mis(light_paths / pdf_camera_w), pdf_camera_w = d_img² / cos³,
 // dVC = 0, keeping the slot's stored light vertex count.
-// Reads: frame. Writes: paths, path_rays, path_mis (keeping the stored light vertex count),
-// queue_next, counters (COUNT_NEXT).
+// Reads: frame. Writes: paths (state and ray), path_mis (keeping the stored light vertex
+// count), queues (the next one), counters (COUNT_NEXT).
 #import bpt
 #import rng
 #import math
@@ -25,9 +25,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     var rng = rng_new(pixel, frame.pass_index, frame.seed);
     let jitter = rng_next_2d(&rng);
     let dir = camera_ray_direction(vec2<f32>(f32(x), f32(y)) + jitter);
-    path_rays[i] = Ray(vec4<f32>(camera_position(), 0.0), vec4<f32>(dir, F32_MAX));
-    paths[i] = PathState(vec4<f32>(1.0, 1.0, 1.0, 0.0), vec4<f32>(0.0), pixel, 0u, 0u, rng.state);
-    queue_next[i] = i;
+    paths[i].ray = Ray(vec4<f32>(camera_position(), 0.0), vec4<f32>(dir, F32_MAX));
+    paths[i].state = PathState(vec4<f32>(1.0, 1.0, 1.0, 0.0), vec4<f32>(0.0), pixel, 0u, 0u, rng.state);
+    queues[queue_base(true) + i] = i;
     let cos_cam = dot(dir, camera_forward());
     let d_img = image_plane_distance() / cos_cam;
     let pdf_camera_w = d_img * d_img / cos_cam;

@@ -14,9 +14,10 @@
 // (SmallVCM's GetLightRadiance, DirectIllumination and ConnectVertices without merging.)
 // Emission goes to the path's radiance; shadow-ray contributions are splatted at the path's
 // pixel (a path queues several per bounce).
-// Dispatch: indirect, one invocation per entry of queue_cur (counters[COUNT_CUR]).
-// Reads: scene (with its lights), frame, queue_cur, path_hits, light_vertices.
-// Writes: paths, path_rays, path_mis, queue_next, shadow_queue, shadow_extra,
+// Dispatch: indirect, one invocation per entry of the current queue (counters[COUNT_CUR]).
+// Reads: scene (with its lights), frame, light_vertices.
+// Writes: paths (state and ray; reads the hit), path_mis, queues (reads the current one,
+// appends to the next), shadow_queue (its technique fields with per-technique images),
 // film_techniques (these two with per-technique images), film_sq (the AOVs, with AOVs on),
 // counters.
 #import connect
@@ -75,9 +76,9 @@ fn escape_to_environment(pi: u32) {
     if (frame.techniques & TECHNIQUE_EMISSION) == 0u {
         return;
     }
-    var st = paths[pi];
+    var st = paths[pi].state;
     let l = environment_light();
-    let e = env_lookup(l, path_rays[pi].direction.xyz);
+    let e = env_lookup(l, paths[pi].ray.direction.xyz);
     if max3(e.le) <= 0.0 {
         return;
     }
@@ -89,7 +90,7 @@ fn escape_to_environment(pi: u32) {
     }
     let c = st.throughput.xyz * e.le * w;
     st.radiance = vec4<f32>(st.radiance.xyz + c, 0.0);
-    paths[pi] = st;
+    paths[pi].state = st;
     technique_add(technique_tag(0u, st.bounce + 1u), st.pixel, c, w);
 }
 #endif
@@ -100,16 +101,16 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if q == NO_ENTRY {
         return;
     }
-    let pi = queue_cur[q];
-    let h = path_hits[pi];
+    let pi = queue_cur_at(q);
+    let h = paths[pi].hit;
     if h.prim == NO_HIT {
 #if HAS_ENVIRONMENT
         escape_to_environment(pi);
 #endif
         return;
     }
-    var st = paths[pi];
-    let ray = path_rays[pi];
+    var st = paths[pi].state;
+    let ray = paths[pi].ray;
     var rng = Rng(st.rng);
     let bounce = st.bounce;
     let pixel = st.pixel;
@@ -220,7 +221,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
 
     // Virtual point lights: the vpl_gather stage connects a non-delta vertex to every VPL
-    // (the hit and ray stay in path_hits and path_rays), which estimates what its non-delta
+    // (the hit and ray stay in its slot), which estimates what its non-delta
     // lobes reflect. A material with delta lobes too (a smooth plastic, glass over a base) is
     // split by the lobe the sample chose: a delta lobe continues the path (its weight is that
     // lobe's share), a non-delta one stops it for the gather with the throughput over the
@@ -234,7 +235,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         st.radiance = vec4<f32>(radiance, 0.0);
         st.flags |= PATH_GATHER;
         st.rng = rng.state;
-        paths[pi] = st;
+        paths[pi].state = st;
         return;
     }
 
@@ -244,13 +245,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         st.flags &= PATH_AOV_DONE;
         st.rng = rng.state;
         st.radiance = vec4<f32>(radiance, mq.z);
-        paths[pi] = st;
+        paths[pi].state = st;
         store_path_mis_quantities(pi, mq.xy);
         return;
     }
     st.radiance = vec4<f32>(radiance, 0.0);
     st.rng = rng.state;
-    paths[pi] = st;
+    paths[pi].state = st;
     // Only the MIS quantities: other invocations read the slot's stored light vertex count
     // for the light vertex cache.
     store_path_mis_quantities(pi, mq.xy);

@@ -1,6 +1,7 @@
 // Extension stage: the closest hit of every queued path's ray.
-// Dispatch: indirect, one invocation per entry of queue_cur (counters[COUNT_CUR]).
-// Reads: scene, queue_cur, path_rays. Writes: path_hits, counters (COUNT_CUT_SHORT).
+// Dispatch: indirect, one invocation per entry of the current queue (counters[COUNT_CUR]).
+// Reads: scene, queues (the current one). Writes: paths (the hit of the slot's ray),
+// counters (COUNT_CUT_SHORT).
 #import path
 #import intersect
 #import cut_short
@@ -11,7 +12,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if q == NO_ENTRY {
         return;
     }
-    let p = queue_cur[q];
-    path_hits[p] = trace_closest(path_rays[p]);
+    let p = queue_cur_at(q);
+    paths[p].hit = trace_closest(paths[p].ray);
     report_cut_short();
 }

@@ -7,7 +7,7 @@
 // the camera (s = 1, t = 1), its shadow ray traced here and the result splatted:
 //   contribution = Le(y0 → camera) · image_to_surface / (pdf_a(y0) · light_paths).
 // Dispatch: one invocation per path slot (frame.path_count), 2D grid of 64-wide workgroups.
-// Reads: frame, scene (its lights). Writes: paths, path_rays, path_mis, queue_next, film_splat,
+// Reads: frame, scene (its lights). Writes: paths (state and ray), path_mis, queues (the next one), film_splat,
 // counters (COUNT_NEXT, COUNT_SHADOW_RAYS, COUNT_NAN, COUNT_CUT_SHORT).
 #import bpt
 #import splat
@@ -26,7 +26,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let slot_id = frame.pixel_offset + i;
     // A stream apart from the camera paths' (which are keyed by pixel).
     var rng = rng_new(slot_id, frame.pass_index, frame.seed ^ 0x9e3779b9u);
-    paths[i] = PathState(vec4<f32>(0.0), vec4<f32>(0.0), slot_id, 0u, 0u, rng.state);
+    paths[i].state = PathState(vec4<f32>(0.0), vec4<f32>(0.0), slot_id, 0u, 0u, rng.state);
     store_path_mis(i, PathMis(0.0, 0.0, 0u, 0u));
     if frame.light_count == 0u {
         return;
@@ -34,7 +34,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let li = pick_light(rng_next_f32(&rng), frame.light_count);
     let e = sample_emission(li, rng_next_2d(&rng), rng_next_2d(&rng), rng_next_f32(&rng));
     if !e.valid || e.emission_pdf_w <= 0.0 {
-        paths[i].rng = rng.state;
+        paths[i].state.rng = rng.state;
         return;
     }
     if (frame.techniques & TECHNIQUE_LIGHT_CAMERA) != 0u && !e.is_delta && e.is_finite {
@@ -47,9 +47,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if !e.is_delta && e.is_finite {
         o = offset_ray_origin(e.origin, e.n);
     }
-    path_rays[i] = Ray(vec4<f32>(o, 0.0), vec4<f32>(e.dir, F32_MAX));
+    paths[i].ray = Ray(vec4<f32>(o, 0.0), vec4<f32>(e.dir, F32_MAX));
     let dvm = dvc * vc_factor();
-    paths[i] = PathState(vec4<f32>(beta, 0.0), vec4<f32>(0.0, 0.0, 0.0, dvm), slot_id, 0u, 0u, rng.state);
+    paths[i].state = PathState(vec4<f32>(beta, 0.0), vec4<f32>(0.0, 0.0, 0.0, dvm), slot_id, 0u, 0u, rng.state);
     store_path_mis(i, PathMis(dvcm, dvc, 0u, select(0u, LIGHT_PATH_FINITE, e.is_finite)));
     append_next(i);
 }

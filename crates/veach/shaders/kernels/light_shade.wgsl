@@ -14,10 +14,11 @@
 //   image_to_surface = d_img² / cos³_cam · |cos_surf| / d²   (the camera's pdf_a of the vertex)
 //   contribution = w · β · f · image_to_surface / light_paths
 //   w = 1 / (1 + mis(image_to_surface / light_paths) · (dVCM + dVC · mis(pdf_rev)))
-// Dispatch: indirect, one invocation per entry of queue_cur (counters[COUNT_CUR]).
-// Reads: scene, frame, queue_cur, path_hits.
-// Writes: paths, path_rays, path_mis, light_vertices, light_vertex_vm (with merging),
-// queue_next, shadow_queue, shadow_extra (with per-technique images), counters.
+// Dispatch: indirect, one invocation per entry of the current queue (counters[COUNT_CUR]).
+// Reads: scene, frame.
+// Writes: paths (state and ray; reads the hit), path_mis, light_vertices, light_vertex_vm
+// (with merging), queues (reads the current one, appends to the next), shadow_queue (its
+// technique fields with per-technique images), counters.
 #import bpt
 #import grid
 #import shade
@@ -33,13 +34,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if q == NO_ENTRY {
         return;
     }
-    let pi = queue_cur[q];
-    let h = path_hits[pi];
+    let pi = queue_cur_at(q);
+    let h = paths[pi].hit;
     if h.prim == NO_HIT {
         return;
     }
-    var st = paths[pi];
-    let ray = path_rays[pi];
+    var st = paths[pi].state;
+    let ray = paths[pi].ray;
     var rng = Rng(st.rng);
     let bounce = st.bounce;
     var beta = st.throughput.xyz;
@@ -118,12 +119,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             st.flags = select(0u, PATH_AFTER_DELTA, (bs.flags & BSDF_DELTA) != 0u);
             st.radiance.w = mq.z;
             st.rng = rng.state;
-            paths[pi] = st;
+            paths[pi].state = st;
             store_path_mis(pi, PathMis(mq.x, mq.y, stored, light_flags));
             return;
         }
     }
     st.rng = rng.state;
-    paths[pi] = st;
+    paths[pi].state = st;
     store_path_mis(pi, PathMis(mq.x, mq.y, stored, light_flags));
 }

@@ -11,9 +11,9 @@
 // The gather is one loop over the entries of the query's buckets; lavapipe's loop budget
 // ending it early (a radius holding tens of thousands of vertices) is counted in
 // counters[COUNT_CUT_SHORT] and fails the render (Error::LoopLimit).
-// Dispatch: vcm indirect, one invocation per entry of queue_cur (counters[COUNT_CUR]); ppm
+// Dispatch: vcm indirect, one invocation per entry of the current queue (counters[COUNT_CUR]); ppm
 // one invocation per path slot (frame.path_count), 2D grid of 64-wide workgroups.
-// Reads: scene, frame, queue_cur, path_hits, path_rays, path_mis, light_vertices,
+// Reads: scene, frame, queues (the current one), path_mis, light_vertices,
 // light_vertex_vm, merge_grid, merge_points. Writes: paths (their radiance), counters (COUNT_CUT_SHORT).
 #import grid
 #import shade
@@ -36,17 +36,17 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         if q == NO_ENTRY {
             return;
         }
-        pi = queue_cur[q];
+        pi = queue_cur_at(q);
     }
-    let st = paths[pi];
+    let st = paths[pi].state;
     if GATHERED && (st.flags & PATH_GATHER) == 0u {
         return;
     }
-    let h = path_hits[pi];
+    let h = paths[pi].hit;
     if h.prim == NO_HIT {
         return;
     }
-    let sp = shading_point(h, path_rays[pi]);
+    let sp = shading_point(h, paths[pi].ray);
     if bsdf_is_delta(sp.m) {
         return;
     }
@@ -110,6 +110,6 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     let c = st.throughput.xyz * sum / (PI * r2 * f32(frame.path_count));
     if max3(c) > 0.0 {
-        paths[pi].radiance = vec4<f32>(st.radiance.xyz + c, st.radiance.w);
+        paths[pi].state.radiance = vec4<f32>(st.radiance.xyz + c, st.radiance.w);
     }
 }

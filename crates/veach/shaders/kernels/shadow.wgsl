@@ -12,11 +12,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if q == NO_ENTRY {
         return;
     }
-    let s = shadow_queue[q];
+    // Field by field: the technique fields (`extra`) are read only where they are used.
+    let s = ShadowRay(shadow_queue[q].ray, shadow_queue[q].contribution, vec4<f32>(0.0));
     if !trace_any(s.ray) {
         let p = bitcast<u32>(s.contribution.w);
-        let r = paths[p].radiance;
-        paths[p].radiance = vec4<f32>(r.xyz + s.contribution.xyz, r.w);
+        let r = paths[p].state.radiance;
+        paths[p].state.radiance = vec4<f32>(r.xyz + s.contribution.xyz, r.w);
     }
     report_cut_short();
 }

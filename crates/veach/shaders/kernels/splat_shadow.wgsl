@@ -3,7 +3,8 @@
 // tracing's anywhere on the image, hence atomics).
 // Dispatch: indirect, one invocation per entry of shadow_queue (counters[COUNT_SHADOW]).
 // Contributions with a NaN/Inf component are discarded (counted in counters[COUNT_NAN]).
-// Reads: scene, frame, shadow_queue (contribution.w = pixel, u32 bits), shadow_extra.
+// Reads: scene, frame, shadow_queue (contribution.w = pixel, u32 bits; extra with
+// per-technique images).
 // Writes: film_splat, film_techniques (per-technique images, when on), counters (COUNT_NAN,
 // COUNT_CUT_SHORT).
 #import path
@@ -19,7 +20,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if q == NO_ENTRY {
         return;
     }
-    let s = shadow_queue[q];
+    // Field by field: the technique fields (`extra`) are read only where they are used.
+    let s = ShadowRay(shadow_queue[q].ray, shadow_queue[q].contribution, vec4<f32>(0.0));
     let c = s.contribution.xyz;
     if is_non_finite3(c) {
         // Screened by bit pattern and counted; never splatted.
@@ -30,7 +32,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         let pixel = bitcast<u32>(s.contribution.w);
         splat_add(pixel, s.contribution.xyz);
         if frame.technique_depth != 0u {
-            let extra = shadow_extra[q];
+            let extra = shadow_queue[q].extra;
             technique_add(bitcast<u32>(extra.y), pixel, s.contribution.xyz, extra.x);
         }
     }

@@ -9,7 +9,7 @@
 // What clamping removes from unoccluded connections is added to film_loss at the pixel, so
 // the bias is measured: film + loss is the unclamped estimate.
 // Dispatch: one invocation per path slot (frame.path_count), 2D grid of 64-wide workgroups.
-// Reads: scene, frame, paths, path_rays, path_hits, light_vertices, counters[COUNT_VPLS],
+// Reads: scene, frame, paths (state, ray and hit), light_vertices, counters[COUNT_VPLS],
 // counters[COUNT_GATHER].
 // Writes: paths[].radiance, film_loss, counters[COUNT_SHADOW_RAYS], counters[COUNT_CUT_SHORT].
 #import connect
@@ -28,11 +28,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if i >= frame.path_count {
         return;
     }
-    var st = paths[i];
+    var st = paths[i].state;
     if (st.flags & PATH_GATHER) == 0u {
         return;
     }
-    let sp = shading_point(path_hits[i], path_rays[i]);
+    let sp = shading_point(paths[i].hit, paths[i].ray);
     let m = sp.m;
     let wo = sp.wo;
     let ns = sp.ns;
@@ -72,7 +72,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     report_cut_short();
     st.radiance = vec4<f32>(st.radiance.xyz + sum, 0.0);
-    paths[i] = st;
+    paths[i].state = st;
     if max3(loss) > 0.0 && !is_non_finite(loss.x + loss.y + loss.z) {
         let pixel = st.pixel;
         film_loss[pixel] += vec4<f32>(loss, 0.0);

@@ -71,9 +71,6 @@ fn path_mis_stored(i: u32) -> u32 {
     return bitcast<u32>(path_mis[i].z);
 }
 
-// Per shadow-queue entry, for per-technique images: (MIS weight, technique tag (u32 bits)).
-@group(1) @binding(14) var<storage, read_write> shadow_extra: array<vec4<f32>>;
-
 // Per-technique images: Frame.technique_depth is the largest path length K recorded (0: off).
 // Technique (s, t) of length k = s + t − 1 ≤ K has tag (k − 1)(k + 2)/2 + s.
 const NO_TAG: u32 = 0xffffffffu;

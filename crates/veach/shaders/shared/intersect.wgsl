@@ -1,6 +1,7 @@
 // Ray traversal of the BVH: closest hit and any hit, with the watertight ray/triangle test of
 // Woop, Benthin & Wald, "Watertight Ray/Triangle Intersection" (JCGT 2013).
 #import scene
+#import math
 #import textures
 #import converge
 
@@ -87,7 +88,9 @@ fn intersect_triangle(tri: Triangle, o: vec3<f32>, sh: RayShear, tmin: f32, tmax
 }
 
 // Slab tests of a node's four children: the near distance of each child the ray enters over
-// (tmin, tmax), +inf for the others and for empty slots. The far bound is scaled by 1 + 2γ₃
+// (tmin, tmax), F32_MAX for the others and for empty slots (not +inf: WGSL's constant
+// expressions may not produce an infinity, and WebGPU's compilers reject one; no box is
+// entered that far away). The far bound is scaled by 1 + 2γ₃
 // (Woop et al.) so that boxes are never missed by rounding.
 fn intersect_children(n: WideNode, o: vec3<f32>, inv_d: vec3<f32>, tmin: f32, tmax: f32) -> vec4<f32> {
     let x0 = (n.lo_x - vec4<f32>(o.x)) * inv_d.x;
@@ -99,7 +102,7 @@ fn intersect_children(n: WideNode, o: vec3<f32>, inv_d: vec3<f32>, tmin: f32, tm
     let near = max(max(min(x0, x1), min(y0, y1)), max(min(z0, z1), vec4<f32>(tmin)));
     let far = min(min(max(x0, x1), max(y0, y1)), min(max(z0, z1), vec4<f32>(tmax))) * 1.0000004;
     let hit = (near <= far) & (n.refs != vec4<u32>(0u));
-    return select(vec4<f32>(bitcast<f32>(0x7f800000u)), near, hit);
+    return select(vec4<f32>(F32_MAX), near, hit);
 }
 
 fn safe_inverse(d: vec3<f32>) -> vec3<f32> {
@@ -174,7 +177,7 @@ fn descend(n: WideNode, near: vec4<f32>, at_node: bool, keep_near: bool, t: ptr<
     let hi = order(p.second, q.second);
     let mid = order(lo.second, hi.first);
     // Sorted: lo.first, mid.first, mid.second, hi.second; the entered ones come first.
-    let entered = (near < vec4<f32>(bitcast<f32>(0x7f800000u))) & vec4<bool>(at_node);
+    let entered = (near < vec4<f32>(F32_MAX)) & vec4<bool>(at_node);
     let k = dot(select(vec4<u32>(0u), vec4<u32>(1u), entered), vec4<u32>(1u));
     let sp = (*t).sp;
     let top = sp + max(k, 1u) - 1u;

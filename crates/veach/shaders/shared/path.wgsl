@@ -1,9 +1,9 @@
-// Wavefront path state (bind group 1): structure-of-arrays buffers indexed by path slot,
-// the extension-ray queues (ping-ponged by bounce: `queue_cur` is read, `queue_next` appended
-// to), the shadow-ray queue, counters and the film. The indirect dispatch arguments are in
+// Wavefront path state (bind group 1): the path slots (state, ray, hit), the extension-ray
+// queues (ping-ponged by bounce: the current one is read, the next one appended to), the
+// shadow-ray queue, counters and the film. The indirect dispatch arguments are in
 // group 2 (queue.wgsl), bound only by the setup kernels: a buffer may not be bound for
 // writing in the dispatch that reads it as indirect arguments.
-// Mirrors GpuPathState / GpuShadowRay in crates/veach/src/gpu/layout.rs.
+// Mirrors GpuPathState / GpuPathSlot / GpuShadowRay in crates/veach/src/gpu/layout.rs.
 #import constants
 #import scene
 #import frame
@@ -26,10 +26,20 @@ struct PathState {
     rng: u32,
 }
 
+// A path slot: its state, its next ray and that ray's closest hit, in one binding (WebGPU's
+// default limit is 8 storage buffers per shader stage).
+struct PathSlot {
+    state: PathState,
+    ray: Ray,
+    hit: Hit,
+}
+
 struct ShadowRay {
     ray: Ray,
     // rgb = unoccluded contribution, w = path slot (u32 bits).
     contribution: vec4<f32>,
+    // With per-technique images: x = MIS weight, y = technique tag (u32 bits).
+    extra: vec4<f32>,
 }
 
 // PathState.flags flags.
@@ -49,11 +59,11 @@ const PATH_AOV_DONE: u32 = 8u;
 // loops) that the driver's loop limit cut short (intersect.wgsl). VPL_CHUNK (lights per
 // vpl_gather dispatch) is explained where it is defined, in integrators/wavefront.rs.
 
-@group(1) @binding(1) var<storage, read_write> paths: array<PathState>;
-@group(1) @binding(2) var<storage, read_write> path_rays: array<Ray>;
-@group(1) @binding(3) var<storage, read_write> path_hits: array<Hit>;
-@group(1) @binding(4) var<storage, read_write> queue_cur: array<u32>;
-@group(1) @binding(5) var<storage, read_write> queue_next: array<u32>;
+@group(1) @binding(1) var<storage, read_write> paths: array<PathSlot>;
+// The two extension queues, one half each: the current one (read) is half
+// counters[COUNT_PARITY], the next one (appended to) the other; queue_setup_extend flips the
+// parity, so the queue appended to in one bounce is read in the next.
+@group(1) @binding(4) var<storage, read_write> queues: array<u32>;
 @group(1) @binding(6) var<storage, read_write> shadow_queue: array<ShadowRay>;
 @group(1) @binding(7) var<storage, read_write> counters: array<atomic<u32>, COUNTERS>;
 // Film (film.wgsl): per pixel FILM_SUM_WORDS (rgb sums as fixed point, then the sample
@@ -126,6 +136,17 @@ fn grid_index(gid: vec3<u32>, groups: vec3<u32>) -> u32 {
 
 const NO_ENTRY: u32 = 0xffffffffu;
 
+// The first entry of the current (next: false) or next (next: true) extension queue.
+fn queue_base(next: bool) -> u32 {
+    let parity = atomicLoad(&counters[COUNT_PARITY]) & 1u;
+    return select(parity, 1u - parity, next) * (arrayLength(&queues) / 2u);
+}
+
+// Entry q of the current extension queue: a path slot.
+fn queue_cur_at(q: u32) -> u32 {
+    return queues[queue_base(false) + q];
+}
+
 // The queue entry of this invocation in the queue whose length is counters[count], or
 // NO_ENTRY past its end.
 fn queue_entry(gid: vec3<u32>, groups: vec3<u32>, count: u32) -> u32 {
@@ -136,7 +157,7 @@ fn queue_entry(gid: vec3<u32>, groups: vec3<u32>, count: u32) -> u32 {
 // Appends path slot `p` to the next extension queue.
 fn append_next(p: u32) {
     let n = atomicAdd(&counters[COUNT_NEXT], 1u);
-    queue_next[n] = p;
+    queues[queue_base(true) + n] = p;
 }
 
 // A ray leaving surface point p (geometric normal ng) in direction w, its origin offset to

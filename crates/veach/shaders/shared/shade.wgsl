@@ -41,9 +41,10 @@ fn shading_point(h: Hit, ray: Ray) -> ShadingPoint {
 // MIS weight `w` and technique tag.
 fn enqueue_shadow(ray: Ray, contrib: vec3<f32>, to: u32, w: f32, tag: u32) {
     let s = atomicAdd(&counters[COUNT_SHADOW], 1u);
-    shadow_queue[s] = ShadowRay(ray, vec4<f32>(contrib, bitcast<f32>(to)));
+    shadow_queue[s].ray = ray;
+    shadow_queue[s].contribution = vec4<f32>(contrib, bitcast<f32>(to));
     if tag != NO_TAG {
-        shadow_extra[s] = vec4<f32>(w, bitcast<f32>(tag), 0.0, 0.0);
+        shadow_queue[s].extra = vec4<f32>(w, bitcast<f32>(tag), 0.0, 0.0);
     }
 }
 
@@ -81,7 +82,7 @@ fn scatter(sp: ShadingPoint, bs: BsdfSample, importance: bool, slot: u32, bounce
     if !russian_roulette(beta, rng, bounce) || !(max3(*beta) > 0.0) {
         return false;
     }
-    path_rays[slot] = spawn_ray(sp.p, sp.ng, bs.wi);
+    paths[slot].ray = spawn_ray(sp.p, sp.ng, bs.wi);
     append_next(slot);
     return true;
 }

@@ -8,7 +8,7 @@ pub mod nodes;
 
 use glam::Vec3;
 pub use nodes::{COUNT_SHIFT, GpuBvhNode, GpuTriangle, GpuWideNode, WIDE};
-use std::time::Instant;
+use web_time::Instant;
 
 pub mod quantize;
 

@@ -48,6 +48,7 @@ fn parse_backend(s: &str) -> Result<wgpu::Backends> {
     }
 }
 
+#[cfg(not(target_arch = "wasm32"))]
 fn native_backends() -> wgpu::Backends {
     if cfg!(target_os = "macos") || cfg!(target_os = "ios") {
         wgpu::Backends::METAL
@@ -64,18 +65,15 @@ pub const OPTIONAL_FEATURES: wgpu::Features = wgpu::Features::SHADER_FLOAT32_ATO
     .union(wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS)
     .union(wgpu::Features::SUBGROUP);
 
-/// The limits a device must have for Veach: WebGPU's defaults, with the 12 storage buffers
-/// per shader stage that the most demanding wavefront kernel binds (bidirectional camera
-/// shading: each kernel's layout holds only the path-state buffers it uses). What bounds a
+/// The limits a device must have for Veach: WebGPU's defaults (`wgpu::Limits::default()`:
+/// among them 8 storage buffers per shader stage, the most one wavefront kernel binds, since
+/// each kernel's layout holds only the path-state buffers it uses). What bounds a
 /// render's size (`max_storage_buffer_binding_size`, `max_buffer_size`,
 /// `max_texture_dimension_2d`) may stay at the defaults: Veach fits its paths in flight and
 /// its scene textures to what the device has, and fails with a typed error where a scene
 /// cannot fit at all.
 pub fn minimum_limits() -> wgpu::Limits {
-    wgpu::Limits {
-        max_storage_buffers_per_shader_stage: 12,
-        ..wgpu::Limits::default()
-    }
+    wgpu::Limits::default()
 }
 
 /// The features a device must have for Veach: none. It uses [`OPTIONAL_FEATURES`] where the
@@ -164,6 +162,7 @@ impl std::fmt::Debug for GpuContext {
 
 impl GpuContext {
     /// A headless device chosen by [`ContextOptions::from_env`].
+    #[cfg(not(target_arch = "wasm32"))]
     pub fn new() -> Result<Self> {
         Self::with_options(&ContextOptions::from_env()?)
     }
@@ -172,12 +171,95 @@ impl GpuContext {
     ///
     /// Among the adapters of the chosen backends (Vulkan on Linux), a discrete GPU is preferred
     /// over an integrated one, over a virtual one, over a CPU (lavapipe). The choice is logged.
+    #[cfg(not(target_arch = "wasm32"))]
     pub fn with_options(options: &ContextOptions) -> Result<Self> {
+        pollster::block_on(Self::new_async(options))
+    }
+
+    /// [`with_options`](Self::with_options) without blocking: the context of an application
+    /// with its own executor, and the only way to make one on the web, where it is the
+    /// browser's WebGPU adapter (`navigator.gpu`, high-performance preferred; `options` are
+    /// not used there).
+    pub async fn new_async(options: &ContextOptions) -> Result<Self> {
+        let adapter = Self::choose_adapter(options).await?;
+        let info = adapter.get_info();
+        log::info!(
+            "adapter: {} ({:?}, {:?}, driver {} {})",
+            info.name,
+            info.backend,
+            info.device_type,
+            info.driver,
+            info.driver_info
+        );
+        let limits = adapter.limits();
+        // Subgroup operations and timestamps are left to native backends.
+        let features = if cfg!(target_arch = "wasm32") {
+            wgpu::Features::empty()
+        } else {
+            adapter.features() & OPTIONAL_FEATURES
+        };
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("veach"),
+                required_features: features,
+                required_limits: limits.clone(),
+                experimental_features: wgpu::ExperimentalFeatures::disabled(),
+                memory_hints: wgpu::MemoryHints::Performance,
+                trace: wgpu::Trace::Off,
+            })
+            .await
+            .map_err(|e| Error::RequestDevice(e.to_string()))?;
+        let ctx = Self::from_device(device, queue, info)?;
+        // The device is Veach's own: errors outside its error scopes (there should be none)
+        // and device loss are recorded for the next call to report.
+        {
+            let errors = ctx.errors.clone();
+            ctx.device
+                .on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+                    log::error!("wgpu: {e}");
+                    if let Ok(mut v) = errors.lock() {
+                        v.push(e.to_string());
+                    }
+                }));
+        }
+        {
+            let lost = ctx.lost.clone();
+            ctx.device.set_device_lost_callback(move |reason, msg| {
+                log::error!("device lost: {reason:?} {msg}");
+                if let Ok(mut l) = lost.lock() {
+                    *l = Some(format!("{reason:?}: {msg}"));
+                }
+            });
+        }
+        Ok(ctx)
+    }
+
+    /// The browser's WebGPU adapter.
+    #[cfg(target_arch = "wasm32")]
+    async fn choose_adapter(_options: &ContextOptions) -> Result<wgpu::Adapter> {
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+        desc.backends = wgpu::Backends::BROWSER_WEBGPU;
+        let instance = wgpu::Instance::new(desc);
+        instance
+            .request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                force_fallback_adapter: false,
+                compatible_surface: None,
+                ..Default::default()
+            })
+            .await
+            .map_err(|e| Error::NoAdapter(format!("no WebGPU adapter in this browser: {e}")))
+    }
+
+    /// The adapter `options` choose among the native backends' (see
+    /// [`with_options`](Self::with_options)).
+    #[cfg(not(target_arch = "wasm32"))]
+    async fn choose_adapter(options: &ContextOptions) -> Result<wgpu::Adapter> {
         let backends = options.backends.unwrap_or_else(native_backends);
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
         desc.backends = backends;
         let instance = wgpu::Instance::new(desc);
-        let adapters = pollster::block_on(instance.enumerate_adapters(backends));
+        let adapters = instance.enumerate_adapters(backends).await;
         let names: Vec<String> = adapters
             .iter()
             .map(|a| {
@@ -216,49 +298,7 @@ impl GpuContext {
                 None => format!("no {backends:?} adapter found.{fix}"),
             }));
         };
-        let info = adapter.get_info();
-        log::info!(
-            "adapter: {} ({:?}, {:?}, driver {} {})",
-            info.name,
-            info.backend,
-            info.device_type,
-            info.driver,
-            info.driver_info
-        );
-        let limits = adapter.limits();
-        let features = adapter.features() & OPTIONAL_FEATURES;
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("veach"),
-            required_features: features,
-            required_limits: limits.clone(),
-            experimental_features: wgpu::ExperimentalFeatures::disabled(),
-            memory_hints: wgpu::MemoryHints::Performance,
-            trace: wgpu::Trace::Off,
-        }))
-        .map_err(|e| Error::RequestDevice(e.to_string()))?;
-        let ctx = Self::from_device(device, queue, info)?;
-        // The device is Veach's own: errors outside its error scopes (there should be none)
-        // and device loss are recorded for the next call to report.
-        {
-            let errors = ctx.errors.clone();
-            ctx.device
-                .on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
-                    log::error!("wgpu: {e}");
-                    if let Ok(mut v) = errors.lock() {
-                        v.push(e.to_string());
-                    }
-                }));
-        }
-        {
-            let lost = ctx.lost.clone();
-            ctx.device.set_device_lost_callback(move |reason, msg| {
-                log::error!("device lost: {reason:?} {msg}");
-                if let Ok(mut l) = lost.lock() {
-                    *l = Some(format!("{reason:?}: {msg}"));
-                }
-            });
-        }
-        Ok(ctx)
+        Ok(adapter)
     }
 
     /// Wraps a device and queue the caller already has (its limits and features are read from
@@ -385,20 +425,74 @@ impl GpuContext {
     }
 
     /// Waits for all submitted work, then reports any recorded error.
+    #[cfg(not(target_arch = "wasm32"))]
     pub fn wait(&self) -> Result<()> {
-        let r = self.device.poll(wgpu::PollType::wait_indefinitely());
+        pollster::block_on(self.wait_async())
+    }
+
+    /// Waits for all submitted work, then reports any recorded error: the asynchronous
+    /// [`wait`](Self::wait). On the web the future waits for the browser's answer; on native
+    /// backends it waits on the device in its first poll (it blocks the thread that polls
+    /// it, as the device's own wait does).
+    pub async fn wait_async(&self) -> Result<()> {
+        let (done, work_done) = callback::<()>();
+        self.queue.on_submitted_work_done(move || done(()));
+        #[cfg(not(target_arch = "wasm32"))]
+        let polled = self.device.poll(wgpu::PollType::wait_indefinitely());
+        work_done.await;
         self.check()?;
-        r.map(|_| ()).map_err(|e| Error::Gpu(format!("poll: {e}")))
+        #[cfg(not(target_arch = "wasm32"))]
+        polled.map_err(|e| Error::Gpu(format!("poll: {e}")))?;
+        Ok(())
     }
 
     /// Runs `f` inside validation and out-of-memory error scopes and returns the first error
     /// (a lost device's as [`Error::DeviceLost`]).
+    ///
+    /// On the web, where a scope's result arrives only asynchronously, the scopes' errors
+    /// are recorded when they arrive and returned by the next call that waits on the GPU
+    /// ([`wait_async`](Self::wait_async), a read-back, [`scoped_async`](Self::scoped_async)).
     pub fn scoped<T>(&self, f: impl FnOnce() -> T) -> Result<T> {
+        #[cfg(not(target_arch = "wasm32"))]
+        {
+            pollster::block_on(self.scoped_async(f))
+        }
+        #[cfg(target_arch = "wasm32")]
+        {
+            let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+            let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+            let out = f();
+            let (v, o) = (val.pop(), oom.pop());
+            let errors = self.errors.clone();
+            wasm_bindgen_futures::spawn_local(async move {
+                for e in [v.await, o.await].into_iter().flatten() {
+                    log::error!("wgpu: {e}");
+                    if let Ok(mut list) = errors.lock() {
+                        list.push(e.to_string());
+                    }
+                }
+            });
+            self.check()?;
+            Ok(out)
+        }
+    }
+
+    /// [`scoped`](Self::scoped), waiting for the scopes' results without blocking.
+    pub async fn scoped_async<T>(&self, f: impl FnOnce() -> T) -> Result<T> {
         let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let out = f();
-        let v = pollster::block_on(val.pop());
-        let o = pollster::block_on(oom.pop());
+        let scopes = (val.pop().await, oom.pop().await);
+        self.scope_result(out, scopes)
+    }
+
+    /// `out`, or the first error of the (validation, out-of-memory) scopes' results, or of
+    /// what the context recorded (a lost device, an uncaptured error).
+    pub(crate) fn scope_result<T>(
+        &self,
+        out: T,
+        (v, o): (Option<wgpu::Error>, Option<wgpu::Error>),
+    ) -> Result<T> {
         self.check()?;
         if let Some(e) = o {
             return Err(Error::OutOfMemory(format!("wgpu: {e}")));
@@ -421,13 +515,32 @@ impl GpuContext {
     }
 
     /// Reads back a buffer (which must have `COPY_SRC` usage) as `T`s.
+    #[cfg(not(target_arch = "wasm32"))]
     pub fn read_buffer<T: bytemuck::Pod>(&self, src: &wgpu::Buffer) -> Result<Vec<T>> {
         self.read_buffer_range(src, 0, src.size())
     }
 
     /// Reads `size` bytes of `src` from byte `offset` back to the host (both multiples of 4,
     /// within the buffer; `src` needs `COPY_SRC`).
+    #[cfg(not(target_arch = "wasm32"))]
     pub fn read_buffer_range<T: bytemuck::Pod>(
+        &self,
+        src: &wgpu::Buffer,
+        offset: u64,
+        size: u64,
+    ) -> Result<Vec<T>> {
+        pollster::block_on(self.read_buffer_range_async(src, offset, size))
+    }
+
+    /// [`read_buffer`](Self::read_buffer) without blocking (see
+    /// [`wait_async`](Self::wait_async)).
+    pub async fn read_buffer_async<T: bytemuck::Pod>(&self, src: &wgpu::Buffer) -> Result<Vec<T>> {
+        self.read_buffer_range_async(src, 0, src.size()).await
+    }
+
+    /// [`read_buffer_range`](Self::read_buffer_range) without blocking (see
+    /// [`wait_async`](Self::wait_async)).
+    pub async fn read_buffer_range_async<T: bytemuck::Pod>(
         &self,
         src: &wgpu::Buffer,
         offset: u64,
@@ -443,13 +556,11 @@ impl GpuContext {
         enc.copy_buffer_to_buffer(src, offset, &staging, 0, size);
         self.queue.submit([enc.finish()]);
         let slice = staging.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.wait()?;
-        rx.recv()
-            .map_err(|_| Error::Gpu("buffer map callback never ran".into()))?
+        let (mapped, map_done) = callback();
+        slice.map_async(wgpu::MapMode::Read, mapped);
+        self.wait_async().await?;
+        map_done
+            .await
             .map_err(|e| Error::Gpu(format!("buffer map: {e}")))?;
         let view = slice
             .get_mapped_range()
@@ -481,4 +592,40 @@ impl GpuContext {
         }
         Ok(())
     }
+}
+
+/// What a wgpu callback delivers, shared between the callback and the future awaiting it.
+struct Delivery<T> {
+    value: Option<T>,
+    waker: Option<std::task::Waker>,
+}
+
+/// A callback for wgpu and the future that completes with the value it is called with.
+fn callback<T: Send + 'static>() -> (
+    impl FnOnce(T) + Send + 'static,
+    impl std::future::Future<Output = T>,
+) {
+    let shared = Arc::new(Mutex::new(Delivery {
+        value: None,
+        waker: None,
+    }));
+    let sender = shared.clone();
+    let deliver = move |v: T| {
+        let mut d = sender.lock().unwrap_or_else(|e| e.into_inner());
+        d.value = Some(v);
+        if let Some(w) = d.waker.take() {
+            w.wake();
+        }
+    };
+    let future = std::future::poll_fn(move |cx| {
+        let mut d = shared.lock().unwrap_or_else(|e| e.into_inner());
+        match d.value.take() {
+            Some(v) => std::task::Poll::Ready(v),
+            None => {
+                d.waker = Some(cx.waker().clone());
+                std::task::Poll::Pending
+            }
+        }
+    });
+    (deliver, future)
 }

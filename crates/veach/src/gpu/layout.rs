@@ -243,8 +243,8 @@ pub struct GpuCounters {
     pub gather: u32,
     /// Traversals (and gathers) that the driver's loop limit cut short.
     pub cut_short: u32,
-    /// Padding.
-    pub pad0: u32,
+    /// Bit 0: which half of the queue binding is the current extension queue.
+    pub parity: u32,
     /// Padding.
     pub pad1: u32,
 }
@@ -313,6 +313,21 @@ pub struct GpuShadowRay {
     pub ray: GpuRay,
     /// rgb = contribution, w = path index (u32 bits).
     pub contribution: [f32; 4],
+    /// With per-technique images: x = MIS weight, y = technique tag (u32 bits).
+    pub extra: [f32; 4],
+}
+
+/// A path slot of the wavefront (WGSL `PathSlot` in `shaders/shared/path.wgsl`): the path's
+/// state, its next ray and that ray's closest hit, one binding.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct GpuPathSlot {
+    /// The path's state.
+    pub state: GpuPathState,
+    /// Its next ray.
+    pub ray: GpuRay,
+    /// The ray's closest hit.
+    pub hit: GpuHit,
 }
 
 /// A struct's size and field offsets as Rust lays it out.
@@ -417,6 +432,7 @@ pub fn all_layouts() -> Vec<StructLayout> {
             [throughput, radiance, pixel, bounce, flags, rng]
         ),
         layout!(GpuPathMis, "PathMis", [dvcm, dvc, stored, light_flags]),
-        layout!(GpuShadowRay, "ShadowRay", [ray, contribution]),
+        layout!(GpuShadowRay, "ShadowRay", [ray, contribution, extra]),
+        layout!(GpuPathSlot, "PathSlot", [state, ray, hit]),
     ]
 }

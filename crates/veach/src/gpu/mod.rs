@@ -3,12 +3,16 @@
 pub mod context;
 pub mod layout;
 pub mod profile;
+/// Batch ray casts for tests and benchmarks (native backends: they wait on the device).
+#[cfg(not(target_arch = "wasm32"))]
 pub mod raycast;
 pub mod scene_buffers;
 
 pub use context::{ContextOptions, GpuContext, MemoryReservation};
+#[cfg(not(target_arch = "wasm32"))]
 pub use raycast::RayCaster;
 #[cfg(feature = "bench-reference")]
+#[cfg(not(target_arch = "wasm32"))]
 pub use raycast::ReferenceCaster;
 pub use scene_buffers::{LightTable, SceneBuffers, SceneFeatures};
 

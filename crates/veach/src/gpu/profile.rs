@@ -66,11 +66,11 @@ impl Profiler {
     }
 
     /// After the submission completed: adds its stage times to the totals.
-    pub fn collect(&mut self, ctx: &GpuContext) -> Result<()> {
+    pub async fn collect(&mut self, ctx: &GpuContext) -> Result<()> {
         if self.used.is_empty() {
             return Ok(());
         }
-        let ts: Vec<u64> = ctx.read_buffer(&self.resolve)?;
+        let ts: Vec<u64> = ctx.read_buffer_async(&self.resolve).await?;
         for (k, stage) in self.used.drain(..).enumerate() {
             let dt = ts[2 * k + 1].saturating_sub(ts[2 * k]) as f64 * self.period_ns * 1e-9;
             match self.totals.iter_mut().find(|(s, _)| *s == stage) {

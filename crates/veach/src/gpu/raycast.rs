@@ -227,7 +227,7 @@ impl RayCaster {
         let wall = start.elapsed().as_secs_f64();
         let gpu = match profiler.as_mut() {
             Some(p) => {
-                p.collect(&self.ctx)?;
+                pollster::block_on(p.collect(&self.ctx))?;
                 Some(p.totals.iter().map(|(_, t)| t).sum())
             }
             None => None,

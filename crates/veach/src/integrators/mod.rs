@@ -35,8 +35,8 @@ use crate::film::{Film, FilmImage, Resolver};
 use crate::gpu::{GpuContext, SceneBuffers};
 use crate::scene::{Camera, Scene};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
 pub use wavefront::CancelToken;
+use web_time::{Duration, Instant};
 
 /// A rendering method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -435,6 +435,8 @@ struct RendererInner {
 impl Renderer {
     /// Uploads `scene` (building its BVH). The pipelines, specialised on what the scene
     /// holds, are compiled when a render first needs them: only those of the methods run.
+    // On the web wgpu's handles are neither Send nor Sync (one thread): the Arc only shares.
+    #[cfg_attr(target_arch = "wasm32", allow(clippy::arc_with_non_send_sync))]
     pub fn new(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
         ctx.guard(|| {
             let buffers = SceneBuffers::new(ctx, scene)?;
@@ -491,14 +493,33 @@ impl Renderer {
         )
     }
 
+    /// Uploads `scene` like [`new`](Self::new), and waits for the upload's error scopes
+    /// without blocking: on the web, where [`new`](Self::new)'s errors reach only a later
+    /// call, this reports them itself.
+    pub async fn new_async(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
+        ctx.scoped_async(|| Self::new(ctx, scene)).await?
+    }
+
     /// Renders without progress reporting.
+    #[cfg(not(target_arch = "wasm32"))]
     pub fn render(&self, config: &RenderConfig) -> Result<RenderOutput> {
         self.render_with_progress(config, &mut |_| true)
     }
 
     /// Renders, calling `progress` after each sample pass; returning `false` from it cancels
     /// the render, which then returns what it has (with `stats.cancelled` set).
+    #[cfg(not(target_arch = "wasm32"))]
     pub fn render_with_progress(
+        &self,
+        config: &RenderConfig,
+        progress: &mut dyn FnMut(&Progress) -> bool,
+    ) -> Result<RenderOutput> {
+        pollster::block_on(self.render_async(config, progress))
+    }
+
+    /// [`render_with_progress`](Self::render_with_progress) without blocking: each pass is
+    /// awaited ([`ProgressiveRender::run_pass_async`]).
+    pub async fn render_async(
         &self,
         config: &RenderConfig,
         progress: &mut dyn FnMut(&Progress) -> bool,
@@ -511,7 +532,7 @@ impl Renderer {
         };
         let mut cancelled = false;
         while render.passes() < passes_total {
-            render.run_pass()?;
+            render.run_pass_async().await?;
             let p = Progress {
                 passes_done: render.passes(),
                 passes_total,
@@ -525,7 +546,7 @@ impl Renderer {
                 break;
             }
         }
-        let mut out = render.finish()?;
+        let mut out = render.read_async().await?;
         out.stats.cancelled = cancelled;
         Ok(out)
     }
@@ -618,11 +639,24 @@ impl ProgressiveRender {
     /// Renders one more sample pass over the whole image (split into bounded submissions):
     /// `Ok(true)` when it completed, `Ok(false)` when [`cancel_token`](Self::cancel_token)
     /// stopped it (the accumulation is then restarted: zero passes).
+    #[cfg(not(target_arch = "wasm32"))]
     pub fn run_pass(&mut self) -> Result<bool> {
-        let r = &self.renderer.inner;
+        pollster::block_on(self.run_pass_async())
+    }
+
+    /// [`run_pass`](Self::run_pass) without blocking: the pass's submissions are awaited
+    /// ([`GpuContext::wait_async`]), which is how a pass runs on the web.
+    pub async fn run_pass_async(&mut self) -> Result<bool> {
+        let r = self.renderer.inner.clone();
         let pass = self.film.passes;
-        let done = r.ctx.guard(|| {
-            r.wavefront.pass(
+        let oom = r
+            .ctx
+            .device
+            .push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let val = r.ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let done = r
+            .wavefront
+            .pass(
                 &r.ctx,
                 &r.scene,
                 &mut self.film,
@@ -631,7 +665,9 @@ impl ProgressiveRender {
                 pass,
                 self.cancel.as_ref(),
             )
-        })?;
+            .await;
+        let scopes = (val.pop().await, oom.pop().await);
+        let done = r.ctx.scope_result(done, scopes)??;
         if !done {
             self.restart()?;
         }
@@ -714,13 +750,22 @@ impl ProgressiveRender {
 
     /// The film's sums so far (for a [`crate::partial::PartialFilm`]; rendering can go on
     /// after).
+    #[cfg(not(target_arch = "wasm32"))]
     pub fn read_sums(&self) -> Result<crate::film::FilmSums> {
+        pollster::block_on(self.read_sums_async())
+    }
+
+    /// [`read_sums`](Self::read_sums) without blocking.
+    pub async fn read_sums_async(&self) -> Result<crate::film::FilmSums> {
         let ctx = &self.renderer.inner.ctx;
-        ctx.guard(|| self.film.read_sums(ctx))
+        let read = self.film.read_sums_async(ctx).await;
+        ctx.scoped_async(|| ()).await?;
+        read
     }
 
     /// The sums so far as a partial film of passes `config.first_pass ..`, with this render's
     /// merge key ([`crate::partial::render_key`]).
+    #[cfg(not(target_arch = "wasm32"))]
     pub fn partial_film(&self) -> Result<crate::partial::PartialFilm> {
         let key = crate::partial::render_key(
             self.renderer.scene_hash(&self.camera),
@@ -731,14 +776,17 @@ impl ProgressiveRender {
     }
 
     /// The image and statistics so far (reads the film back; rendering can go on after).
+    #[cfg(not(target_arch = "wasm32"))]
     pub fn read(&self) -> Result<RenderOutput> {
+        pollster::block_on(self.read_async())
+    }
+
+    /// [`read`](Self::read) without blocking.
+    pub async fn read_async(&self) -> Result<RenderOutput> {
         let r = &self.renderer.inner;
-        let (film, mut stats) = r.ctx.guard(|| {
-            Ok((
-                self.film.read(&r.ctx)?,
-                r.wavefront.stats(&r.ctx, &self.state)?,
-            ))
-        })?;
+        let film = self.film.read_sums_async(&r.ctx).await?.image();
+        let mut stats = r.wavefront.stats(&r.ctx, &self.state).await?;
+        r.ctx.scoped_async(|| ()).await?;
         stats.film_bytes = self.film.bytes();
         stats.scene_bytes = r.scene.bytes;
         stats.texture_bytes = r.scene.texture_bytes;
@@ -787,6 +835,7 @@ impl ProgressiveRender {
     }
 
     /// Ends the render and returns its result.
+    #[cfg(not(target_arch = "wasm32"))]
     pub fn finish(self) -> Result<RenderOutput> {
         self.read()
     }

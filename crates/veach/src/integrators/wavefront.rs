@@ -14,7 +14,7 @@ use super::{Method, RenderConfig, RenderStats};
 use crate::error::Result;
 use crate::film::Film;
 use crate::gpu::layout::{
-    GpuCounters, GpuFrame, GpuHit, GpuLightVertex, GpuPathMis, GpuPathState, GpuRay, GpuShadowRay,
+    GpuCounters, GpuFrame, GpuLightVertex, GpuPathMis, GpuPathSlot, GpuShadowRay,
 };
 use crate::gpu::profile::Profiler;
 use crate::gpu::{
@@ -23,7 +23,7 @@ use crate::gpu::{
 };
 use crate::scene::Camera;
 use std::sync::OnceLock;
-use std::time::Instant;
+use web_time::Instant;
 
 /// Invocations per workgroup of the path kernels (`WORKGROUP` in the generated WGSL constants).
 pub(crate) const WORKGROUP: u32 = 64;
@@ -32,9 +32,7 @@ pub(crate) const WORKGROUP: u32 = 64;
 /// live in group 2). Each kernel's layout of the group holds only the bindings its entry
 /// point uses (naga's analysis), so a kernel needs as many storage buffers per stage as it
 /// uses, not as the group has.
-const PATH_BINDINGS: [u32; 20] = [
-    0, 1, 2, 3, 4, 5, 6, 7, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20,
-];
+const PATH_BINDINGS: [u32; 16] = [0, 1, 4, 6, 7, 9, 10, 11, 12, 13, 15, 16, 17, 18, 19, 20];
 
 /// Counter indices (`COUNT_*` in the generated WGSL constants): [`GpuCounters`]' fields.
 pub(crate) const COUNT_CUR: u64 = 0;
@@ -56,6 +54,9 @@ pub(crate) const COUNT_VPLS: u64 = 7;
 pub(crate) const COUNT_GATHER: u64 = 8;
 /// Traversals that the driver's loop limit cut short (cut_short.wgsl adds to it).
 pub(crate) const COUNT_CUT_SHORT: u64 = 9;
+/// Which half of the queue binding is the current extension queue (bit 0; flipped by
+/// queue_setup_extend).
+pub(crate) const COUNT_PARITY: u64 = 10;
 
 /// Offsets in bytes of the indirect dispatch arguments (`ARGS_*`): extension and shading,
 /// then shadow rays.
@@ -91,6 +92,7 @@ pub(crate) fn shared_constants() -> Vec<(&'static str, u32)> {
         ("COUNT_VPLS", COUNT_VPLS as u32),
         ("COUNT_GATHER", COUNT_GATHER as u32),
         ("COUNT_CUT_SHORT", COUNT_CUT_SHORT as u32),
+        ("COUNT_PARITY", COUNT_PARITY as u32),
         ("COUNTERS", GpuCounters::COUNT as u32),
         ("ARGS_EXTEND", (ARGS_EXTEND / 4) as u32),
         ("ARGS_SHADOW", (ARGS_SHADOW / 4) as u32),
@@ -160,16 +162,15 @@ struct PathBuffers {
     /// count (0 without merging).
     grid: wgpu::Buffer,
     grid_cells: u32,
-    /// Per kernel of the plan ([`Kernel::index`]), its path-state groups: [0] with current =
-    /// queue A, next = queue B; [1] the reverse.
-    groups: Vec<Option<[wgpu::BindGroup; 2]>>,
+    /// Per kernel of the plan ([`Kernel::index`]), its path-state group.
+    groups: Vec<Option<wgpu::BindGroup>>,
 }
 
 impl PathBuffers {
-    /// Kernel `k`'s path-state group of `parity` (0: current queue A, 1: current queue B).
-    fn group(&self, k: Kernel, parity: usize) -> &wgpu::BindGroup {
+    /// Kernel `k`'s path-state group.
+    fn group(&self, k: Kernel) -> &wgpu::BindGroup {
         match &self.groups[k.index()] {
-            Some(g) => &g[parity],
+            Some(g) => g,
             // Every kernel a plan records has its groups (Wavefront::buffers).
             None => unreachable!("no bind group for {k:?}"),
         }
@@ -191,6 +192,7 @@ pub(crate) struct RenderState {
 
 impl RenderState {
     /// The path slots one submission works on.
+    #[cfg_attr(target_arch = "wasm32", allow(dead_code))]
     pub(crate) fn paths_in_flight(&self) -> u32 {
         self.in_flight
     }
@@ -350,11 +352,8 @@ impl Wavefront {
         let n = u64::from(paths);
         let shadows = plan.shadow_rays_per_bounce;
         let sizes = [
-            ("paths", n * std::mem::size_of::<GpuPathState>() as u64),
-            ("path rays", n * std::mem::size_of::<GpuRay>() as u64),
-            ("path hits", n * std::mem::size_of::<GpuHit>() as u64),
-            ("queue A", n * 4),
-            ("queue B", n * 4),
+            ("paths", n * std::mem::size_of::<GpuPathSlot>() as u64),
+            ("queues", 2 * n * 4),
             (
                 "shadow queue",
                 n * shadows * std::mem::size_of::<GpuShadowRay>() as u64,
@@ -364,14 +363,6 @@ impl Wavefront {
                 plan.light_vertex_bytes(config.max_depth, paths, config.vpl.count),
             ),
             ("path MIS", n * std::mem::size_of::<GpuPathMis>() as u64),
-            (
-                "shadow extra",
-                if film.technique_depth > 0 {
-                    n * shadows * 16
-                } else {
-                    0
-                },
-            ),
             (
                 "light vertex dVM",
                 if plan.merges {
@@ -443,28 +434,24 @@ impl Wavefront {
             let args = make("dispatch args", 32, storage | wgpu::BufferUsages::INDIRECT);
             (frame, bufs, counters, args)
         })?;
-        let group = |kp: &KernelPipeline, label: &str, cur: &wgpu::Buffer, next: &wgpu::Buffer| {
+        let group = |kp: &KernelPipeline, label: &str| {
             let res = [
                 &frame,
                 &bufs[0],
                 &bufs[1],
                 &bufs[2],
-                cur,
-                next,
-                &bufs[5],
                 &counters,
                 &film.sum,
                 &film.sq,
-                &bufs[6],
-                &bufs[7],
+                &bufs[3],
+                &bufs[4],
                 &film.splat,
-                &bufs[8],
                 &film.techniques,
                 &film.loss,
                 &film.pass_sample,
-                &bufs[9],
-                &bufs[10],
-                &bufs[11],
+                &bufs[5],
+                &bufs[6],
+                &bufs[7],
             ];
             let entries: Vec<_> = res
                 .iter()
@@ -481,17 +468,10 @@ impl Wavefront {
                 entries: &entries,
             })
         };
-        let mut groups: Vec<Option<[wgpu::BindGroup; 2]>> =
-            (0..KERNELS.len()).map(|_| None).collect();
+        let mut groups: Vec<Option<wgpu::BindGroup>> = (0..KERNELS.len()).map(|_| None).collect();
         for k in plan.kernels() {
             let kp = self.pipeline(ctx, scene, k)?;
-            let pair = ctx.scoped(|| {
-                [
-                    group(kp, k.label(), &bufs[3], &bufs[4]),
-                    group(kp, k.label(), &bufs[4], &bufs[3]),
-                ]
-            })?;
-            groups[k.index()] = Some(pair);
+            groups[k.index()] = Some(ctx.scoped(|| group(kp, k.label()))?);
         }
         let args_group = ctx.scoped(|| {
             ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -509,7 +489,7 @@ impl Wavefront {
             counters,
             dispatch_args,
             args_group,
-            grid: bufs[10].clone(),
+            grid: bufs[6].clone(),
             grid_cells: if plan.merges { grid_cells(paths) } else { 0 },
             groups,
         })
@@ -582,7 +562,7 @@ impl Wavefront {
     /// it (seen after every bounce of a sub-pass, and between sub-passes: the film then holds
     /// part of the pass and must be restarted).
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn pass(
+    pub(crate) async fn pass(
         &self,
         ctx: &GpuContext,
         scene: &SceneBuffers,
@@ -631,32 +611,36 @@ impl Wavefront {
         let bufs = &state.bufs;
         let profiler = &mut state.profiler;
         let stats = &mut state.stats;
-        let mut submit =
-            |f: GpuFrame, phase: &Phase, chunks: u32, stats: &mut RenderStats| -> Result<bool> {
+        // One submission of `phase` for frame `f`, waited for; false if cancelled.
+        macro_rules! submit {
+            ($f:expr, $phase:expr, $chunks:expr) => {{
+                let f: GpuFrame = $f;
                 if cancel.is_some_and(CancelToken::take) {
-                    return Ok(false);
+                    false
+                } else {
+                    ctx.queue
+                        .write_buffer(&bufs.frame, 0, bytemuck::bytes_of(&f));
+                    let t = Instant::now();
+                    let done = self.record(
+                        ctx,
+                        scene,
+                        bufs,
+                        f.path_count,
+                        config,
+                        $phase,
+                        $chunks,
+                        profiler.as_mut(),
+                        cancel,
+                    )?;
+                    ctx.wait_async().await?;
+                    if let Some(p) = profiler.as_mut() {
+                        p.collect(ctx).await?;
+                    }
+                    stats.render_s += t.elapsed().as_secs_f64();
+                    done
                 }
-                ctx.queue
-                    .write_buffer(&bufs.frame, 0, bytemuck::bytes_of(&f));
-                let t = Instant::now();
-                let done = self.record(
-                    ctx,
-                    scene,
-                    bufs,
-                    f.path_count,
-                    config,
-                    phase,
-                    chunks,
-                    profiler.as_mut(),
-                    cancel,
-                )?;
-                ctx.wait()?;
-                if let Some(p) = profiler.as_mut() {
-                    p.collect(ctx)?;
-                }
-                stats.render_s += t.elapsed().as_secs_f64();
-                Ok(done)
-            };
+            }};
+        }
         let (mut light_paths, mut camera_batch, mut chunks) = (pixels, in_flight, 0);
         if let Some(lights) = &plan.per_pass {
             // This pass's shared light vertices: vpl.count light subpaths in batches of the
@@ -667,17 +651,16 @@ impl Wavefront {
             let mut offset = 0u32;
             while offset < light_paths {
                 let count = (light_paths - offset).min(in_flight);
-                if !submit(
+                if !submit!(
                     frame(offset, count, light_paths, lights.techniques),
                     lights,
-                    0,
-                    stats,
-                )? {
+                    0
+                ) {
                     return Ok(false);
                 }
                 offset += count;
             }
-            let c = ctx.read_buffer::<GpuCounters>(&bufs.counters)?[0];
+            let c = ctx.read_buffer_async::<GpuCounters>(&bufs.counters).await?[0];
             let stored = c.vpls;
             stats.virtual_point_lights += u64::from(stored);
             chunks = stored.div_ceil(VPL_CHUNK);
@@ -691,12 +674,11 @@ impl Wavefront {
         let mut offset = 0u32;
         while offset < pixels {
             let count = (pixels - offset).min(camera_batch);
-            if !submit(
+            if !submit!(
                 frame(offset, count, light_paths, phase.techniques),
                 phase,
-                chunks,
-                stats,
-            )? {
+                chunks
+            ) {
                 return Ok(false);
             }
             stats.paths += u64::from(count);
@@ -704,7 +686,7 @@ impl Wavefront {
         }
         if let Some(end) = &plan.pass_end {
             // Over all pixels at once: the splats of the whole pass into the sums.
-            if !submit(frame(0, pixels, light_paths, end.techniques), end, 0, stats)? {
+            if !submit!(frame(0, pixels, light_paths, end.techniques), end, 0) {
                 return Ok(false);
             }
         }
@@ -713,9 +695,11 @@ impl Wavefront {
     }
 
     /// The render's counts and timings so far (reads the GPU counters).
-    pub(crate) fn stats(&self, ctx: &GpuContext, state: &RenderState) -> Result<RenderStats> {
+    pub(crate) async fn stats(&self, ctx: &GpuContext, state: &RenderState) -> Result<RenderStats> {
         let mut stats = state.stats.clone();
-        let c = ctx.read_buffer::<GpuCounters>(&state.bufs.counters)?[0];
+        let c = ctx
+            .read_buffer_async::<GpuCounters>(&state.bufs.counters)
+            .await?[0];
         stats.extension_rays = u64::from(c.extension_rays);
         stats.shadow_rays = u64::from(c.shadow_rays);
         stats.nan_samples_discarded = u64::from(c.nan_samples);
@@ -752,8 +736,6 @@ impl Wavefront {
         let mut in_flight: Option<wgpu::SubmissionIndex> = None;
         let (gx, gy, _) = grid_2d(ctx, count, WORKGROUP);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        // Generation appends to queue A, parity 1's "next" queue; a phase's last stages (the
-        // gather, accumulation) read the slots, in either parity.
         for step in &phase.steps {
             match *step {
                 Step::ClearCounter(c) => enc.clear_buffer(&bufs.counters, c * 4, Some(4)),
@@ -762,23 +744,20 @@ impl Wavefront {
                 }
                 Step::Once(k) => {
                     let d = Dispatch::Direct(1, 1);
-                    self.stage(ctx, &mut enc, scene, bufs, &mut profiler, k, 1, d)?;
+                    self.stage(ctx, &mut enc, scene, bufs, &mut profiler, k, d)?;
                 }
                 Step::OverPaths(k) => {
-                    let parity = if k == Kernel::Accumulate { 0 } else { 1 };
                     let d = Dispatch::Direct(gx, gy);
-                    self.stage(ctx, &mut enc, scene, bufs, &mut profiler, k, parity, d)?;
+                    self.stage(ctx, &mut enc, scene, bufs, &mut profiler, k, d)?;
                 }
                 Step::Bounces {
                     shade,
                     shadow,
                     merge,
                 } => {
-                    for bounce in 0..config.max_depth {
-                        let parity = (bounce % 2) as usize;
-                        let mut stage = |k, d| {
-                            self.stage(ctx, &mut enc, scene, bufs, &mut profiler, k, parity, d)
-                        };
+                    for _ in 0..config.max_depth {
+                        let mut stage =
+                            |k, d| self.stage(ctx, &mut enc, scene, bufs, &mut profiler, k, d);
                         stage(Kernel::QueueSetupExtend, Dispatch::Direct(1, 1))?;
                         stage(Kernel::Extend, Dispatch::Indirect(ARGS_EXTEND))?;
                         if let Some(k) = merge {
@@ -813,10 +792,10 @@ impl Wavefront {
                 Step::GatherChunks => {
                     // In chunks of VPL_CHUNK lights, from the first, in one compute pass.
                     let next = self.pipeline(ctx, scene, Kernel::VplNextChunk)?;
-                    let next_group = bufs.group(Kernel::VplNextChunk, 0);
+                    let next_group = bufs.group(Kernel::VplNextChunk);
                     let d = Dispatch::Chunked(gx, gy, chunks, &next.pipeline, next_group);
                     let k = Kernel::VplGather;
-                    self.stage(ctx, &mut enc, scene, bufs, &mut profiler, k, 0, d)?;
+                    self.stage(ctx, &mut enc, scene, bufs, &mut profiler, k, d)?;
                 }
             }
         }
@@ -828,8 +807,7 @@ impl Wavefront {
     }
 
     /// One stage: its own compute pass (timestamped when profiling) with the scene, kernel
-    /// `k`'s path-state group of `parity` and the dispatch arguments bound, then `k`
-    /// dispatched.
+    /// `k`'s path-state group and the dispatch arguments bound, then `k` dispatched.
     #[allow(clippy::too_many_arguments)]
     fn stage(
         &self,
@@ -839,11 +817,10 @@ impl Wavefront {
         bufs: &PathBuffers,
         profiler: &mut Option<&mut Profiler>,
         kernel: Kernel,
-        parity: usize,
         dispatch: Dispatch,
     ) -> Result<()> {
         let pipeline = &self.pipeline(ctx, scene, kernel)?.pipeline;
-        let group = bufs.group(kernel, parity);
+        let group = bufs.group(kernel);
         let timestamp_writes = profiler.as_mut().and_then(|p| p.writes(kernel.label()));
         let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
             label: Some(kernel.label()),
