@@ -221,7 +221,7 @@ fn mis_weights_of_all_techniques_of_a_path_sum_to_one() {
             fold: 0,
             merge_radius,
             grid_cells: 0,
-            pad0: 0,
+            queue_parity: 0,
         };
         let out: Vec<GpuPathSlot> =
             run_test_kernel("test_mis", &buffers, &frame, n as usize, (n / 64, 1));

@@ -1,7 +1,7 @@
 // Extension stage: the closest hit of every queued path's ray.
 // Dispatch: indirect, one invocation per entry of the current queue (counters[COUNT_CUR]).
-// Reads: scene, queues (the current one). Writes: paths (the hit of the slot's ray),
-// counters (COUNT_CUT_SHORT).
+// Reads: scene, frame (queue_parity), queues (the current one). Writes: paths (the hit of
+// the slot's ray), counters (COUNT_CUT_SHORT).
 #import path
 #import intersect
 #import cut_short

@@ -1,5 +1,5 @@
 // Starts a bounce: the queue appended to by the previous stage becomes the current one
-// (its half of `queues` by the flipped counters[COUNT_PARITY], path.wgsl), the next and shadow
+// (its half of `queues` by frame.queue_parity, which the host flips: path.wgsl), the next and shadow
 // queues are emptied, and the indirect arguments of extend/shade are written.
 // Dispatch: a single invocation.
 // Reads/writes: counters, dispatch_args.
@@ -9,7 +9,6 @@
 fn main() {
     let n = atomicLoad(&counters[COUNT_NEXT]);
     atomicStore(&counters[COUNT_CUR], n);
-    atomicXor(&counters[COUNT_PARITY], 1u);
     atomicStore(&counters[COUNT_NEXT], 0u);
     atomicStore(&counters[COUNT_SHADOW], 0u);
     atomicAdd(&counters[COUNT_EXT_RAYS], n);

@@ -35,7 +35,10 @@ struct Frame {
     // hash grid's bucket count (a power of two ≥ 256; 0 without merging).
     merge_radius: f32,
     grid_cells: u32,
-    pad0: u32,
+    // Which half of the queue binding is the current extension queue (path.wgsl): the host
+    // copies the bounce's parity here before each bounce (b mod 2), and 1 after (generation
+    // appends to half 0, which bounce 0 reads).
+    queue_parity: u32,
 }
 
 @group(1) @binding(0) var<uniform> frame: Frame;

@@ -61,8 +61,8 @@ const PATH_AOV_DONE: u32 = 8u;
 
 @group(1) @binding(1) var<storage, read_write> paths: array<PathSlot>;
 // The two extension queues, one half each: the current one (read) is half
-// counters[COUNT_PARITY], the next one (appended to) the other; queue_setup_extend flips the
-// parity, so the queue appended to in one bounce is read in the next.
+// frame.queue_parity, the next one (appended to) the other; the host flips the parity
+// between bounces, so the queue appended to in one bounce is read in the next.
 @group(1) @binding(4) var<storage, read_write> queues: array<u32>;
 @group(1) @binding(6) var<storage, read_write> shadow_queue: array<ShadowRay>;
 @group(1) @binding(7) var<storage, read_write> counters: array<atomic<u32>, COUNTERS>;
@@ -138,7 +138,7 @@ const NO_ENTRY: u32 = 0xffffffffu;
 
 // The first entry of the current (next: false) or next (next: true) extension queue.
 fn queue_base(next: bool) -> u32 {
-    let parity = atomicLoad(&counters[COUNT_PARITY]) & 1u;
+    let parity = frame.queue_parity & 1u;
     return select(parity, 1u - parity, next) * (arrayLength(&queues) / 2u);
 }
 

@@ -214,8 +214,9 @@ pub struct GpuFrame {
     pub merge_radius: f32,
     /// Vertex merging: the hash grid's bucket count (a power of two ≥ 256; 0 without merging).
     pub grid_cells: u32,
-    /// Padding.
-    pub pad0: u32,
+    /// Which half of the queue binding is the current extension queue (the scheduler copies
+    /// each bounce's parity here; 1 outside bounces).
+    pub queue_parity: u32,
 }
 
 /// The wavefront's counters (WGSL `array<atomic<u32>, COUNTERS>`, indexed by the `COUNT_*`
@@ -243,8 +244,8 @@ pub struct GpuCounters {
     pub gather: u32,
     /// Traversals (and gathers) that the driver's loop limit cut short.
     pub cut_short: u32,
-    /// Bit 0: which half of the queue binding is the current extension queue.
-    pub parity: u32,
+    /// Padding.
+    pub pad0: u32,
     /// Padding.
     pub pad1: u32,
 }
@@ -418,7 +419,7 @@ pub fn all_layouts() -> Vec<StructLayout> {
                 fold,
                 merge_radius,
                 grid_cells,
-                pad0
+                queue_parity
             ]
         ),
         layout!(

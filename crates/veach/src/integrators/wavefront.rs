@@ -54,9 +54,6 @@ pub(crate) const COUNT_VPLS: u64 = 7;
 pub(crate) const COUNT_GATHER: u64 = 8;
 /// Traversals that the driver's loop limit cut short (cut_short.wgsl adds to it).
 pub(crate) const COUNT_CUT_SHORT: u64 = 9;
-/// Which half of the queue binding is the current extension queue (bit 0; flipped by
-/// queue_setup_extend).
-pub(crate) const COUNT_PARITY: u64 = 10;
 
 /// Offsets in bytes of the indirect dispatch arguments (`ARGS_*`): extension and shading,
 /// then shadow rays.
@@ -92,7 +89,6 @@ pub(crate) fn shared_constants() -> Vec<(&'static str, u32)> {
         ("COUNT_VPLS", COUNT_VPLS as u32),
         ("COUNT_GATHER", COUNT_GATHER as u32),
         ("COUNT_CUT_SHORT", COUNT_CUT_SHORT as u32),
-        ("COUNT_PARITY", COUNT_PARITY as u32),
         ("COUNTERS", GpuCounters::COUNT as u32),
         ("ARGS_EXTEND", (ARGS_EXTEND / 4) as u32),
         ("ARGS_SHADOW", (ARGS_SHADOW / 4) as u32),
@@ -155,6 +151,8 @@ struct KernelPipeline {
 struct PathBuffers {
     memory: crate::gpu::MemoryReservation,
     frame: wgpu::Buffer,
+    /// The words 0 and 1, copied into the frame's `queue_parity` between bounces.
+    parity: wgpu::Buffer,
     counters: wgpu::Buffer,
     dispatch_args: wgpu::Buffer,
     args_group: wgpu::BindGroup,
@@ -434,6 +432,15 @@ impl Wavefront {
             let args = make("dispatch args", 32, storage | wgpu::BufferUsages::INDIRECT);
             (frame, bufs, counters, args)
         })?;
+        let parity = ctx.scoped(|| {
+            make(
+                "queue parity",
+                8,
+                wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+            )
+        })?;
+        ctx.queue
+            .write_buffer(&parity, 0, bytemuck::cast_slice(&[0u32, 1u32]));
         let group = |kp: &KernelPipeline, label: &str| {
             let res = [
                 &frame,
@@ -486,6 +493,7 @@ impl Wavefront {
         Ok(PathBuffers {
             memory,
             frame,
+            parity,
             counters,
             dispatch_args,
             args_group,
@@ -605,7 +613,7 @@ impl Wavefront {
             fold: u32::from(film.splats),
             merge_radius,
             grid_cells,
-            pad0: 0,
+            queue_parity: 1,
         };
         let plan = &state.plan;
         let bufs = &state.bufs;
@@ -736,6 +744,12 @@ impl Wavefront {
         let mut in_flight: Option<wgpu::SubmissionIndex> = None;
         let (gx, gy, _) = grid_2d(ctx, count, WORKGROUP);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
+        // The current extension queue's half for the dispatches that follow
+        // (`Frame.queue_parity`, a uniform: read once per dispatch, not per invocation).
+        let set_parity = |enc: &mut wgpu::CommandEncoder, parity: u32| {
+            let at = std::mem::offset_of!(GpuFrame, queue_parity) as u64;
+            enc.copy_buffer_to_buffer(&bufs.parity, u64::from(parity) * 4, &bufs.frame, at, 4);
+        };
         for step in &phase.steps {
             match *step {
                 Step::ClearCounter(c) => enc.clear_buffer(&bufs.counters, c * 4, Some(4)),
@@ -755,7 +769,8 @@ impl Wavefront {
                     shadow,
                     merge,
                 } => {
-                    for _ in 0..config.max_depth {
+                    for bounce in 0..config.max_depth {
+                        set_parity(&mut enc, bounce % 2);
                         let mut stage =
                             |k, d| self.stage(ctx, &mut enc, scene, bufs, &mut profiler, k, d);
                         stage(Kernel::QueueSetupExtend, Dispatch::Direct(1, 1))?;
@@ -788,6 +803,8 @@ impl Wavefront {
                             }
                         }
                     }
+                    // Generation after the bounces appends to half 0 again.
+                    set_parity(&mut enc, 1);
                 }
                 Step::GatherChunks => {
                     // In chunks of VPL_CHUNK lights, from the first, in one compute pass.
