@@ -6,6 +6,16 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/setup.sh
+# The browser test (tests/browser.rs) runs the page in headless Chromium: install it where it
+# is missing and build the page (the wasm32 target and wasm-bindgen-cli come with the build).
+if ! command -v chromium >/dev/null 2>&1 && [ "${VEACH_SKIP_BROWSER:-}" != 1 ]; then
+  echo "test: installing Chromium (for the browser test)" >&2
+  $SUDO apt-get update -qq
+  $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium
+fi
+if [ "${VEACH_SKIP_BROWSER:-}" != 1 ]; then
+  examples/web/build.sh
+fi
 cargo test --workspace --locked "$@"
 if [ "$#" -eq 0 ]; then
     RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
