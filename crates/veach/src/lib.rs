@@ -49,7 +49,7 @@
 //!   stop a pass in progress with its [`CancelToken`] (within about two bounces' work).
 //! - **Memory**: every buffer is reserved against [`GpuContext::set_memory_budget`] before it
 //!   is allocated: the film takes 112 bytes per pixel (more with splats, AOVs and technique
-//!   images), the path state 168 bytes per path in flight for pt (1 448 for bpt at max depth
+//!   images), the path state 184 bytes per path in flight for pt (1 624 for bpt at max depth
 //!   10), bounded by [`RenderConfig::max_paths_in_flight`].
 //! - **Threads**: [`GpuContext`], [`Renderer`], [`ProgressiveRender`], [`CancelToken`] and
 //!   the data types are `Send + Sync`.

@@ -437,13 +437,14 @@ impl GpuContext {
     pub async fn wait_async(&self) -> Result<()> {
         let (done, work_done) = callback::<()>();
         self.queue.on_submitted_work_done(move || done(()));
+        // A failed wait (a lost device) may never call back: its error first.
         #[cfg(not(target_arch = "wasm32"))]
-        let polled = self.device.poll(wgpu::PollType::wait_indefinitely());
+        if let Err(e) = self.device.poll(wgpu::PollType::wait_indefinitely()) {
+            self.check()?;
+            return Err(Error::Gpu(format!("poll: {e}")));
+        }
         work_done.await;
-        self.check()?;
-        #[cfg(not(target_arch = "wasm32"))]
-        polled.map_err(|e| Error::Gpu(format!("poll: {e}")))?;
-        Ok(())
+        self.check()
     }
 
     /// Runs `f` inside validation and out-of-memory error scopes and returns the first error
@@ -475,6 +476,19 @@ impl GpuContext {
             self.check()?;
             Ok(out)
         }
+    }
+
+    /// Awaits `work` inside validation and out-of-memory error scopes: its error, else the
+    /// scopes' first (the asynchronous [`guard`](Self::guard)).
+    pub async fn guard_async<T>(
+        &self,
+        work: impl std::future::Future<Output = Result<T>>,
+    ) -> Result<T> {
+        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let out = work.await;
+        let scopes = (val.pop().await, oom.pop().await);
+        self.scope_result(out, scopes)?
     }
 
     /// [`scoped`](Self::scoped), waiting for the scopes' results without blocking.

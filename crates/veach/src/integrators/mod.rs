@@ -649,14 +649,9 @@ impl ProgressiveRender {
     pub async fn run_pass_async(&mut self) -> Result<bool> {
         let r = self.renderer.inner.clone();
         let pass = self.film.passes;
-        let oom = r
-            .ctx
-            .device
-            .push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let val = r.ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let done = r
-            .wavefront
-            .pass(
+            .ctx
+            .guard_async(r.wavefront.pass(
                 &r.ctx,
                 &r.scene,
                 &mut self.film,
@@ -664,10 +659,8 @@ impl ProgressiveRender {
                 &mut self.state,
                 pass,
                 self.cancel.as_ref(),
-            )
-            .await;
-        let scopes = (val.pop().await, oom.pop().await);
-        let done = r.ctx.scope_result(done, scopes)??;
+            ))
+            .await?;
         if !done {
             self.restart()?;
         }
@@ -758,9 +751,7 @@ impl ProgressiveRender {
     /// [`read_sums`](Self::read_sums) without blocking.
     pub async fn read_sums_async(&self) -> Result<crate::film::FilmSums> {
         let ctx = &self.renderer.inner.ctx;
-        let read = self.film.read_sums_async(ctx).await;
-        ctx.scoped_async(|| ()).await?;
-        read
+        ctx.guard_async(self.film.read_sums_async(ctx)).await
     }
 
     /// The sums so far as a partial film of passes `config.first_pass ..`, with this render's
@@ -784,9 +775,13 @@ impl ProgressiveRender {
     /// [`read`](Self::read) without blocking.
     pub async fn read_async(&self) -> Result<RenderOutput> {
         let r = &self.renderer.inner;
-        let film = self.film.read_sums_async(&r.ctx).await?.image();
-        let mut stats = r.wavefront.stats(&r.ctx, &self.state).await?;
-        r.ctx.scoped_async(|| ()).await?;
+        let (film, mut stats) = r
+            .ctx
+            .guard_async(async {
+                let film = self.film.read_sums_async(&r.ctx).await?.image();
+                Ok((film, r.wavefront.stats(&r.ctx, &self.state).await?))
+            })
+            .await?;
         stats.film_bytes = self.film.bytes();
         stats.scene_bytes = r.scene.bytes;
         stats.texture_bytes = r.scene.texture_bytes;

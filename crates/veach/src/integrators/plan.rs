@@ -197,7 +197,7 @@ pub(crate) enum Step {
     OverPaths(Kernel),
     /// `max_depth` bounces, each: queue setup, extension rays, `shade` over the hits, and
     /// unless `shadow` is `None` the shadow-queue setup and `shadow` over the shadow rays
-    /// (the extension queues ping-pong between two bind groups).
+    /// (the extension queues ping-pong between the halves of one binding).
     Bounces {
         /// The shading kernel.
         shade: Kernel,

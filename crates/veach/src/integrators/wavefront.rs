@@ -5,8 +5,9 @@
 //!
 //! A sub-pass is one submission over a batch of path slots: the frame uniform is written,
 //! the phase's steps are recorded in order (each stage its own compute pass, timestamped when
-//! profiling), and the submission is waited for. `Bounces` alternate two bind groups whose
-//! current and next extension queues are swapped; light and camera subpaths of the same slot
+//! profiling), and the submission is waited for. Between `Bounces` the current extension
+//! queue's half of the queue binding is copied into the frame (`queue_parity`), so the queue
+//! appended to in one bounce is read in the next; light and camera subpaths of the same slot
 //! pair up for bidirectional connections.
 
 use super::plan::{KERNELS, Kernel, LightStore, Phase, Plan, Step};
@@ -329,13 +330,14 @@ impl Wavefront {
         let lim = ctx.limits.max_storage_buffer_binding_size;
         let by_shadow =
             lim / (plan.shadow_rays_per_bounce * std::mem::size_of::<GpuShadowRay>() as u64);
+        let by_slot = lim / std::mem::size_of::<GpuPathSlot>() as u64;
         let vertices = plan.light_vertices_per_slot(max_depth);
         let by_vertex = if vertices > 0 {
             lim / (vertices * std::mem::size_of::<GpuLightVertex>() as u64)
         } else {
             u64::MAX
         };
-        by_shadow.min(by_vertex).min(1 << 20) as u32
+        by_shadow.min(by_slot).min(by_vertex).min(1 << 20) as u32
     }
 
     fn buffers(
