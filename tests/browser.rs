@@ -14,12 +14,18 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use veach::{Method, RenderConfig, Renderer};
 
-fn web_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/web")
+/// The repository's root: the test serves it, so that the page (examples/web) can fetch the
+/// scenes of assets/.
+fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// Serves `root` over HTTP on 127.0.0.1 (a thread per connection) and keeps the body of the
-/// first POST to /result.
+fn web_dir() -> PathBuf {
+    repo_root().join("examples/web")
+}
+
+/// Serves `root`'s examples/ and assets/ over HTTP on 127.0.0.1 (a thread per connection)
+/// and keeps the body of the latest POST to /result.
 fn serve(root: PathBuf) -> (u16, Arc<Mutex<Option<String>>>) {
     let listener = TcpListener::bind("127.0.0.1:0").unwrap();
     let port = listener.local_addr().unwrap().port();
@@ -37,6 +43,7 @@ fn serve(root: PathBuf) -> (u16, Arc<Mutex<Option<String>>>) {
 }
 
 fn answer(stream: TcpStream, root: &Path, keep: &Mutex<Option<String>>) -> std::io::Result<()> {
+    stream.set_read_timeout(Some(Duration::from_secs(30)))?;
     let mut reader = BufReader::new(stream.try_clone()?);
     let mut line = String::new();
     reader.read_line(&mut line)?;
@@ -55,7 +62,7 @@ fn answer(stream: TcpStream, root: &Path, keep: &Mutex<Option<String>>) -> std::
         }
     }
     let mut out = stream;
-    if method == "POST" {
+    if method == "POST" && target == "/result" && length <= 256 << 20 {
         let mut body = vec![0u8; length];
         reader.read_exact(&mut body)?;
         *keep.lock().unwrap() = Some(String::from_utf8_lossy(&body).into_owned());
@@ -68,7 +75,8 @@ fn answer(stream: TcpStream, root: &Path, keep: &Mutex<Option<String>>) -> std::
         .trim_start_matches('/');
     let path = if path.is_empty() { "index.html" } else { path };
     let file = root.join(path);
-    let body = if path.split('/').any(|c| c == "..") {
+    let served = path.starts_with("examples/") || path.starts_with("assets/");
+    let body = if !served || path.split('/').any(|c| c == "..") {
         None
     } else {
         std::fs::read(&file).ok()
@@ -92,14 +100,16 @@ fn answer(stream: TcpStream, root: &Path, keep: &Mutex<Option<String>>) -> std::
     out.write_all(&body)
 }
 
-/// The page's test-mode render of `method` (32 × 32, depth 4, `spp`), as its JSON report.
-fn browser_render(method: &str, spp: u32, seed: u32) -> serde_json::Value {
-    let root = web_dir();
-    let (port, result) = serve(root);
+/// The page's test-mode render of `method` (32 × 32, depth 4, `spp`) of the built-in Cornell
+/// box or of `scene` (a path below the repository's root, fetched by the page as a dropped
+/// file's bytes), as its JSON report.
+fn browser_render(method: &str, spp: u32, seed: u32, scene: Option<&str>) -> serde_json::Value {
+    let (port, result) = serve(repo_root());
+    let scene = scene.map_or(String::new(), |s| format!("&scene=/{s}"));
     let profile =
         std::env::temp_dir().join(format!("veach-chromium-{}-{method}", std::process::id()));
     let url = format!(
-        "http://127.0.0.1:{port}/index.html?test=/result&method={method}&width=32&height=32&depth=4&spp={spp}&seed={seed}"
+        "http://127.0.0.1:{port}/examples/web/index.html?test=/result&method={method}&width=32&height=32&depth=4&spp={spp}&seed={seed}{scene}"
     );
     let mut child = Command::new("chromium")
         .args([
@@ -137,6 +147,10 @@ fn browser_render(method: &str, spp: u32, seed: u32) -> serde_json::Value {
     serde_json::from_str(&body).unwrap()
 }
 
+fn f64s(img: &veach::Image) -> Vec<[f64; 3]> {
+    img.pixels.iter().map(|p| p.map(f64::from)).collect()
+}
+
 fn triples(v: &serde_json::Value) -> Vec<[f64; 3]> {
     let flat: Vec<f64> = v
         .as_array()
@@ -151,7 +165,7 @@ fn triples(v: &serde_json::Value) -> Vec<[f64; 3]> {
 /// settings: 32 × 32, depth 4, 64 samples per pixel, each pixel's mean z-tested with both
 /// films' variance of the mean (from 64 independent per-pass estimates of each pixel, so
 /// the per-pixel thresholds of `z_test` apply), and the image means within 4σ; no WebGPU
-/// error is raised, and the adapter is the browser's.
+/// error is raised, and the adapter is the browser's. Then a scene fetched as a file's bytes.
 #[test]
 fn the_browser_build_renders_like_the_native_library() {
     if std::env::var("VEACH_SKIP_BROWSER").is_ok_and(|v| v == "1") {
@@ -165,7 +179,7 @@ fn the_browser_build_renders_like_the_native_library() {
     let spp = 64;
     let renderer = Renderer::new(veach_tests::gpu(), &veach_tests::cornell()).unwrap();
     for method in [Method::Pt, Method::Bpt] {
-        let report = browser_render(&method.to_string(), spp, 1);
+        let report = browser_render(&method.to_string(), spp, 1, None);
         let errors = report["errors"].as_array().cloned().unwrap_or_default();
         assert!(
             errors.is_empty(),
@@ -191,9 +205,6 @@ fn the_browser_build_renders_like_the_native_library() {
                 ..Default::default()
             })
             .unwrap();
-        let f64s = |img: &veach::Image| -> Vec<[f64; 3]> {
-            img.pixels.iter().map(|p| p.map(f64::from)).collect()
-        };
         let (nat, nat_var) = (f64s(&native.film.mean), f64s(&native.film.variance));
         veach_tests::z_test(
             &format!("browser-{method}"),
@@ -204,4 +215,37 @@ fn the_browser_build_renders_like_the_native_library() {
             &vec![false; web.len()],
         );
     }
+    // A scene from a file's bytes, with a mirror and a glass sphere (the transmission and
+    // specular kernels): bpt's image mean within 4σ of lavapipe's (its caustics' heavy tails
+    // make 64-sample per-pixel variances too rough for the per-pixel test).
+    let path = "assets/scenes/cornell-specular.gltf";
+    let report = browser_render("bpt", spp, 1, Some(path));
+    let errors = report["errors"].as_array().cloned().unwrap_or_default();
+    assert!(
+        errors.is_empty(),
+        "{path}: the page reported errors: {errors:?}"
+    );
+    let scene = veach::Scene::from_gltf(repo_root().join(path)).unwrap();
+    let native = Renderer::new(veach_tests::gpu(), &scene)
+        .unwrap()
+        .render(&RenderConfig {
+            method: Method::Bpt,
+            width: 32,
+            height: 32,
+            spp,
+            max_depth: 4,
+            seed: 2,
+            ..Default::default()
+        })
+        .unwrap();
+    let (web, web_var) = (triples(&report["mean"]), triples(&report["variance"]));
+    veach_tests::z_test_with(
+        "browser-bpt-cornell-specular",
+        &web,
+        &web_var,
+        &f64s(&native.film.mean),
+        &f64s(&native.film.variance),
+        &vec![false; web.len()],
+        false,
+    );
 }

@@ -3,7 +3,8 @@
 //
 // With `?test=URL` it renders once without the controls, as the suite's browser test does:
 // `?test=/result&method=pt&width=32&height=32&depth=4&spp=64&seed=1` posts
-// {adapter, mean, variance, …, errors} as JSON to URL when done.
+// {adapter, mean, variance, …, errors} as JSON to URL when done; `&scene=URL` renders the
+// glTF fetched from there (through the same bytes as a dropped file) instead of the Cornell box.
 import init, { Veach } from "./pkg/veach_web.js";
 
 const $ = (id) => document.getElementById(id);
@@ -12,6 +13,16 @@ const errors = [];
 let veach = null;
 let running = false;
 let generation = 0;
+// The render loop in progress (a promise), awaited before another starts.
+let loop = Promise.resolve();
+// Every call on the renderer goes through this queue, one at a time (a save while rendering
+// waits for the pass in progress).
+let queue = Promise.resolve();
+function serial(f) {
+  const p = queue.then(f);
+  queue = p.catch(() => {});
+  return p;
+}
 
 function report(e) {
   const msg = e && e.message ? e.message : String(e);
@@ -25,6 +36,7 @@ window.addEventListener("unhandledrejection", (e) => report(e.reason));
 async function load(bytes, name) {
   running = false;
   generation++;
+  await loop;
   $("status").textContent = `loading ${name}…`;
   veach = await Veach.create(bytes);
   $("status").textContent = `${name}: ${veach.triangles()} triangles on ${veach.adapter()}`;
@@ -39,9 +51,9 @@ function settings() {
   };
 }
 
-async function draw() {
-  const s = settings();
-  const rgba = await veach.rgba8($("exposure").valueAsNumber || 1);
+// Draws the image of the render of settings `s`.
+async function draw(s) {
+  const rgba = await serial(() => veach.rgba8($("exposure").valueAsNumber || 1));
   const canvas = $("canvas");
   if (canvas.width !== s.width || canvas.height !== s.height) {
     canvas.width = s.width;
@@ -52,11 +64,17 @@ async function draw() {
 
 // Renders passes until stopped, redrawing about four times a second; prints the
 // `veach bench`-style line (paths per second of GPU time, and of wall time) as it goes.
-async function render() {
-  if (!veach) return;
-  const s = settings();
+function render() {
+  running = false;
   const mine = ++generation;
-  veach.start(s.method, s.width, s.height, s.depth, 0);
+  loop = loop.then(() => renderLoop(mine));
+  return loop;
+}
+
+async function renderLoop(mine) {
+  if (!veach || mine !== generation) return;
+  const s = settings();
+  await serial(() => veach.start(s.method, s.width, s.height, s.depth, 0));
   $("canvas").width = s.width;
   $("canvas").height = s.height;
   running = true;
@@ -65,13 +83,13 @@ async function render() {
   // ?shot=N: stop after N passes and say so in the title (screenshot.mjs waits for it).
   const shot = +(params.get("shot") || 0);
   while (running && mine === generation) {
-    const passes = await veach.run_pass();
+    const passes = await serial(() => veach.run_pass());
     const now = performance.now();
     const last = shot > 0 && passes >= shot;
     if (last || now - lastDraw > 250) {
       lastDraw = now;
-      await draw();
-      const o = await veach.read();
+      await draw(s);
+      const o = await serial(() => veach.read());
       const wall = (now - t0) / 1000;
       $("status").textContent = `${s.method} ${s.width}×${s.height}, depth ${s.depth}: ${passes} spp, ` +
         `${(o.paths / wall / 1e6).toFixed(3)} M paths/s`;
@@ -117,8 +135,9 @@ async function interactive() {
   drop.ondragover = (e) => { e.preventDefault(); drop.classList.add("over"); };
   drop.ondragleave = () => drop.classList.remove("over");
   drop.ondrop = (e) => { e.preventDefault(); drop.classList.remove("over"); files(e.dataTransfer.files).catch(report); };
-  $("png").onclick = async () => veach && download(await veach.png($("exposure").valueAsNumber || 1), "veach.png", "image/png");
-  $("exr").onclick = async () => veach && download(await veach.exr(), "veach.exr", "image/x-exr");
+  $("png").onclick = async () => veach &&
+    download(await serial(() => veach.png($("exposure").valueAsNumber || 1)), "veach.png", "image/png");
+  $("exr").onclick = async () => veach && download(await serial(() => veach.exr()), "veach.exr", "image/x-exr");
   await load(new Uint8Array(), "Cornell box");
   await render();
 }
@@ -136,7 +155,14 @@ async function test(url) {
     const spp = +(params.get("spp") || 16);
     $("width").value = s.width;
     $("height").value = s.height;
-    await load(new Uint8Array(), "Cornell box");
+    const scene = params.get("scene");
+    let bytes = new Uint8Array();
+    if (scene) {
+      const res = await fetch(scene);
+      if (!res.ok) throw new Error(`${scene}: HTTP ${res.status}`);
+      bytes = new Uint8Array(await res.arrayBuffer());
+    }
+    await load(bytes, scene || "Cornell box");
     out.adapter = veach.adapter();
     veach.start(s.method, s.width, s.height, s.depth, +(params.get("seed") || 0));
     const t0 = performance.now();
@@ -144,7 +170,7 @@ async function test(url) {
     while (passes < spp) passes = await veach.run_pass();
     const wall = (performance.now() - t0) / 1000;
     const o = await veach.read();
-    await draw();
+    await draw(s);
     out.width = o.width;
     out.height = o.height;
     out.spp = o.spp;

@@ -48,8 +48,11 @@ pub fn start() {
 
 struct State {
     renderer: Renderer,
-    /// The render in progress; `None` before `start`, and while a pass is being awaited.
+    /// The render in progress; `None` before `start`, and while a call on it is awaited.
     render: Option<ProgressiveRender>,
+    /// Counts `start`s: a call that took the render gives it back only if no `start` came
+    /// since (else the newer render stays).
+    generation: u64,
 }
 
 /// A scene on the browser's GPU and the render in progress.
@@ -91,6 +94,7 @@ impl Veach {
             state: Rc::new(RefCell::new(State {
                 renderer,
                 render: None,
+                generation: 0,
             })),
             adapter,
             triangles: scene.triangles.len() as u32,
@@ -130,6 +134,7 @@ impl Veach {
         let mut st = self.state.borrow_mut();
         let render = st.renderer.progressive(&config).map_err(js_error)?;
         st.render = Some(render);
+        st.generation += 1;
         Ok(())
     }
 
@@ -137,10 +142,10 @@ impl Veach {
     pub fn run_pass(&self) -> js_sys::Promise {
         let state = self.state.clone();
         wasm_bindgen_futures::future_to_promise(async move {
-            let mut render = take(&state)?;
+            let (mut render, generation) = take(&state)?;
             let done = render.run_pass_async().await;
             let passes = render.passes();
-            state.borrow_mut().render = Some(render);
+            give_back(&state, render, generation);
             done.map_err(js_error)?;
             Ok(JsValue::from(passes))
         })
@@ -152,9 +157,9 @@ impl Veach {
     pub fn read(&self) -> js_sys::Promise {
         let state = self.state.clone();
         wasm_bindgen_futures::future_to_promise(async move {
-            let render = take(&state)?;
+            let (render, generation) = take(&state)?;
             let out = render.read_async().await;
-            state.borrow_mut().render = Some(render);
+            give_back(&state, render, generation);
             let out = out.map_err(js_error)?;
             let flat = |img: &veach::Image| -> js_sys::Float32Array {
                 let v: Vec<f32> = img.pixels.iter().flatten().copied().collect();
@@ -207,9 +212,9 @@ impl Veach {
     ) -> js_sys::Promise {
         let state = self.state.clone();
         wasm_bindgen_futures::future_to_promise(async move {
-            let render = take(&state)?;
+            let (render, generation) = take(&state)?;
             let sums = render.read_sums_async().await;
-            state.borrow_mut().render = Some(render);
+            give_back(&state, render, generation);
             let image = sums.map_err(js_error)?.image().mean;
             let bytes = encode(&image).map_err(js_error)?;
             Ok(js_sys::Uint8Array::from(bytes.as_slice()).into())
@@ -217,10 +222,21 @@ impl Veach {
     }
 }
 
-/// The render in progress, taken out of `state` while a call awaits the GPU (a second call
-/// meanwhile is refused rather than interleaved).
-fn take(state: &Rc<RefCell<State>>) -> Result<ProgressiveRender, JsValue> {
-    state.borrow_mut().render.take().ok_or_else(|| {
+/// The render in progress and its generation, taken out of `state` while a call awaits the
+/// GPU (a second call meanwhile is refused rather than interleaved: the page makes its calls
+/// one at a time).
+fn take(state: &Rc<RefCell<State>>) -> Result<(ProgressiveRender, u64), JsValue> {
+    let mut st = state.borrow_mut();
+    let generation = st.generation;
+    st.render.take().map(|r| (r, generation)).ok_or_else(|| {
         js_error("no render in progress (call start first), or a call on it is still running")
     })
+}
+
+/// Puts `render` back unless a `start` replaced it meanwhile.
+fn give_back(state: &Rc<RefCell<State>>, render: ProgressiveRender, generation: u64) {
+    let mut st = state.borrow_mut();
+    if st.generation == generation {
+        st.render = Some(render);
+    }
 }
