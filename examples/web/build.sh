@@ -23,5 +23,5 @@ fi
 # No debug info in the module (the release profile keeps line tables for native backtraces).
 CARGO_PROFILE_RELEASE_DEBUG=0 cargo build --release --locked --target wasm32-unknown-unknown -p veach-web
 wasm-bindgen --target web --no-typescript --out-dir examples/web/pkg \
-  target/wasm32-unknown-unknown/release/veach_web.wasm
+  "${CARGO_TARGET_DIR:-target}/wasm32-unknown-unknown/release/veach_web.wasm"
 echo "web: built examples/web/pkg; serve examples/web and open index.html" >&2
