@@ -13,25 +13,10 @@ if ! command -v chromium >/dev/null 2>&1 && [ "${VEACH_SKIP_BROWSER:-}" != 1 ]; 
   $SUDO apt-get update -qq
   $SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium
 fi
-if [ "$#" -gt 0 ]; then
-  if [ "${VEACH_SKIP_BROWSER:-}" != 1 ]; then examples/web/build.sh; fi
-  cargo test --workspace --locked "$@"
-elif [ "${VEACH_SKIP_BROWSER:-}" = 1 ]; then
-  cargo test --workspace --locked
-else
-  # The whole suite: the page's wasm build (its own target folder) runs beside the native
-  # tests, which leave the cores partly idle, and the browser test runs last.
-  cargo test --workspace --locked --no-run
-  CARGO_TARGET_DIR=target/wasm examples/web/build.sh > target/web-build.log 2>&1 &
-  web_build=$!
-  cargo test --workspace --locked -- --skip the_browser_build_renders_like_the_native_library
-  if ! wait "$web_build"; then
-    cat target/web-build.log >&2
-    echo "test: the page's build failed" >&2
-    exit 1
-  fi
-  cargo test --workspace --locked --test browser
+if [ "${VEACH_SKIP_BROWSER:-}" != 1 ]; then
+  examples/web/build.sh
 fi
+cargo test --workspace --locked "$@"
 if [ "$#" -eq 0 ]; then
     RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
     RUSTFLAGS="-D warnings" cargo package -p veach --allow-dirty
