@@ -147,6 +147,21 @@ fn browser_render(method: &str, spp: u32, seed: u32, scene: Option<&str>) -> ser
     serde_json::from_str(&body).unwrap()
 }
 
+/// lavapipe's render of the browser's settings (32 × 32, depth 4, `spp`), with another seed.
+fn native_render(renderer: &Renderer, method: Method, spp: u32) -> veach::RenderOutput {
+    renderer
+        .render(&RenderConfig {
+            method,
+            width: 32,
+            height: 32,
+            spp,
+            max_depth: 4,
+            seed: 2,
+            ..Default::default()
+        })
+        .unwrap()
+}
+
 fn f64s(img: &veach::Image) -> Vec<[f64; 3]> {
     img.pixels.iter().map(|p| p.map(f64::from)).collect()
 }
@@ -194,17 +209,7 @@ fn the_browser_build_renders_like_the_native_library() {
         eprintln!("{method}: {}", report["bench"].as_str().unwrap_or(""));
         let (web, web_var) = (triples(&report["mean"]), triples(&report["variance"]));
         assert_eq!(web.len(), 32 * 32, "{method}");
-        let native = renderer
-            .render(&RenderConfig {
-                method,
-                width: 32,
-                height: 32,
-                spp,
-                max_depth: 4,
-                seed: 2,
-                ..Default::default()
-            })
-            .unwrap();
+        let native = native_render(&renderer, method, spp);
         let (nat, nat_var) = (f64s(&native.film.mean), f64s(&native.film.variance));
         veach_tests::z_test(
             &format!("browser-{method}"),
@@ -226,18 +231,11 @@ fn the_browser_build_renders_like_the_native_library() {
         "{path}: the page reported errors: {errors:?}"
     );
     let scene = veach::Scene::from_gltf(repo_root().join(path)).unwrap();
-    let native = Renderer::new(veach_tests::gpu(), &scene)
-        .unwrap()
-        .render(&RenderConfig {
-            method: Method::Bpt,
-            width: 32,
-            height: 32,
-            spp,
-            max_depth: 4,
-            seed: 2,
-            ..Default::default()
-        })
-        .unwrap();
+    let native = native_render(
+        &Renderer::new(veach_tests::gpu(), &scene).unwrap(),
+        Method::Bpt,
+        spp,
+    );
     let (web, web_var) = (triples(&report["mean"]), triples(&report["variance"]));
     veach_tests::z_test_with(
         "browser-bpt-cornell-specular",
