@@ -493,16 +493,12 @@ impl GpuContext {
 
     /// [`scoped`](Self::scoped), waiting for the scopes' results without blocking.
     pub async fn scoped_async<T>(&self, f: impl FnOnce() -> T) -> Result<T> {
-        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let val = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let out = f();
-        let scopes = (val.pop().await, oom.pop().await);
-        self.scope_result(out, scopes)
+        self.guard_async(async { Ok(f()) }).await
     }
 
     /// `out`, or the first error of the (validation, out-of-memory) scopes' results, or of
     /// what the context recorded (a lost device, an uncaptured error).
-    pub(crate) fn scope_result<T>(
+    fn scope_result<T>(
         &self,
         out: T,
         (v, o): (Option<wgpu::Error>, Option<wgpu::Error>),

@@ -497,7 +497,7 @@ impl Renderer {
     /// without blocking: on the web, where [`new`](Self::new)'s errors reach only a later
     /// call, this reports them itself.
     pub async fn new_async(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
-        ctx.scoped_async(|| Self::new(ctx, scene)).await?
+        ctx.guard_async(async { Self::new(ctx, scene) }).await
     }
 
     /// Renders without progress reporting.
