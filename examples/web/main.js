@@ -51,15 +51,16 @@ function settings() {
   };
 }
 
-// Draws the image of the render of settings `s`.
-async function draw(s) {
-  const rgba = await serial(() => veach.rgba8($("exposure").valueAsNumber || 1));
+const exposure = () => $("exposure").valueAsNumber || 1;
+
+// Draws `o.rgba` (a read of the render of settings `s`).
+function draw(s, o) {
   const canvas = $("canvas");
   if (canvas.width !== s.width || canvas.height !== s.height) {
     canvas.width = s.width;
     canvas.height = s.height;
   }
-  canvas.getContext("2d").putImageData(new ImageData(new Uint8ClampedArray(rgba.buffer), s.width, s.height), 0, 0);
+  canvas.getContext("2d").putImageData(new ImageData(new Uint8ClampedArray(o.rgba.buffer), s.width, s.height), 0, 0);
 }
 
 // Renders passes until stopped, redrawing about four times a second; prints the
@@ -88,8 +89,8 @@ async function renderLoop(mine) {
     const last = shot > 0 && passes >= shot;
     if (last || now - lastDraw > 250) {
       lastDraw = now;
-      await draw(s);
-      const o = await serial(() => veach.read());
+      const o = await serial(() => veach.read(exposure()));
+      draw(s, o);
       const wall = (now - t0) / 1000;
       $("status").textContent = `${s.method} ${s.width}×${s.height}, depth ${s.depth}: ${passes} spp, ` +
         `${(o.paths / wall / 1e6).toFixed(3)} M paths/s`;
@@ -136,7 +137,7 @@ async function interactive() {
   drop.ondragleave = () => drop.classList.remove("over");
   drop.ondrop = (e) => { e.preventDefault(); drop.classList.remove("over"); files(e.dataTransfer.files).catch(report); };
   $("png").onclick = async () => veach &&
-    download(await serial(() => veach.png($("exposure").valueAsNumber || 1)), "veach.png", "image/png");
+    download(await serial(() => veach.png(exposure())), "veach.png", "image/png");
   $("exr").onclick = async () => veach && download(await serial(() => veach.exr()), "veach.exr", "image/x-exr");
   await load(new Uint8Array(), "Cornell box");
   await render();
@@ -169,8 +170,8 @@ async function test(url) {
     let passes = 0;
     while (passes < spp) passes = await veach.run_pass();
     const wall = (performance.now() - t0) / 1000;
-    const o = await veach.read();
-    await draw(s);
+    const o = await veach.read(1);
+    draw(s, o);
     out.width = o.width;
     out.height = o.height;
     out.spp = o.spp;

@@ -151,10 +151,11 @@ impl Veach {
         })
     }
 
-    /// The image so far: resolves to `{width, height, spp, mean, variance, paths, render_s,
-    /// wall_s, extension_rays, shadow_rays}`, `mean` and `variance` (of each pixel's mean)
-    /// as `Float32Array`s of rgb triples, row-major from the top-left.
-    pub fn read(&self) -> js_sys::Promise {
+    /// The image so far, from one read-back of the film: resolves to `{width, height, spp,
+    /// mean, variance, rgba, paths, render_s, wall_s, extension_rays, shadow_rays}`, `mean`
+    /// and `variance` (of each pixel's mean) as `Float32Array`s of rgb triples, row-major
+    /// from the top-left, and `rgba` the mean for a canvas (RGBA8, sRGB, × `exposure`).
+    pub fn read(&self, exposure: f32) -> js_sys::Promise {
         let state = self.state.clone();
         wasm_bindgen_futures::future_to_promise(async move {
             let (render, generation) = take(&state)?;
@@ -172,24 +173,20 @@ impl Veach {
             set("spp", out.film.samples.into())?;
             set("mean", flat(&out.film.mean).into())?;
             set("variance", flat(&out.film.variance).into())?;
+            let rgba: Vec<u8> = out
+                .film
+                .mean
+                .to_srgb8(exposure)
+                .chunks_exact(3)
+                .flat_map(|p| [p[0], p[1], p[2], 255])
+                .collect();
+            set("rgba", js_sys::Uint8Array::from(rgba.as_slice()).into())?;
             set("paths", (out.stats.paths as f64).into())?;
             set("render_s", out.stats.render_s.into())?;
             set("wall_s", out.stats.wall_s.into())?;
             set("extension_rays", (out.stats.extension_rays as f64).into())?;
             set("shadow_rays", (out.stats.shadow_rays as f64).into())?;
             Ok(o.into())
-        })
-    }
-
-    /// The image so far for a canvas: resolves to RGBA8 bytes (sRGB, × `exposure`).
-    pub fn rgba8(&self, exposure: f32) -> js_sys::Promise {
-        self.encoded(move |img| {
-            let rgb = img.to_srgb8(exposure);
-            let rgba: Vec<u8> = rgb
-                .chunks_exact(3)
-                .flat_map(|p| [p[0], p[1], p[2], 255])
-                .collect();
-            Ok(rgba)
         })
     }
 
