@@ -131,15 +131,7 @@ impl Image {
 
     /// Saves as linear f32 RGB OpenEXR.
     pub fn save_exr(&self, path: &Path) -> Result<()> {
-        let w = self.width as usize;
-        exr::prelude::write_rgb_file(path, w, self.height as usize, |x, y| {
-            let p = self.pixels[y * w + x];
-            (p[0], p[1], p[2])
-        })
-        .map_err(|e| Error::Image {
-            path: path.into(),
-            message: e.to_string(),
-        })
+        write_file(path, self.encode_exr())
     }
 
     /// The image as a linear f32 RGB OpenEXR file, in memory (what [`save_exr`](Self::save_exr)
@@ -153,9 +145,11 @@ impl Image {
         });
         let image = exr::image::Image::from_channels((w, self.height as usize), channels);
         let mut out = std::io::Cursor::new(Vec::new());
-        image
-            .write()
-            .non_parallel()
+        let writer = image.write();
+        // Compressed by rayon's threads natively; the web has one thread.
+        #[cfg(target_arch = "wasm32")]
+        let writer = writer.non_parallel();
+        writer
             .to_buffered(&mut out)
             .map_err(|e| crate::error::Error::Image {
                 path: "(memory)".into(),
@@ -199,18 +193,7 @@ impl Image {
 
     /// Saves as 8-bit sRGB PNG after multiplying by `exposure`.
     pub fn save_png(&self, path: &Path, exposure: f32) -> Result<()> {
-        let bytes = self.to_srgb8(exposure);
-        image::save_buffer(
-            path,
-            &bytes,
-            self.width,
-            self.height,
-            image::ColorType::Rgb8,
-        )
-        .map_err(|e| Error::Image {
-            path: path.into(),
-            message: e.to_string(),
-        })
+        write_file(path, self.encode_png(exposure))
     }
 
     /// Loads a linear RGB EXR (e.g. a reference image).
@@ -237,4 +220,17 @@ impl Image {
             pixels: img.layer_data.channel_data.pixels.1,
         })
     }
+}
+
+/// Writes an encoded image file to `path`; an encoding or I/O error names the path.
+fn write_file(path: &Path, encoded: Result<Vec<u8>>) -> Result<()> {
+    let named = |message: String| Error::Image {
+        path: path.into(),
+        message,
+    };
+    let bytes = encoded.map_err(|e| match e {
+        Error::Image { message, .. } => named(message),
+        e => e,
+    })?;
+    std::fs::write(path, bytes).map_err(|e| named(e.to_string()))
 }
