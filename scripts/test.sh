@@ -16,6 +16,12 @@ fi
 if [ "${VEACH_SKIP_BROWSER:-}" != 1 ]; then
   examples/web/build.sh
 fi
+# On lavapipe, run each device's work on its queue's own thread instead of handing every
+# dispatch to a thread pool: the suite's renders are small (16×16 to 64×64), where the
+# hand-off costs more than the work (a 16×16 pt pass is 3× faster inline on 2 cores), and
+# libtest already runs two tests at once, each on its own device (tests/lib.rs: gpu()).
+# Other Vulkan drivers ignore it.
+export LP_NUM_THREADS="${LP_NUM_THREADS:-0}"
 cargo test --workspace --locked "$@"
 if [ "$#" -eq 0 ]; then
     RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked

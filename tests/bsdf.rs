@@ -50,7 +50,10 @@ struct BsdfTestParams {
     pad2: u32,
 }
 
+/// The BSDF kernel, compiled once per test binary on the device of the test that first needs
+/// it; every dispatch goes to that device (`gpu()` is one device per test thread).
 struct Harness {
+    ctx: &'static veach::gpu::GpuContext,
     layout: wgpu::BindGroupLayout,
     pipeline: wgpu::ComputePipeline,
 }
@@ -103,7 +106,11 @@ fn harness() -> &'static Harness {
             cache: None,
         });
         ctx.check().unwrap();
-        Harness { layout, pipeline }
+        Harness {
+            ctx,
+            layout,
+            pipeline,
+        }
     })
 }
 
@@ -161,8 +168,8 @@ fn dispatch_aux(
     per_item: usize,
     aux: f32,
 ) -> Vec<[f32; 4]> {
-    let ctx = gpu();
     let h = harness();
+    let ctx = h.ctx;
     let count32 = u32::try_from(count).unwrap();
     let groups = count32.div_ceil(WORKGROUP).max(1);
     let max_x = ctx.limits.max_compute_workgroups_per_dimension.max(1);

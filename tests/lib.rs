@@ -2,20 +2,28 @@
 //! f64, and random sampling helpers.
 
 use glam::{DVec3, Vec3};
-use std::sync::OnceLock;
 use veach::gpu::GpuContext;
 use veach::{RenderConfig, Renderer, Scene};
 
-/// The GPU context shared by a test binary. Panics with the fix when there is no adapter (CI
-/// installs lavapipe, so a missing adapter is a setup error, not a skip).
+/// The GPU context of the calling test: one device per test thread (libtest runs each test
+/// on a thread of its own), so that tests running at once do not share one queue. On
+/// lavapipe with `LP_NUM_THREADS=0` (scripts/test.sh) a queue executes its work on its own
+/// thread, and two tests use two cores instead of waiting for each other. Panics with the
+/// fix when there is no adapter (CI installs lavapipe, so a missing adapter is a setup error,
+/// not a skip).
 pub fn gpu() -> &'static GpuContext {
-    static CTX: OnceLock<GpuContext> = OnceLock::new();
-    CTX.get_or_init(|| match GpuContext::new() {
-        Ok(c) => {
-            eprintln!("adapter: {}", c.adapter_summary());
-            c
-        }
-        Err(e) => panic!("GPU tests need a Vulkan adapter: {e}"),
+    thread_local! {
+        static CTX: std::cell::OnceCell<&'static GpuContext> = const { std::cell::OnceCell::new() };
+    }
+    CTX.with(|c| {
+        *c.get_or_init(|| match GpuContext::new() {
+            // Leaked: a test's device lives as long as its thread's test; the process ends soon after.
+            Ok(c) => {
+                eprintln!("adapter: {}", c.adapter_summary());
+                Box::leak(Box::new(c))
+            }
+            Err(e) => panic!("GPU tests need a Vulkan adapter: {e}"),
+        })
     })
 }
 
