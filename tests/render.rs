@@ -1069,3 +1069,103 @@ fn partial_films_merge_into_the_one_render_of_their_passes() {
         }
     }
 }
+
+/// The cpu execution plan's renderer of several devices renders the passes one device would:
+/// pass k on device k mod 2, the films added. For pt (camera paths only, exact fixed-point
+/// sums) the image and its variance equal one device's bit for bit; for the methods that
+/// splat, to the rounding of the f32 atomics that sum a pass's splats (1e-5 relative per
+/// pixel, as for partial films: a pass sums at most a few hundred splats per pixel, each
+/// adding an error of 2^-24 relative at most). Ray counts are the same: the same paths were
+/// traced. An odd spp makes the last round run on one device. The progressive API runs a pass
+/// per device, stops both devices on a cancellation and refuses GPU-side resolves (the film
+/// is spread over the devices).
+#[test]
+fn a_renderer_of_two_devices_renders_the_image_of_one() {
+    let scene = veach_tests::cornell();
+    let one = Renderer::new(gpu(), &scene).unwrap();
+    let other = veach::GpuContext::new().unwrap();
+    let two = Renderer::on_devices(gpu(), std::slice::from_ref(&other), &scene).unwrap();
+    assert_eq!((one.devices(), two.devices()), (1, 2));
+    for method in veach::Method::ALL {
+        let cfg = RenderConfig {
+            method,
+            width: 16,
+            height: 16,
+            spp: 5,
+            max_depth: 5,
+            seed: 3,
+            vpl: veach::VplOptions {
+                count: 32,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let (a, b) = (one.render(&cfg).unwrap(), two.render(&cfg).unwrap());
+        assert_eq!(a.film.samples, b.film.samples, "{method}");
+        let counts = |o: &veach::RenderOutput| {
+            let s = &o.stats;
+            (
+                s.paths,
+                s.extension_rays,
+                s.shadow_rays,
+                s.virtual_point_lights,
+            )
+        };
+        assert_eq!(counts(&a), counts(&b), "{method}");
+        assert!(
+            b.stats.paths_in_flight > a.stats.paths_in_flight,
+            "{method}"
+        );
+        if method == veach::Method::Pt {
+            assert_eq!(a.film.mean, b.film.mean);
+            assert_eq!(a.film.variance, b.film.variance);
+            continue;
+        }
+        assert_eq!(a.film.pixel_samples, b.film.pixel_samples, "{method}");
+        for (i, (x, y)) in a
+            .film
+            .mean
+            .pixels
+            .iter()
+            .zip(&b.film.mean.pixels)
+            .enumerate()
+        {
+            for c in 0..3 {
+                let (x, y) = (x[c], y[c]);
+                assert!(
+                    (x - y).abs() <= 1e-5 * y.abs() + 1e-9,
+                    "{method} pixel {i}: {x} on one device, {y} on two"
+                );
+            }
+        }
+    }
+    let cfg = RenderConfig {
+        width: 8,
+        height: 8,
+        max_depth: 3,
+        ..Default::default()
+    };
+    let mut p = two.progressive(&cfg).unwrap();
+    assert!(p.run_pass().unwrap());
+    assert_eq!(p.passes(), 2);
+    assert!(p.run_passes(1).unwrap());
+    assert_eq!(p.passes(), 3);
+    let token = p.cancel_token();
+    token.cancel();
+    assert!(!p.run_pass().unwrap(), "a cancelled pass reports it");
+    assert_eq!(p.passes(), 0, "the accumulation restarts");
+    assert!(!token.is_cancelled(), "the cancellation is used up");
+    assert!(p.run_pass().unwrap());
+    assert_eq!(p.read().unwrap().film.samples, 2);
+    let buffer = gpu().device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: 8 * 8 * 16,
+        usage: wgpu::BufferUsages::STORAGE,
+        mapped_at_creation: false,
+    });
+    let e = p.resolve_to_buffer(&buffer).unwrap_err();
+    assert!(
+        matches!(&e, veach::Error::InvalidConfig(m) if m.contains("one device")),
+        "{e}"
+    );
+}

@@ -27,6 +27,10 @@ pub struct BenchArgs {
     /// Skip the per-method Cornell box measurements (ray casting only).
     #[arg(long)]
     rays_only: bool,
+    /// Measure the methods on this execution plan only (auto, wavefront, cpu); without it,
+    /// on both wavefront and cpu.
+    #[arg(long)]
+    pub plan: Option<veach::ExecutionPlan>,
 }
 
 /// A tiny deterministic generator for benchmark rays.
@@ -289,22 +293,49 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
-/// paths/s and rays/s of each method on the default Cornell box at 256×256, max depth 10.
+/// paths/s and rays/s of each method on the default Cornell box at 256×256, max depth 10,
+/// on each execution plan (`--plan`, or wavefront and cpu).
 fn bench_methods(
     ctx: &GpuContext,
     args: &BenchArgs,
     runs: usize,
 ) -> Result<Vec<serde_json::Value>> {
     let scene = Scene::from_gltf(crate::DEFAULT_SCENE)?;
-    let renderer = veach::Renderer::new(ctx, &scene)?;
+    let plans = match args.plan {
+        Some(p) => vec![p.resolve(ctx)],
+        None => vec![veach::ExecutionPlan::Wavefront, veach::ExecutionPlan::Cpu],
+    };
+    let threads = std::env::var("LP_NUM_THREADS").unwrap_or_else(|_| "unset".into());
+    let mut methods = Vec::new();
+    for plan in plans {
+        let renderer = veach::Renderer::for_plan(ctx, plan, &scene)?;
+        println!(
+            "plan {plan}: {} device(s) (LP_NUM_THREADS={threads})",
+            renderer.devices()
+        );
+        methods.extend(bench_plan(&renderer, plan, args, runs)?);
+    }
+    Ok(methods)
+}
+
+/// [`bench_methods`] on one plan's renderer.
+fn bench_plan(
+    renderer: &veach::Renderer,
+    plan: veach::ExecutionPlan,
+    args: &BenchArgs,
+    runs: usize,
+) -> Result<Vec<serde_json::Value>> {
     let spp = if args.quick { 4 } else { 16 };
     let mut methods = Vec::new();
     println!(
         "{:>12} {:>12} {:>12} {:>12} {:>12} {:>10} {:>10}   (Cornell box 256x256, max depth 10, {spp} spp, median of {runs})",
         "method", "M paths/s", "M rays/s", "ext rays", "shadow rays", "in flight", "B/path"
     );
+    // A pass per device at least, so that every device renders.
+    let devices = renderer.devices() as u32;
     // vpl: every pixel connects to every VPL, so its cost per pass grows with the VPL count;
-    // it is measured with 128 light subpaths per pass (about 300 VPLs here), 1 pass.
+    // it is measured with 128 light subpaths per pass (about 300 VPLs here), 1 pass per
+    // device.
     let vpl_paths = 128;
     use veach::LightVertices::{Cache, PerPath};
     for (name, method, light_vertices) in [
@@ -321,7 +352,11 @@ fn bench_methods(
             light_vertices,
             width: 256,
             height: 256,
-            spp: if method == veach::Method::Vpl { 1 } else { spp },
+            spp: if method == veach::Method::Vpl {
+                devices
+            } else {
+                spp.max(devices)
+            },
             max_depth: 10,
             vpl: veach::VplOptions {
                 count: vpl_paths,
@@ -331,9 +366,9 @@ fn bench_methods(
             ..Default::default()
         };
         renderer.render(&veach::RenderConfig {
-            spp: 1,
+            spp: devices,
             ..cfg.clone()
-        })?; // warm-up
+        })?; // warm-up (every device compiles its pipelines)
         let mut outs: Vec<veach::RenderOutput> = (0..runs)
             .map(|_| renderer.render(&cfg))
             .collect::<Result<_, _>>()?;
@@ -386,6 +421,8 @@ fn bench_methods(
         methods.push(json!({
             "method": method.to_string(),
             "name": name,
+            "plan": plan.to_string(),
+            "devices": devices,
             "light_vertices": if method == veach::Method::Bpt { json!(light_vertices.to_string()) } else { json!(null) },
             "width": 256, "height": 256, "max_depth": 10, "spp": cfg.spp,
             "vpl_light_paths": if method == veach::Method::Vpl { json!(vpl_paths) } else { json!(null) },

@@ -15,6 +15,11 @@ use veach::{Image, LightVertices, Method, RenderConfig, Renderer, Scene};
 pub struct ConvergeArgs {
     /// A .gltf or .glb file; without it, the built-in default scene (the Cornell box).
     scene: Option<PathBuf>,
+    /// Execution plan: auto (cpu on a CPU adapter such as lavapipe, wavefront on a GPU),
+    /// wavefront (one device over all its path slots), cpu (one device per core, each
+    /// rendering every n-th pass; on lavapipe each runs its work on its own thread).
+    #[arg(long, default_value = "auto")]
+    pub plan: veach::ExecutionPlan,
     /// Reference image (linear EXR) to measure the error against; without it, one is rendered
     /// with --reference-method for --reference-multiple × --budget seconds (and saved as
     /// reference.exr).
@@ -175,9 +180,14 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "scene".into());
     let ctx = GpuContext::new()?;
-    let adapter = ctx.adapter_summary();
+    let renderer = Renderer::for_plan(&ctx, args.plan, &scene)?;
+    let adapter = format!(
+        "{}, plan {} ({} devices)",
+        ctx.adapter_summary(),
+        args.plan.resolve(&ctx),
+        renderer.devices()
+    );
     eprintln!("adapter: {adapter}");
-    let renderer = Renderer::new(&ctx, &scene)?;
     let base = RenderConfig {
         width,
         height,

@@ -16,6 +16,12 @@ pub fn run(
     println!("backend:   {:?}", i.backend);
     println!("type:      {:?}", i.device_type);
     println!("driver:    {} {}", i.driver, i.driver_info);
+    let plan = veach::ExecutionPlan::Auto.resolve(&ctx);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    match plan {
+        veach::ExecutionPlan::Cpu => println!("plan:      cpu (a device per core: {cores})"),
+        _ => println!("plan:      {plan}"),
+    }
     let l = &ctx.limits;
     println!("limits:");
     println!(

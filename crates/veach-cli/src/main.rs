@@ -87,10 +87,35 @@ fn runtime_dir_for_mesa() {
     }
 }
 
+/// Where the execution plan may be [`veach::ExecutionPlan::Cpu`] and `LP_NUM_THREADS` is
+/// unset, sets it to 0, so that each lavapipe device runs its dispatches on its queue's
+/// thread instead of handing each to a thread pool (the plan runs a device per core). It
+/// must be set before lavapipe starts; other drivers ignore it.
+fn lavapipe_inline() {
+    if std::env::var_os("LP_NUM_THREADS").is_none() {
+        // SAFETY: called in `main` before any GPU library starts and before any other thread
+        // exists, so no thread can read the environment while it changes.
+        #[allow(unsafe_code)]
+        unsafe {
+            std::env::set_var("LP_NUM_THREADS", "0");
+        }
+    }
+}
+
 fn main() {
     runtime_dir_for_mesa();
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = Cli::parse();
+    let plan = match &cli.command {
+        Command::Render(a) => Some(a.plan),
+        Command::Converge(a) => Some(a.plan),
+        Command::Bench(a) => Some(a.plan.unwrap_or_default()),
+        Command::Info { .. } => Some(veach::ExecutionPlan::Auto),
+        Command::Merge(_) => None,
+    };
+    if plan.is_some_and(|p| p != veach::ExecutionPlan::Wavefront) {
+        lavapipe_inline();
+    }
     let result = match cli.command {
         Command::Info {
             scene,

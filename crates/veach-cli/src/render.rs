@@ -21,6 +21,11 @@ pub struct RenderArgs {
     /// (progressive photon mapping).
     #[arg(long, default_value = "pt")]
     method: Method,
+    /// Execution plan: auto (cpu on a CPU adapter such as lavapipe, wavefront on a GPU),
+    /// wavefront (one device over all its path slots), cpu (one device per core, each
+    /// rendering every n-th pass; on lavapipe each runs its work on its own thread).
+    #[arg(long, default_value = "auto")]
+    pub plan: veach::ExecutionPlan,
     /// Samples per pixel.
     #[arg(long, conflicts_with = "time")]
     spp: Option<u32>,
@@ -285,7 +290,12 @@ fn render(
     }
     let ctx = GpuContext::new()?;
     log::info!("adapter: {}", ctx.adapter_summary());
-    let renderer = Renderer::new(&ctx, &scene)?;
+    let renderer = Renderer::for_plan(&ctx, args.plan, &scene)?;
+    log::info!(
+        "execution plan: {} ({} devices)",
+        args.plan.resolve(&ctx),
+        renderer.devices()
+    );
     let bar = if std::io::stderr().is_terminal() && !args.quiet && !args.json_progress {
         let b = match config.time_budget {
             Some(t) => indicatif::ProgressBar::new(t.as_millis() as u64),
@@ -328,12 +338,15 @@ fn render(
         // A slice of the passes: pass by pass, then the sums as a partial film.
         let mut r = renderer.progressive(config)?;
         while r.passes() < config.spp {
-            r.run_pass()?;
-            progress(&veach::Progress {
-                passes_done: r.passes(),
-                passes_total: config.spp,
-                elapsed: r.elapsed(),
-            });
+            let before = r.passes();
+            r.run_passes(config.spp - r.passes())?;
+            for passes_done in before + 1..=r.passes() {
+                progress(&veach::Progress {
+                    passes_done,
+                    passes_total: config.spp,
+                    elapsed: r.elapsed(),
+                });
+            }
         }
         r.partial_film()?.save(&args.output)?;
         r.finish()?
@@ -453,6 +466,8 @@ fn render(
             },
             "stage_seconds": s.stage_seconds.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
             "adapter": renderer.context().adapter_summary(),
+            "plan": args.plan.resolve(renderer.context()).to_string(),
+            "devices": renderer.devices(),
         });
         std::fs::write(stats_path, serde_json::to_string_pretty(&j)?)
             .with_context(|| format!("writing {}", stats_path.display()))?;

@@ -572,3 +572,48 @@ fn split_renders_merge_into_the_one_process_image() {
         assert!(text.contains(says), "{extra:?}: {text}");
     }
 }
+
+/// `--plan`: cpu renders on a device per core, wavefront on one, and both give the same pt
+/// image byte for byte (the same passes, exact fixed-point sums); the plan and the device
+/// count are in the stats; an unknown plan is an error naming the plans.
+#[test]
+fn execution_plans_render_the_same_image() {
+    let mut images = Vec::new();
+    for plan in ["wavefront", "cpu"] {
+        let (out, stats) = (
+            tmp(&format!("plan-{plan}.exr")),
+            tmp(&format!("plan-{plan}.json")),
+        );
+        let (code, text) = veach(&[
+            "render",
+            "--plan",
+            plan,
+            "--width",
+            "16",
+            "--height",
+            "16",
+            "--spp",
+            "5",
+            "--max-depth",
+            "4",
+            "-o",
+            &out,
+            "--stats",
+            &stats,
+            "--quiet",
+        ]);
+        assert_eq!(code, 0, "{text}");
+        let j: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        assert_eq!(j["plan"], plan, "{j}");
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let devices = if plan == "cpu" { cores } else { 1 };
+        assert_eq!(j["devices"], devices, "{j}");
+        assert_eq!(j["spp"], 5, "{j}");
+        images.push(std::fs::read(&out).unwrap());
+    }
+    assert!(images[0] == images[1], "the plans' images differ");
+    let (code, text) = veach(&["render", "--plan", "megakernel", "-o", &tmp("x.png")]);
+    assert_ne!(code, 0);
+    assert!(text.contains("wavefront") && text.contains("cpu"), "{text}");
+}

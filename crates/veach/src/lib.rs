@@ -122,8 +122,8 @@ pub use gpu::context::{minimum_limits, optional_features, required_features, req
 pub use gpu::{ContextOptions, GpuContext};
 pub use image::Image;
 pub use integrators::{
-    CancelToken, LightVertices, MergeOptions, Method, Progress, ProgressiveRender, RenderConfig,
-    RenderOutput, RenderStats, Renderer, VplOptions,
+    CancelToken, ExecutionPlan, LightVertices, MergeOptions, Method, Progress, ProgressiveRender,
+    RenderConfig, RenderOutput, RenderStats, Renderer, VplOptions,
 };
 pub use scene::{
     AlphaMode, Camera, Environment, Material, PunctualLight, Scene, SceneCamera, Texture,

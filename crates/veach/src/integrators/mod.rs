@@ -430,6 +430,68 @@ struct RendererInner {
     wavefront: wavefront::Wavefront,
     /// Built on the first resolve into a caller's buffer or texture.
     resolver: std::sync::OnceLock<Resolver>,
+    /// The same scene on other devices, which render their share of each render's passes
+    /// ([`Renderer::on_devices`]); none for a renderer of one device.
+    helpers: Vec<Renderer>,
+}
+
+/// How a render's work is laid out on the hardware ([`Renderer::for_plan`]). Every plan runs
+/// the same kernels on the same samples: a pass's samples depend on its index alone, so
+/// images agree between plans to the rounding of the splats' atomics (bit for bit for pt).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ExecutionPlan {
+    /// [`Cpu`](Self::Cpu) on a CPU adapter (lavapipe), [`Wavefront`](Self::Wavefront) on a
+    /// GPU.
+    #[default]
+    Auto,
+    /// One device runs the wavefront kernels over all its path slots, pass after pass: what
+    /// a GPU wants.
+    Wavefront,
+    /// One device per core (`std::thread::available_parallelism`), each rendering every
+    /// n-th sample pass from a thread of its own, their films added. On lavapipe with
+    /// `LP_NUM_THREADS=0` (set it before the first device is made; the `veach` command does)
+    /// each device executes its dispatches on its own queue thread: lavapipe's thread pool
+    /// hands every dispatch to its workers and waits for them, which costs more than a
+    /// wavefront stage's work at the sizes a CPU renders (on 2 cores a 64×64 pt pass is 1.5×
+    /// faster inline on one core than pooled on two).
+    Cpu,
+}
+
+impl ExecutionPlan {
+    /// The plan [`Auto`](Self::Auto) stands for on `ctx`'s adapter (other plans stay).
+    pub fn resolve(self, ctx: &GpuContext) -> ExecutionPlan {
+        match self {
+            ExecutionPlan::Auto if ctx.adapter_info.device_type == wgpu::DeviceType::Cpu => {
+                ExecutionPlan::Cpu
+            }
+            ExecutionPlan::Auto => ExecutionPlan::Wavefront,
+            p => p,
+        }
+    }
+}
+
+impl std::fmt::Display for ExecutionPlan {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ExecutionPlan::Auto => "auto",
+            ExecutionPlan::Wavefront => "wavefront",
+            ExecutionPlan::Cpu => "cpu",
+        })
+    }
+}
+
+impl std::str::FromStr for ExecutionPlan {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.to_ascii_lowercase().as_str() {
+            "auto" => Ok(ExecutionPlan::Auto),
+            "wavefront" => Ok(ExecutionPlan::Wavefront),
+            "cpu" => Ok(ExecutionPlan::Cpu),
+            other => Err(Error::InvalidConfig(format!(
+                "unknown execution plan {other:?}: expected auto, wavefront or cpu"
+            ))),
+        }
+    }
 }
 
 impl Renderer {
@@ -438,6 +500,11 @@ impl Renderer {
     // On the web wgpu's handles are neither Send nor Sync (one thread): the Arc only shares.
     #[cfg_attr(target_arch = "wasm32", allow(clippy::arc_with_non_send_sync))]
     pub fn new(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
+        Self::with_helpers(ctx, scene, Vec::new())
+    }
+
+    #[cfg_attr(target_arch = "wasm32", allow(clippy::arc_with_non_send_sync))]
+    fn with_helpers(ctx: &GpuContext, scene: &Scene, helpers: Vec<Renderer>) -> Result<Self> {
         ctx.guard(|| {
             let buffers = SceneBuffers::new(ctx, scene)?;
             let wavefront = wavefront::Wavefront::new(ctx, &buffers)?;
@@ -448,9 +515,54 @@ impl Renderer {
                     camera: scene.camera,
                     wavefront,
                     resolver: std::sync::OnceLock::new(),
+                    helpers,
                 }),
             })
         })
+    }
+
+    /// Uploads `scene` to `ctx` and to each of `others`: every render of the renderer then
+    /// runs its sample passes on all of them at once, pass `first_pass + k` on device
+    /// `k mod n` (`ctx` first), each device from a thread of its own, and adds their films
+    /// (exact fixed-point sums). The image is the one device's render of the same passes:
+    /// bit for bit where samples reach the film through camera paths alone (pt), to the
+    /// rounding of the splats' atomics otherwise. [`ProgressiveRender::run_pass`] runs one
+    /// pass on each device; [`ProgressiveRender::resolve_to_buffer`] and
+    /// [`resolve_to_texture`](ProgressiveRender::resolve_to_texture) need a renderer of one
+    /// device. Not on the web (no threads).
+    #[cfg(not(target_arch = "wasm32"))]
+    pub fn on_devices(ctx: &GpuContext, others: &[GpuContext], scene: &Scene) -> Result<Self> {
+        let helpers = others
+            .iter()
+            .map(|c| Renderer::new(c, scene))
+            .collect::<Result<Vec<_>>>()?;
+        Self::with_helpers(ctx, scene, helpers)
+    }
+
+    /// A renderer for `plan` on `ctx`'s adapter ([`ExecutionPlan::resolve`]): for
+    /// [`ExecutionPlan::Cpu`], `ctx` and one more device on the same adapter per further core
+    /// ([`on_devices`](Self::on_devices)); else [`new`](Self::new).
+    #[cfg(not(target_arch = "wasm32"))]
+    pub fn for_plan(ctx: &GpuContext, plan: ExecutionPlan, scene: &Scene) -> Result<Self> {
+        match plan.resolve(ctx) {
+            ExecutionPlan::Cpu => {
+                let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+                let options = crate::gpu::ContextOptions {
+                    backends: Some(wgpu::Backends::from(ctx.adapter_info.backend)),
+                    adapter_name: Some(ctx.adapter_info.name.clone()),
+                };
+                let others = (1..cores)
+                    .map(|_| GpuContext::with_options(&options))
+                    .collect::<Result<Vec<_>>>()?;
+                Self::on_devices(ctx, &others, scene)
+            }
+            _ => Self::new(ctx, scene),
+        }
+    }
+
+    /// The devices a render runs on (1, or 1 + the others of [`on_devices`](Self::on_devices)).
+    pub fn devices(&self) -> usize {
+        1 + self.inner.helpers.len()
     }
 
     fn resolver(&self) -> Result<&Resolver> {
@@ -531,16 +643,22 @@ impl Renderer {
             config.spp
         };
         let mut cancelled = false;
-        while render.passes() < passes_total {
-            render.run_pass_async().await?;
-            let p = Progress {
-                passes_done: render.passes(),
-                passes_total,
-                elapsed: render.elapsed(),
-            };
-            if !progress(&p) {
-                cancelled = true;
-                break;
+        'passes: while render.passes() < passes_total {
+            let before = render.passes();
+            render
+                .run_passes_async(passes_total - render.passes())
+                .await?;
+            // One call per pass, a round of several devices' passes included.
+            for passes_done in before + 1..=render.passes() {
+                let p = Progress {
+                    passes_done,
+                    passes_total,
+                    elapsed: render.elapsed(),
+                };
+                if !progress(&p) {
+                    cancelled = true;
+                    break 'passes;
+                }
             }
             if config.time_budget.is_some_and(|b| render.elapsed() >= b) {
                 break;
@@ -575,16 +693,83 @@ impl Renderer {
                 self.inner
                     .wavefront
                     .begin(ctx, &self.inner.scene, &film, &camera, config, plan)?;
+            let helpers = self
+                .inner
+                .helpers
+                .iter()
+                .map(|h| Lane::new(h, config, &camera))
+                .collect::<Result<Vec<_>>>()?;
             Ok(ProgressiveRender {
                 renderer: self.clone(),
                 config: config.clone(),
                 camera,
                 film,
                 state,
+                helpers,
+                passes: 0,
+                devices_s: 0.0,
                 start: Instant::now(),
                 cancel: None,
             })
         })
+    }
+}
+
+/// A render's film and path state on one of a multi-device renderer's other devices.
+struct Lane {
+    renderer: Renderer,
+    film: Film,
+    state: wavefront::RenderState,
+}
+
+impl Lane {
+    fn new(renderer: &Renderer, config: &RenderConfig, camera: &Camera) -> Result<Lane> {
+        let r = &renderer.inner;
+        r.ctx.guard(|| {
+            let plan = wavefront::plan_of(config);
+            let (splats, loss) = (plan.splats, plan.clamp_loss);
+            let film = Film::new(
+                &r.ctx,
+                config.width,
+                config.height,
+                config.technique_depth,
+                splats,
+                loss,
+                config.aovs,
+            )?;
+            let state = r
+                .wavefront
+                .begin(&r.ctx, &r.scene, &film, camera, config, plan)?;
+            Ok(Lane {
+                renderer: renderer.clone(),
+                film,
+                state,
+            })
+        })
+    }
+}
+
+impl RenderStats {
+    /// Adds another device's statistics of the same render: counts and memory add up,
+    /// `render_s` (the devices ran at once) is the longest.
+    fn absorb(&mut self, o: &RenderStats) {
+        self.render_s = self.render_s.max(o.render_s);
+        self.paths += o.paths;
+        self.extension_rays += o.extension_rays;
+        self.shadow_rays += o.shadow_rays;
+        self.nan_samples_discarded += o.nan_samples_discarded;
+        self.russian_roulette_kills += o.russian_roulette_kills;
+        self.traversals_cut_short += o.traversals_cut_short;
+        self.virtual_point_lights += o.virtual_point_lights;
+        for (stage, t) in &o.stage_seconds {
+            match self.stage_seconds.iter_mut().find(|(s, _)| s == stage) {
+                Some((_, mine)) => *mine += t,
+                None => self.stage_seconds.push((stage.clone(), *t)),
+            }
+        }
+        self.paths_in_flight += o.paths_in_flight;
+        self.path_state_bytes += o.path_state_bytes;
+        self.pipelines += o.pipelines;
     }
 }
 
@@ -601,6 +786,12 @@ pub struct ProgressiveRender {
     camera: Camera,
     film: Film,
     state: wavefront::RenderState,
+    /// The other devices' films and path states (a renderer of several devices).
+    helpers: Vec<Lane>,
+    /// Sample passes rendered, on all devices together.
+    passes: u32,
+    /// Wall-clock seconds in passes, with several devices (their passes overlap).
+    devices_s: f64,
     start: Instant,
     cancel: Option<wavefront::CancelToken>,
 }
@@ -608,7 +799,7 @@ pub struct ProgressiveRender {
 impl ProgressiveRender {
     /// Sample passes rendered so far.
     pub fn passes(&self) -> u32 {
-        self.film.passes
+        self.passes
     }
 
     /// Wall-clock time since the render started (or last restarted).
@@ -636,9 +827,10 @@ impl ProgressiveRender {
         self.cancel.get_or_insert_with(CancelToken::default).clone()
     }
 
-    /// Renders one more sample pass over the whole image (split into bounded submissions):
-    /// `Ok(true)` when it completed, `Ok(false)` when [`cancel_token`](Self::cancel_token)
-    /// stopped it (the accumulation is then restarted: zero passes).
+    /// Renders one more sample pass over the whole image (split into bounded submissions),
+    /// one on each device of a renderer of several ([`Renderer::on_devices`]): `Ok(true)`
+    /// when it completed, `Ok(false)` when [`cancel_token`](Self::cancel_token) stopped it
+    /// (the accumulation is then restarted: zero passes).
     #[cfg(not(target_arch = "wasm32"))]
     pub fn run_pass(&mut self) -> Result<bool> {
         pollster::block_on(self.run_pass_async())
@@ -647,8 +839,26 @@ impl ProgressiveRender {
     /// [`run_pass`](Self::run_pass) without blocking: the pass's submissions are awaited
     /// ([`GpuContext::wait_async`]), which is how a pass runs on the web.
     pub async fn run_pass_async(&mut self) -> Result<bool> {
+        self.run_passes_async(u32::MAX).await
+    }
+
+    /// Like [`run_pass`](Self::run_pass), on at most `most` of the devices (at least one):
+    /// `min(most, devices)` more passes.
+    #[cfg(not(target_arch = "wasm32"))]
+    pub fn run_passes(&mut self, most: u32) -> Result<bool> {
+        pollster::block_on(self.run_passes_async(most))
+    }
+
+    /// [`run_passes`](Self::run_passes) without blocking.
+    #[cfg_attr(target_arch = "wasm32", allow(unused_variables))]
+    pub async fn run_passes_async(&mut self, most: u32) -> Result<bool> {
+        #[cfg(not(target_arch = "wasm32"))]
+        if !self.helpers.is_empty() && most > 1 {
+            let count = (most as usize).min(1 + self.helpers.len());
+            return self.run_on_devices(count);
+        }
         let r = self.renderer.inner.clone();
-        let pass = self.film.passes;
+        let t = Instant::now();
         let done = r
             .ctx
             .guard_async(r.wavefront.pass(
@@ -657,11 +867,73 @@ impl ProgressiveRender {
                 &mut self.film,
                 &self.config,
                 &mut self.state,
-                pass,
+                self.passes,
                 self.cancel.as_ref(),
             ))
             .await?;
-        if !done {
+        if !self.helpers.is_empty() {
+            self.devices_s += t.elapsed().as_secs_f64();
+        }
+        self.passed(done, 1)
+    }
+
+    /// Passes `passes ..` on the first `count` devices at once, each from its own thread.
+    #[cfg(not(target_arch = "wasm32"))]
+    fn run_on_devices(&mut self, count: usize) -> Result<bool> {
+        let base = self.passes;
+        let t = Instant::now();
+        let (config, cancel) = (&self.config, self.cancel.as_ref());
+        let (film, state, helpers) = (&mut self.film, &mut self.state, &mut self.helpers);
+        let r = self.renderer.inner.clone();
+        let results: Vec<Result<bool>> = std::thread::scope(|s| {
+            let threads: Vec<_> = helpers
+                .iter_mut()
+                .take(count - 1)
+                .zip(base + 1..)
+                .map(|(lane, pass)| {
+                    s.spawn(move || {
+                        let h = lane.renderer.inner.clone();
+                        pollster::block_on(h.ctx.guard_async(h.wavefront.pass(
+                            &h.ctx,
+                            &h.scene,
+                            &mut lane.film,
+                            config,
+                            &mut lane.state,
+                            pass,
+                            cancel,
+                        )))
+                    })
+                })
+                .collect();
+            let mut results = vec![pollster::block_on(
+                r.ctx.guard_async(
+                    r.wavefront
+                        .pass(&r.ctx, &r.scene, film, config, state, base, cancel),
+                ),
+            )];
+            results.extend(threads.into_iter().map(|t| {
+                t.join()
+                    .unwrap_or_else(|_| Err(Error::Gpu("a device's render thread panicked".into())))
+            }));
+            results
+        });
+        self.devices_s += t.elapsed().as_secs_f64();
+        let mut done = true;
+        for r in results {
+            done &= r?;
+        }
+        self.passed(done, count as u32)
+    }
+
+    /// Counts `count` passes that completed, or takes the cancellation that stopped one and
+    /// restarts.
+    fn passed(&mut self, done: bool, count: u32) -> Result<bool> {
+        if done {
+            self.passes += count;
+        } else {
+            if let Some(c) = &self.cancel {
+                c.take();
+            }
             self.restart()?;
         }
         Ok(done)
@@ -675,6 +947,16 @@ impl ProgressiveRender {
             self.state.restart(ctx);
             Ok(())
         })?;
+        for lane in &mut self.helpers {
+            let ctx = &lane.renderer.inner.ctx;
+            ctx.guard(|| {
+                lane.film.clear(ctx);
+                lane.state.restart(ctx);
+                Ok(())
+            })?;
+        }
+        self.passes = 0;
+        self.devices_s = 0.0;
         self.start = Instant::now();
         Ok(())
     }
@@ -684,6 +966,9 @@ impl ProgressiveRender {
     pub fn set_camera(&mut self, camera: Camera) -> Result<()> {
         self.camera = camera;
         self.state.set_camera(&camera);
+        for lane in &mut self.helpers {
+            lane.state.set_camera(&camera);
+        }
         self.restart()
     }
 
@@ -717,9 +1002,16 @@ impl ProgressiveRender {
             self.state =
                 r.wavefront
                     .begin(&r.ctx, &r.scene, &self.film, &self.camera, &config, plan)?;
-            self.config = config;
             Ok(())
         })?;
+        self.helpers = r
+            .helpers
+            .iter()
+            .map(|h| Lane::new(h, &config, &self.camera))
+            .collect::<Result<Vec<_>>>()?;
+        self.config = config;
+        self.passes = 0;
+        self.devices_s = 0.0;
         self.start = Instant::now();
         Ok(())
     }
@@ -751,7 +1043,12 @@ impl ProgressiveRender {
     /// [`read_sums`](Self::read_sums) without blocking.
     pub async fn read_sums_async(&self) -> Result<crate::film::FilmSums> {
         let ctx = &self.renderer.inner.ctx;
-        ctx.guard_async(self.film.read_sums_async(ctx)).await
+        let mut sums = ctx.guard_async(self.film.read_sums_async(ctx)).await?;
+        for lane in &self.helpers {
+            let ctx = &lane.renderer.inner.ctx;
+            sums.add(&ctx.guard_async(lane.film.read_sums_async(ctx)).await?)?;
+        }
+        Ok(sums)
     }
 
     /// The sums so far as a partial film of passes `config.first_pass ..`, with this render's
@@ -775,16 +1072,36 @@ impl ProgressiveRender {
     /// [`read`](Self::read) without blocking.
     pub async fn read_async(&self) -> Result<RenderOutput> {
         let r = &self.renderer.inner;
-        let (film, mut stats) = r
+        let film = self.read_sums_async().await?.image();
+        let mut stats = r
             .ctx
-            .guard_async(async {
-                let film = self.film.read_sums_async(&r.ctx).await?.image();
-                Ok((film, r.wavefront.stats(&r.ctx, &self.state).await?))
-            })
+            .guard_async(r.wavefront.stats(&r.ctx, &self.state))
             .await?;
         stats.film_bytes = self.film.bytes();
         stats.scene_bytes = r.scene.bytes;
         stats.texture_bytes = r.scene.texture_bytes;
+        for lane in &self.helpers {
+            let h = &lane.renderer.inner;
+            stats.absorb(
+                &h.ctx
+                    .guard_async(h.wavefront.stats(&h.ctx, &lane.state))
+                    .await?,
+            );
+            stats.film_bytes += lane.film.bytes();
+            stats.scene_bytes += h.scene.bytes;
+            stats.texture_bytes += h.scene.texture_bytes;
+        }
+        if !self.helpers.is_empty() {
+            // The devices rendered at once: the time is the passes' wall clock.
+            stats.render_s = self.devices_s;
+        }
+        if stats.merge_radius.is_some() && self.passes > 0 {
+            // The radius of the render's last pass, whichever device ran it.
+            stats.merge_radius = Some(self.config.merge.radius_of_pass(
+                self.state.merge_r0(),
+                self.config.first_pass + self.passes - 1,
+            ));
+        }
         if stats.traversals_cut_short > 0 {
             return Err(Error::LoopLimit {
                 loops: stats.traversals_cut_short,
@@ -810,6 +1127,7 @@ impl ProgressiveRender {
     /// renderer's device: otherwise [`Error::IncompatibleResource`] says which. The work is
     /// submitted, not waited for: later submissions on the queue see the result.
     pub fn resolve_to_buffer(&self, buffer: &wgpu::Buffer) -> Result<()> {
+        self.one_device("resolve_to_buffer")?;
         let r = &self.renderer;
         r.inner
             .ctx
@@ -822,11 +1140,24 @@ impl ProgressiveRender {
     /// renderer's device, on the GPU, for display (else [`Error::IncompatibleResource`]).
     /// Submitted, not waited for.
     pub fn resolve_to_texture(&self, texture: &wgpu::Texture) -> Result<()> {
+        self.one_device("resolve_to_texture")?;
         let r = &self.renderer;
         r.inner
             .ctx
             .guard(|| r.resolver()?.to_texture(&r.inner.ctx, &self.film, texture))
             .map_err(|e| e.into_resource_error("the output texture"))
+    }
+
+    /// An error for `what` (a GPU-side resolve) on a render of several devices, whose film
+    /// is spread over them.
+    fn one_device(&self, what: &str) -> Result<()> {
+        if self.helpers.is_empty() {
+            return Ok(());
+        }
+        Err(Error::InvalidConfig(format!(
+            "{what} needs a renderer of one device; this one renders on {} (Renderer::on_devices): read() the image instead",
+            1 + self.helpers.len()
+        )))
     }
 
     /// Ends the render and returns its result.

@@ -196,6 +196,11 @@ impl RenderState {
         self.in_flight
     }
 
+    /// Vertex merging's first-pass radius (0 without merging).
+    pub(crate) fn merge_r0(&self) -> f32 {
+        self.merge_r0
+    }
+
     /// Renders from `camera` from the next pass on.
     pub(crate) fn set_camera(&mut self, camera: &Camera) {
         self.world_from_camera = camera.world_from_camera;
@@ -568,9 +573,11 @@ impl Wavefront {
         })
     }
 
-    /// Renders sample pass `pass` (all pixels once) into `film`; `false` if `cancel` stopped
-    /// it (seen after every bounce of a sub-pass, and between sub-passes: the film then holds
-    /// part of the pass and must be restarted).
+    /// Renders sample pass `pass` of the render (all pixels once: its samples are those of
+    /// pass index `config.first_pass + pass`) into `film`, one more pass there; `false` if
+    /// `cancel` stopped it (seen after every bounce of a sub-pass, and between sub-passes:
+    /// the film then holds part of the pass and must be restarted). The cancellation is left
+    /// pending: whoever restarts takes it (several devices' passes see one token).
     #[allow(clippy::too_many_arguments)]
     pub(crate) async fn pass(
         &self,
@@ -625,7 +632,7 @@ impl Wavefront {
         macro_rules! submit {
             ($f:expr, $phase:expr, $chunks:expr) => {{
                 let f: GpuFrame = $f;
-                if cancel.is_some_and(CancelToken::take) {
+                if cancel.is_some_and(CancelToken::is_cancelled) {
                     false
                 } else {
                     ctx.queue
@@ -700,7 +707,7 @@ impl Wavefront {
                 return Ok(false);
             }
         }
-        film.passes = pass + 1;
+        film.passes += 1;
         Ok(true)
     }
 
@@ -800,7 +807,7 @@ impl Wavefront {
                                     })
                                     .map_err(|e| crate::Error::Gpu(format!("poll: {e}")))?;
                             }
-                            if token.take() {
+                            if token.is_cancelled() {
                                 return Ok(false);
                             }
                         }
