@@ -17,7 +17,8 @@ pub fn gpu() -> &'static GpuContext {
     }
     CTX.with(|c| {
         *c.get_or_init(|| match GpuContext::new() {
-            // Leaked: a test's device lives as long as its thread's test; the process ends soon after.
+            // Leaked: the process ends when its tests do (with LP_NUM_THREADS=0 a lavapipe
+            // device keeps no thread pool).
             Ok(c) => {
                 eprintln!("adapter: {}", c.adapter_summary());
                 Box::leak(Box::new(c))

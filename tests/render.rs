@@ -1168,4 +1168,32 @@ fn a_renderer_of_two_devices_renders_the_image_of_one() {
         matches!(&e, veach::Error::InvalidConfig(m) if m.contains("one device")),
         "{e}"
     );
+    // Steered to another method and size, the two devices render what one does.
+    let cfg = RenderConfig {
+        method: veach::Method::Vcm,
+        width: 12,
+        height: 8,
+        ..cfg
+    };
+    p.set_config(cfg.clone()).unwrap();
+    assert_eq!(p.passes(), 0);
+    let mut q = one.progressive(&cfg).unwrap();
+    assert!(p.run_pass().unwrap());
+    for _ in 0..2 {
+        q.run_pass().unwrap();
+    }
+    let (a, b) = (q.read().unwrap(), p.read().unwrap());
+    assert_eq!(
+        (a.film.samples, a.stats.paths),
+        (b.film.samples, b.stats.paths)
+    );
+    for (x, y) in a.film.mean.pixels.iter().zip(&b.film.mean.pixels) {
+        for c in 0..3 {
+            assert!(
+                (x[c] - y[c]).abs() <= 1e-5 * y[c].abs() + 1e-9,
+                "{x:?} against {y:?}"
+            );
+        }
+    }
+    assert_eq!(a.stats.merge_radius, b.stats.merge_radius);
 }

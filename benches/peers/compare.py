@@ -40,16 +40,10 @@ sys.path.insert(0, HERE)
 
 import gltf_mitsuba  # noqa: E402
 
-SCENES = [
-    "cornell-box",
-    "cornell-specular",
-    "caustic-point",
-    "indirect-room",
-    "veach-mis",
-    "glossy-corner",
-    "furnace",
-    "sds-caustic",
-]
+# Every scene of assets/scenes/.
+SCENES = sorted(
+    os.path.splitext(f)[0] for f in os.listdir(os.path.join(ROOT, "assets", "scenes")) if f.endswith(".gltf")
+)
 REFERENCE_METHOD = {"sds-caustic": "vcm"}
 
 
@@ -108,6 +102,9 @@ def mitsuba_run(scene_dict, seconds, reference, seed0):
     dr.sync_thread()
     per_spp = max(time.perf_counter() - t, 1e-4)
     slice_spp = int(min(max(1, 0.2 / per_spp), 4096))
+    # And at the slices' size, untimed, in case the sample count is part of a kernel.
+    dr.eval(mi.render(scene, spp=slice_spp, seed=seed0 + 999_997))
+    dr.sync_thread()
     total = np.zeros_like(one, dtype=np.float64)
     spp, spent, points, next_measure, k = 0, 0.0, [], 0.0, 0
     while True:

@@ -31,7 +31,8 @@
 //! ```
 //!
 //! For progressive display, [`Renderer::progressive`] returns a [`ProgressiveRender`]: run one
-//! sample pass at a time and read the image between passes. [`Renderer::render_with_progress`]
+//! sample pass at a time (one per device with [`Renderer::on_devices`]) and read the image
+//! between passes. [`Renderer::render_with_progress`]
 //! calls back after each pass and stops when the callback returns `false`.
 //!
 //! # Embedding

@@ -357,7 +357,8 @@ pub struct Progress {
 pub struct RenderStats {
     /// Wall-clock seconds of the whole render call.
     pub wall_s: f64,
-    /// Seconds from submission to completion of the GPU work, summed over submissions.
+    /// Seconds from submission to completion of the GPU work, summed over submissions; on a
+    /// renderer of several devices, the wall-clock seconds of their passes (which overlap).
     pub render_s: f64,
     /// Camera paths traced.
     pub paths: u64,
@@ -385,7 +386,7 @@ pub struct RenderStats {
     /// GPU seconds per stage (kernel name), when profiling was asked for and is available.
     pub stage_seconds: Vec<(String, f64)>,
     /// Paths in flight: the path slots one submission works on (bounded by the adapter's
-    /// storage-binding limit and 2^20).
+    /// storage-binding limit and 2^20), summed over the devices of a renderer of several.
     pub paths_in_flight: u32,
     /// GPU bytes of the per-render path state (slots, queues, rays, hits, light vertices,
     /// shadow rays): divided by `paths_in_flight`, the memory each path in flight costs.
@@ -401,7 +402,7 @@ pub struct RenderStats {
     /// notation: L light, E camera, S delta vertex, D non-delta vertex).
     pub cannot_sample: &'static str,
     /// Compute pipelines the renderer has compiled so far: those of the methods it has run
-    /// (a kernel is compiled on its first use).
+    /// (a kernel is compiled on its first use), summed over its devices.
     pub pipelines: u32,
 }
 
@@ -521,9 +522,11 @@ impl Renderer {
         })
     }
 
-    /// Uploads `scene` to `ctx` and to each of `others`: every render of the renderer then
-    /// runs its sample passes on all of them at once, pass `first_pass + k` on device
-    /// `k mod n` (`ctx` first), each device from a thread of its own, and adds their films
+    /// Uploads `scene` to `ctx` and to each of `others` (devices alike: the same adapter and
+    /// limits): every render of the renderer then runs its sample passes on all of them at
+    /// once, the devices taking the next pass indices in turn (`ctx` first; pass
+    /// `first_pass + k` on device `k mod n` while every round runs on all of them), each
+    /// device from a thread of its own, and adds their films
     /// (exact fixed-point sums). The image is the one device's render of the same passes:
     /// bit for bit where samples reach the film through camera paths alone (pt), to the
     /// rounding of the splats' atomics otherwise. [`ProgressiveRender::run_pass`] runs one
@@ -697,7 +700,7 @@ impl Renderer {
                 .inner
                 .helpers
                 .iter()
-                .map(|h| Lane::new(h, config, &camera))
+                .map(|h| Lane::new(h, config, &camera, state.paths_in_flight()))
                 .collect::<Result<Vec<_>>>()?;
             Ok(ProgressiveRender {
                 renderer: self.clone(),
@@ -723,8 +726,20 @@ struct Lane {
 }
 
 impl Lane {
-    fn new(renderer: &Renderer, config: &RenderConfig, camera: &Camera) -> Result<Lane> {
+    /// The lane of `config` on `renderer`'s device, with `in_flight` path slots: those of the
+    /// first device, as the light vertex cache and merging share light vertices within a
+    /// sub-pass, so that the samples are the same (an error where the device holds fewer).
+    fn new(
+        renderer: &Renderer,
+        config: &RenderConfig,
+        camera: &Camera,
+        in_flight: u32,
+    ) -> Result<Lane> {
         let r = &renderer.inner;
+        let config = &RenderConfig {
+            max_paths_in_flight: Some(in_flight),
+            ..config.clone()
+        };
         r.ctx.guard(|| {
             let plan = wavefront::plan_of(config);
             let (splats, loss) = (plan.splats, plan.clamp_loss);
@@ -740,6 +755,13 @@ impl Lane {
             let state = r
                 .wavefront
                 .begin(&r.ctx, &r.scene, &film, camera, config, plan)?;
+            if state.paths_in_flight() != in_flight {
+                return Err(Error::InvalidConfig(format!(
+                    "{} holds {} paths in flight where the render's first device holds {in_flight}: the devices of a render must be alike",
+                    r.ctx.adapter_info.name,
+                    state.paths_in_flight()
+                )));
+            }
             Ok(Lane {
                 renderer: renderer.clone(),
                 film,
@@ -774,7 +796,7 @@ impl RenderStats {
 }
 
 /// A render in progress (from [`Renderer::progressive`]): each [`run_pass`](Self::run_pass)
-/// adds one sample per pixel; [`read`](Self::read) returns the image so far. It owns what it
+/// adds one sample per pixel (one per device of a renderer of several); [`read`](Self::read) returns the image so far. It owns what it
 /// needs (a clone of its [`Renderer`]), and can be steered: [`set_camera`](Self::set_camera),
 /// [`set_method`](Self::set_method), [`resize`](Self::resize) and
 /// [`set_config`](Self::set_config) restart the accumulation without uploading the scene
@@ -837,7 +859,8 @@ impl ProgressiveRender {
     }
 
     /// [`run_pass`](Self::run_pass) without blocking: the pass's submissions are awaited
-    /// ([`GpuContext::wait_async`]), which is how a pass runs on the web.
+    /// ([`GpuContext::wait_async`]), which is how a pass runs on the web. With several
+    /// devices (native only) it blocks while their threads render.
     pub async fn run_pass_async(&mut self) -> Result<bool> {
         self.run_passes_async(u32::MAX).await
     }
@@ -919,8 +942,23 @@ impl ProgressiveRender {
         });
         self.devices_s += t.elapsed().as_secs_f64();
         let mut done = true;
+        let mut error = None;
         for r in results {
-            done &= r?;
+            match r {
+                Ok(d) => done &= d,
+                Err(e) => {
+                    error.get_or_insert(e);
+                }
+            }
+        }
+        if let Some(e) = error {
+            // The other devices may have added their pass: start again, so that the films
+            // and the count of passes agree.
+            if let Some(c) = &self.cancel {
+                c.take();
+            }
+            let _ = self.restart();
+            return Err(e);
         }
         self.passed(done, count as u32)
     }
@@ -941,19 +979,17 @@ impl ProgressiveRender {
 
     /// Discards every pass rendered: the film and the statistics start again from zero.
     pub fn restart(&mut self) -> Result<()> {
-        let ctx = &self.renderer.inner.ctx;
-        ctx.guard(|| {
-            self.film.clear(ctx);
-            self.state.restart(ctx);
-            Ok(())
-        })?;
-        for lane in &mut self.helpers {
-            let ctx = &lane.renderer.inner.ctx;
+        // One device's film and counters back to zero.
+        let clear = |ctx: &GpuContext, film: &mut Film, state: &mut wavefront::RenderState| {
             ctx.guard(|| {
-                lane.film.clear(ctx);
-                lane.state.restart(ctx);
+                film.clear(ctx);
+                state.restart(ctx);
                 Ok(())
-            })?;
+            })
+        };
+        clear(&self.renderer.inner.ctx, &mut self.film, &mut self.state)?;
+        for lane in &mut self.helpers {
+            clear(&lane.renderer.inner.ctx, &mut lane.film, &mut lane.state)?;
         }
         self.passes = 0;
         self.devices_s = 0.0;
@@ -974,22 +1010,25 @@ impl ProgressiveRender {
 
     /// Renders `config` from now on (its `spp` and `time_budget` unused), restarting the
     /// accumulation. The scene is not uploaded again and compiled pipelines are kept; the
-    /// film is reused where it fits (same size and outputs), the path state is allocated
-    /// again for the new plan.
+    /// film is reused where it fits (same size and outputs; the other devices' films of a
+    /// renderer of several are allocated again), the path state is allocated again for the
+    /// new plan. On an error the render is left as it was.
     pub fn set_config(&mut self, config: RenderConfig) -> Result<()> {
-        let r = &self.renderer.inner;
-        r.ctx.guard(|| {
+        let r = self.renderer.inner.clone();
+        // Everything is made before anything is replaced: a failure leaves the render as it
+        // was.
+        let (film, state) = r.ctx.guard(|| {
             config.validate()?;
             let plan = wavefront::plan_of(&config);
             let (w, h) = (config.width, config.height);
             let (splats, loss) = (plan.splats, plan.clamp_loss);
-            if self
+            let fits = self
                 .film
-                .fits(w, h, config.technique_depth, splats, loss, config.aovs)
-            {
-                self.film.clear(&r.ctx);
+                .fits(w, h, config.technique_depth, splats, loss, config.aovs);
+            let film = if fits {
+                None
             } else {
-                self.film = Film::new(
+                Some(Film::new(
                     &r.ctx,
                     w,
                     h,
@@ -997,18 +1036,28 @@ impl ProgressiveRender {
                     splats,
                     loss,
                     config.aovs,
-                )?;
-            }
-            self.state =
-                r.wavefront
-                    .begin(&r.ctx, &r.scene, &self.film, &self.camera, &config, plan)?;
-            Ok(())
+                )?)
+            };
+            let on = film.as_ref().unwrap_or(&self.film);
+            let state = r
+                .wavefront
+                .begin(&r.ctx, &r.scene, on, &self.camera, &config, plan)?;
+            Ok((film, state))
         })?;
-        self.helpers = r
+        let helpers = r
             .helpers
             .iter()
-            .map(|h| Lane::new(h, &config, &self.camera))
+            .map(|h| Lane::new(h, &config, &self.camera, state.paths_in_flight()))
             .collect::<Result<Vec<_>>>()?;
+        match film {
+            Some(f) => self.film = f,
+            None => r.ctx.guard(|| {
+                self.film.clear(&r.ctx);
+                Ok(())
+            })?,
+        }
+        self.state = state;
+        self.helpers = helpers;
         self.config = config;
         self.passes = 0;
         self.devices_s = 0.0;
