@@ -337,6 +337,13 @@ impl SceneBuffers {
 
     /// Builds the BVH of `scene` and uploads everything.
     pub fn new(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
+        let bvh = Self::checked_bvh(scene)?;
+        Self::from_bvh(ctx, scene, bvh)
+    }
+
+    /// `scene` checked for upload and its BVH built (what [`new`](Self::new) does before
+    /// [`from_bvh`](Self::from_bvh)): one build serves several devices.
+    pub(crate) fn checked_bvh(scene: &Scene) -> Result<Bvh> {
         validate_shading_inputs(scene)?;
         let bvh = Bvh::build(&scene.positions, &scene.triangles);
         log::info!(
@@ -347,7 +354,7 @@ impl SceneBuffers {
             bvh.stats.sah_cost,
             bvh.stats.build_seconds
         );
-        Self::from_bvh(ctx, scene, bvh)
+        Ok(bvh)
     }
 
     /// Uploads `scene` with an already built BVH.

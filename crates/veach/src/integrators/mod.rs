@@ -501,13 +501,20 @@ impl Renderer {
     // On the web wgpu's handles are neither Send nor Sync (one thread): the Arc only shares.
     #[cfg_attr(target_arch = "wasm32", allow(clippy::arc_with_non_send_sync))]
     pub fn new(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
-        Self::with_helpers(ctx, scene, Vec::new())
+        let bvh = SceneBuffers::checked_bvh(scene)?;
+        Self::with_helpers(ctx, scene, bvh, Vec::new())
     }
 
+    /// The renderer of `scene` with its BVH `bvh` on `ctx`, and `helpers` on other devices.
     #[cfg_attr(target_arch = "wasm32", allow(clippy::arc_with_non_send_sync))]
-    fn with_helpers(ctx: &GpuContext, scene: &Scene, helpers: Vec<Renderer>) -> Result<Self> {
+    fn with_helpers(
+        ctx: &GpuContext,
+        scene: &Scene,
+        bvh: crate::bvh::Bvh,
+        helpers: Vec<Renderer>,
+    ) -> Result<Self> {
         ctx.guard(|| {
-            let buffers = SceneBuffers::new(ctx, scene)?;
+            let buffers = SceneBuffers::from_bvh(ctx, scene, bvh)?;
             let wavefront = wavefront::Wavefront::new(ctx, &buffers)?;
             Ok(Renderer {
                 inner: Arc::new(RendererInner {
@@ -535,11 +542,13 @@ impl Renderer {
     /// device. Not on the web (no threads).
     #[cfg(not(target_arch = "wasm32"))]
     pub fn on_devices(ctx: &GpuContext, others: &[GpuContext], scene: &Scene) -> Result<Self> {
+        // One BVH build for every device.
+        let bvh = SceneBuffers::checked_bvh(scene)?;
         let helpers = others
             .iter()
-            .map(|c| Renderer::new(c, scene))
+            .map(|c| Self::with_helpers(c, scene, bvh.clone(), Vec::new()))
             .collect::<Result<Vec<_>>>()?;
-        Self::with_helpers(ctx, scene, helpers)
+        Self::with_helpers(ctx, scene, bvh, helpers)
     }
 
     /// A renderer for `plan` on `ctx`'s adapter ([`ExecutionPlan::resolve`]): for
