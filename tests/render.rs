@@ -978,6 +978,21 @@ fn the_variance_aov_matches_the_spread_of_independent_renders() {
 /// in another order). Films of another seed, or
 /// with overlapping passes, are refused naming the difference; a damaged file is a typed
 /// error.
+/// `a` and `b`, the same passes' images, agree per pixel and channel within 1e-5 relative
+/// (+1e-9): what differs is the order in which f32 atomics summed each pass's splats, a few
+/// hundred per pixel at most, each adding at most 2^-24 relative.
+fn assert_same_to_splat_rounding(a: &veach::Image, b: &veach::Image, what: &str) {
+    for (i, (x, y)) in a.pixels.iter().zip(&b.pixels).enumerate() {
+        for c in 0..3 {
+            let (x, y) = (x[c], y[c]);
+            assert!(
+                (x - y).abs() <= 1e-5 * y.abs() + 1e-9,
+                "{what}, pixel {i}: {x} against {y}"
+            );
+        }
+    }
+}
+
 #[test]
 fn partial_films_merge_into_the_one_render_of_their_passes() {
     use veach::partial::PartialFilm;
@@ -1019,15 +1034,7 @@ fn partial_films_merge_into_the_one_render_of_their_passes() {
         if method == veach::Method::Bpt {
             let (a, b) = (m.image(), o.image());
             assert_eq!(a.pixel_samples, b.pixel_samples);
-            for (i, (x, y)) in a.mean.pixels.iter().zip(&b.mean.pixels).enumerate() {
-                for c in 0..3 {
-                    let (x, y) = (x[c], y[c]);
-                    assert!(
-                        (x - y).abs() <= 1e-5 * y.abs() + 1e-9,
-                        "{method} pixel {i}: {x} against {y}"
-                    );
-                }
-            }
+            assert_same_to_splat_rounding(&a.mean, &b.mean, &method.to_string());
         } else {
             assert_eq!(merged, one, "{method}");
             assert_eq!(merged.sums.image().mean, one.sums.image().mean, "{method}");
@@ -1122,22 +1129,8 @@ fn a_renderer_of_two_devices_renders_the_image_of_one() {
             continue;
         }
         assert_eq!(a.film.pixel_samples, b.film.pixel_samples, "{method}");
-        for (i, (x, y)) in a
-            .film
-            .mean
-            .pixels
-            .iter()
-            .zip(&b.film.mean.pixels)
-            .enumerate()
-        {
-            for c in 0..3 {
-                let (x, y) = (x[c], y[c]);
-                assert!(
-                    (x - y).abs() <= 1e-5 * y.abs() + 1e-9,
-                    "{method} pixel {i}: {x} on one device, {y} on two"
-                );
-            }
-        }
+        let what = format!("{method} on one device and on two");
+        assert_same_to_splat_rounding(&a.film.mean, &b.film.mean, &what);
     }
     let cfg = RenderConfig {
         width: 8,
@@ -1187,13 +1180,6 @@ fn a_renderer_of_two_devices_renders_the_image_of_one() {
         (a.film.samples, a.stats.paths),
         (b.film.samples, b.stats.paths)
     );
-    for (x, y) in a.film.mean.pixels.iter().zip(&b.film.mean.pixels) {
-        for c in 0..3 {
-            assert!(
-                (x[c] - y[c]).abs() <= 1e-5 * y[c].abs() + 1e-9,
-                "{x:?} against {y:?}"
-            );
-        }
-    }
+    assert_same_to_splat_rounding(&a.film.mean, &b.film.mean, "vcm after set_config");
     assert_eq!(a.stats.merge_radius, b.stats.merge_radius);
 }

@@ -687,47 +687,27 @@ impl Renderer {
     /// render holds a clone of this renderer, so it can live on its own (in an
     /// application's state, on another thread).
     pub fn progressive(&self, config: &RenderConfig) -> Result<ProgressiveRender> {
-        let ctx = &self.inner.ctx;
-        ctx.guard(|| {
-            config.validate()?;
-            let plan = wavefront::plan_of(config);
-            let film = Film::new(
-                ctx,
-                config.width,
-                config.height,
-                config.technique_depth,
-                plan.splats,
-                plan.clamp_loss,
-                config.aovs,
-            )?;
-            let camera = self.inner.camera;
-            let state =
-                self.inner
-                    .wavefront
-                    .begin(ctx, &self.inner.scene, &film, &camera, config, plan)?;
-            let helpers = self
-                .inner
-                .helpers
-                .iter()
-                .map(|h| Lane::new(h, config, &camera, state.paths_in_flight()))
-                .collect::<Result<Vec<_>>>()?;
-            Ok(ProgressiveRender {
-                renderer: self.clone(),
-                config: config.clone(),
-                camera,
-                film,
-                state,
-                helpers,
-                passes: 0,
-                devices_s: 0.0,
-                start: Instant::now(),
-                cancel: None,
-            })
+        config.validate()?;
+        let camera = self.inner.camera;
+        let first = Lane::new(self, config, &camera, None)?;
+        let in_flight = Some(first.state.paths_in_flight());
+        let mut lanes = vec![first];
+        for h in &self.inner.helpers {
+            lanes.push(Lane::new(h, config, &camera, in_flight)?);
+        }
+        Ok(ProgressiveRender {
+            config: config.clone(),
+            camera,
+            lanes,
+            passes: 0,
+            devices_s: 0.0,
+            start: Instant::now(),
+            cancel: None,
         })
     }
 }
 
-/// A render's film and path state on one of a multi-device renderer's other devices.
+/// One device's share of a render: its renderer, film and path state.
 struct Lane {
     renderer: Renderer,
     film: Film,
@@ -735,42 +715,29 @@ struct Lane {
 }
 
 impl Lane {
-    /// The lane of `config` on `renderer`'s device, with `in_flight` path slots: those of the
-    /// first device, as the light vertex cache and merging share light vertices within a
-    /// sub-pass, so that the samples are the same (an error where the device holds fewer).
+    /// The lane of `config` on `renderer`'s device. `in_flight`: the path slots of the
+    /// render's first device, which the others must take, as the light vertex cache and
+    /// merging share light vertices within a sub-pass (so that the samples are the same; an
+    /// error where a device holds fewer).
     fn new(
         renderer: &Renderer,
         config: &RenderConfig,
         camera: &Camera,
-        in_flight: u32,
+        in_flight: Option<u32>,
     ) -> Result<Lane> {
         let r = &renderer.inner;
-        let config = &RenderConfig {
-            max_paths_in_flight: Some(in_flight),
-            ..config.clone()
-        };
         r.ctx.guard(|| {
             let plan = wavefront::plan_of(config);
-            let (splats, loss) = (plan.splats, plan.clamp_loss);
             let film = Film::new(
                 &r.ctx,
                 config.width,
                 config.height,
                 config.technique_depth,
-                splats,
-                loss,
+                plan.splats,
+                plan.clamp_loss,
                 config.aovs,
             )?;
-            let state = r
-                .wavefront
-                .begin(&r.ctx, &r.scene, &film, camera, config, plan)?;
-            if state.paths_in_flight() != in_flight {
-                return Err(Error::InvalidConfig(format!(
-                    "{} holds {} paths in flight where the render's first device holds {in_flight}: the devices of a render must be alike",
-                    r.ctx.adapter_info.name,
-                    state.paths_in_flight()
-                )));
-            }
+            let state = Self::begin(r, &film, config, camera, in_flight)?;
             Ok(Lane {
                 renderer: renderer.clone(),
                 film,
@@ -778,13 +745,104 @@ impl Lane {
             })
         })
     }
+
+    /// What [`set_config`](ProgressiveRender::set_config) puts in place of this lane's film
+    /// (`None`: this one fits, to be cleared) and path state, made without changing the lane.
+    fn remake(
+        &self,
+        config: &RenderConfig,
+        camera: &Camera,
+        in_flight: Option<u32>,
+    ) -> Result<(Option<Film>, wavefront::RenderState)> {
+        let r = &self.renderer.inner;
+        r.ctx.guard(|| {
+            let plan = wavefront::plan_of(config);
+            let (w, h) = (config.width, config.height);
+            let (splats, loss) = (plan.splats, plan.clamp_loss);
+            let film = if self
+                .film
+                .fits(w, h, config.technique_depth, splats, loss, config.aovs)
+            {
+                None
+            } else {
+                Some(Film::new(
+                    &r.ctx,
+                    w,
+                    h,
+                    config.technique_depth,
+                    splats,
+                    loss,
+                    config.aovs,
+                )?)
+            };
+            let on = film.as_ref().unwrap_or(&self.film);
+            let state = Self::begin(r, on, config, camera, in_flight)?;
+            Ok((film, state))
+        })
+    }
+
+    /// The path state of `config` on `film`, with `in_flight` path slots where given.
+    fn begin(
+        r: &RendererInner,
+        film: &Film,
+        config: &RenderConfig,
+        camera: &Camera,
+        in_flight: Option<u32>,
+    ) -> Result<wavefront::RenderState> {
+        let config = &RenderConfig {
+            max_paths_in_flight: in_flight.or(config.max_paths_in_flight),
+            ..config.clone()
+        };
+        let plan = wavefront::plan_of(config);
+        let state = r
+            .wavefront
+            .begin(&r.ctx, &r.scene, film, camera, config, plan)?;
+        match in_flight {
+            Some(n) if state.paths_in_flight() != n => Err(Error::InvalidConfig(format!(
+                "{} holds {} paths in flight where the render's first device holds {n}: the devices of a render must be alike",
+                r.ctx.adapter_info.name,
+                state.paths_in_flight()
+            ))),
+            _ => Ok(state),
+        }
+    }
+
+    /// Renders pass `pass` of `config` (awaiting its submissions).
+    async fn pass(
+        &mut self,
+        config: &RenderConfig,
+        pass: u32,
+        cancel: Option<&CancelToken>,
+    ) -> Result<bool> {
+        let r = self.renderer.inner.clone();
+        r.ctx
+            .guard_async(r.wavefront.pass(
+                &r.ctx,
+                &r.scene,
+                &mut self.film,
+                config,
+                &mut self.state,
+                pass,
+                cancel,
+            ))
+            .await
+    }
+
+    /// The film and counters back to zero.
+    fn clear(&mut self) -> Result<()> {
+        let ctx = &self.renderer.inner.ctx;
+        ctx.guard(|| {
+            self.film.clear(ctx);
+            self.state.restart(ctx);
+            Ok(())
+        })
+    }
 }
 
 impl RenderStats {
-    /// Adds another device's statistics of the same render: counts and memory add up,
-    /// `render_s` (the devices ran at once) is the longest.
+    /// Adds another device's statistics of the same render: counts and memory add up
+    /// (`render_s`, the devices having run at once, is the caller's).
     fn absorb(&mut self, o: &RenderStats) {
-        self.render_s = self.render_s.max(o.render_s);
         self.paths += o.paths;
         self.extension_rays += o.extension_rays;
         self.shadow_rays += o.shadow_rays;
@@ -805,20 +863,18 @@ impl RenderStats {
 }
 
 /// A render in progress (from [`Renderer::progressive`]): each [`run_pass`](Self::run_pass)
-/// adds one sample per pixel (one per device of a renderer of several); [`read`](Self::read) returns the image so far. It owns what it
+/// adds one sample per pixel (one per device of a renderer of several);
+/// [`read`](Self::read) returns the image so far. It owns what it
 /// needs (a clone of its [`Renderer`]), and can be steered: [`set_camera`](Self::set_camera),
 /// [`set_method`](Self::set_method), [`resize`](Self::resize) and
 /// [`set_config`](Self::set_config) restart the accumulation without uploading the scene
 /// again; [`cancel_token`](Self::cancel_token) stops a pass in progress from another thread.
 /// `Send`: it can be moved to a render thread.
 pub struct ProgressiveRender {
-    renderer: Renderer,
     config: RenderConfig,
     camera: Camera,
-    film: Film,
-    state: wavefront::RenderState,
-    /// The other devices' films and path states (a renderer of several devices).
-    helpers: Vec<Lane>,
+    /// Each device's film and path state, the renderer's own device first.
+    lanes: Vec<Lane>,
     /// Sample passes rendered, on all devices together.
     passes: u32,
     /// Wall-clock seconds in passes, with several devices (their passes overlap).
@@ -885,64 +941,38 @@ impl ProgressiveRender {
     #[cfg_attr(target_arch = "wasm32", allow(unused_variables))]
     pub async fn run_passes_async(&mut self, most: u32) -> Result<bool> {
         #[cfg(not(target_arch = "wasm32"))]
-        if !self.helpers.is_empty() && most > 1 {
-            let count = (most as usize).min(1 + self.helpers.len());
+        if self.lanes.len() > 1 && most > 1 {
+            let count = (most as usize).min(self.lanes.len());
             return self.run_on_devices(count);
         }
-        let r = self.renderer.inner.clone();
         let t = Instant::now();
-        let done = r
-            .ctx
-            .guard_async(r.wavefront.pass(
-                &r.ctx,
-                &r.scene,
-                &mut self.film,
-                &self.config,
-                &mut self.state,
-                self.passes,
-                self.cancel.as_ref(),
-            ))
+        let done = self.lanes[0]
+            .pass(&self.config, self.passes, self.cancel.as_ref())
             .await?;
-        if !self.helpers.is_empty() {
+        if self.lanes.len() > 1 {
             self.devices_s += t.elapsed().as_secs_f64();
         }
         self.passed(done, 1)
     }
 
-    /// Passes `passes ..` on the first `count` devices at once, each from its own thread.
+    /// Passes `passes ..` on the first `count` devices at once, each from its own thread
+    /// (the first from this one).
     #[cfg(not(target_arch = "wasm32"))]
     fn run_on_devices(&mut self, count: usize) -> Result<bool> {
         let base = self.passes;
         let t = Instant::now();
         let (config, cancel) = (&self.config, self.cancel.as_ref());
-        let (film, state, helpers) = (&mut self.film, &mut self.state, &mut self.helpers);
-        let r = self.renderer.inner.clone();
+        let (first, others) = self.lanes.split_first_mut().expect("a render has a device");
         let results: Vec<Result<bool>> = std::thread::scope(|s| {
-            let threads: Vec<_> = helpers
+            let threads: Vec<_> = others
                 .iter_mut()
                 .take(count - 1)
                 .zip(base + 1..)
                 .map(|(lane, pass)| {
-                    s.spawn(move || {
-                        let h = lane.renderer.inner.clone();
-                        pollster::block_on(h.ctx.guard_async(h.wavefront.pass(
-                            &h.ctx,
-                            &h.scene,
-                            &mut lane.film,
-                            config,
-                            &mut lane.state,
-                            pass,
-                            cancel,
-                        )))
-                    })
+                    s.spawn(move || pollster::block_on(lane.pass(config, pass, cancel)))
                 })
                 .collect();
-            let mut results = vec![pollster::block_on(
-                r.ctx.guard_async(
-                    r.wavefront
-                        .pass(&r.ctx, &r.scene, film, config, state, base, cancel),
-                ),
-            )];
+            let mut results = vec![pollster::block_on(first.pass(config, base, cancel))];
             results.extend(threads.into_iter().map(|t| {
                 t.join()
                     .unwrap_or_else(|_| Err(Error::Gpu("a device's render thread panicked".into())))
@@ -963,10 +993,7 @@ impl ProgressiveRender {
         if let Some(e) = error {
             // The other devices may have added their pass: start again, so that the films
             // and the count of passes agree.
-            if let Some(c) = &self.cancel {
-                c.take();
-            }
-            let _ = self.restart();
+            let _ = self.passed(false, 0);
             return Err(e);
         }
         self.passed(done, count as u32)
@@ -988,17 +1015,8 @@ impl ProgressiveRender {
 
     /// Discards every pass rendered: the film and the statistics start again from zero.
     pub fn restart(&mut self) -> Result<()> {
-        // One device's film and counters back to zero.
-        let clear = |ctx: &GpuContext, film: &mut Film, state: &mut wavefront::RenderState| {
-            ctx.guard(|| {
-                film.clear(ctx);
-                state.restart(ctx);
-                Ok(())
-            })
-        };
-        clear(&self.renderer.inner.ctx, &mut self.film, &mut self.state)?;
-        for lane in &mut self.helpers {
-            clear(&lane.renderer.inner.ctx, &mut lane.film, &mut lane.state)?;
+        for lane in &mut self.lanes {
+            lane.clear()?;
         }
         self.passes = 0;
         self.devices_s = 0.0;
@@ -1010,63 +1028,33 @@ impl ProgressiveRender {
     /// or allocated again.
     pub fn set_camera(&mut self, camera: Camera) -> Result<()> {
         self.camera = camera;
-        self.state.set_camera(&camera);
-        for lane in &mut self.helpers {
+        for lane in &mut self.lanes {
             lane.state.set_camera(&camera);
         }
         self.restart()
     }
 
     /// Renders `config` from now on (its `spp` and `time_budget` unused), restarting the
-    /// accumulation. The scene is not uploaded again and compiled pipelines are kept; the
-    /// film is reused where it fits (same size and outputs; the other devices' films of a
-    /// renderer of several are allocated again), the path state is allocated again for the
-    /// new plan. On an error the render is left as it was.
+    /// accumulation. The scene is not uploaded again and compiled pipelines are kept; each
+    /// device's film is reused where it fits (same size and outputs), the path state is
+    /// allocated again for the new plan. On an error the render is left as it was.
     pub fn set_config(&mut self, config: RenderConfig) -> Result<()> {
-        let r = self.renderer.inner.clone();
-        // Everything is made before anything is replaced: a failure leaves the render as it
-        // was.
-        let (film, state) = r.ctx.guard(|| {
-            config.validate()?;
-            let plan = wavefront::plan_of(&config);
-            let (w, h) = (config.width, config.height);
-            let (splats, loss) = (plan.splats, plan.clamp_loss);
-            let fits = self
-                .film
-                .fits(w, h, config.technique_depth, splats, loss, config.aovs);
-            let film = if fits {
-                None
-            } else {
-                Some(Film::new(
-                    &r.ctx,
-                    w,
-                    h,
-                    config.technique_depth,
-                    splats,
-                    loss,
-                    config.aovs,
-                )?)
-            };
-            let on = film.as_ref().unwrap_or(&self.film);
-            let state = r
-                .wavefront
-                .begin(&r.ctx, &r.scene, on, &self.camera, &config, plan)?;
-            Ok((film, state))
-        })?;
-        let helpers = r
-            .helpers
-            .iter()
-            .map(|h| Lane::new(h, &config, &self.camera, state.paths_in_flight()))
-            .collect::<Result<Vec<_>>>()?;
-        match film {
-            Some(f) => self.film = f,
-            None => r.ctx.guard(|| {
-                self.film.clear(&r.ctx);
-                Ok(())
-            })?,
+        config.validate()?;
+        // Everything is made before anything is replaced.
+        let mut made = Vec::with_capacity(self.lanes.len());
+        for lane in &self.lanes {
+            let in_flight = made
+                .first()
+                .map(|(_, s): &(_, wavefront::RenderState)| s.paths_in_flight());
+            made.push(lane.remake(&config, &self.camera, in_flight)?);
         }
-        self.state = state;
-        self.helpers = helpers;
+        for (lane, (film, state)) in self.lanes.iter_mut().zip(made) {
+            match film {
+                Some(f) => lane.film = f,
+                None => lane.clear()?,
+            }
+            lane.state = state;
+        }
         self.config = config;
         self.passes = 0;
         self.devices_s = 0.0;
@@ -1100,13 +1088,16 @@ impl ProgressiveRender {
 
     /// [`read_sums`](Self::read_sums) without blocking.
     pub async fn read_sums_async(&self) -> Result<crate::film::FilmSums> {
-        let ctx = &self.renderer.inner.ctx;
-        let mut sums = ctx.guard_async(self.film.read_sums_async(ctx)).await?;
-        for lane in &self.helpers {
+        let mut sums: Option<crate::film::FilmSums> = None;
+        for lane in &self.lanes {
             let ctx = &lane.renderer.inner.ctx;
-            sums.add(&ctx.guard_async(lane.film.read_sums_async(ctx)).await?)?;
+            let s = ctx.guard_async(lane.film.read_sums_async(ctx)).await?;
+            match &mut sums {
+                Some(all) => all.add(&s)?,
+                None => sums = Some(s),
+            }
         }
-        Ok(sums)
+        Ok(sums.expect("a render has a device"))
     }
 
     /// The sums so far as a partial film of passes `config.first_pass ..`, with this render's
@@ -1114,9 +1105,9 @@ impl ProgressiveRender {
     #[cfg(not(target_arch = "wasm32"))]
     pub fn partial_film(&self) -> Result<crate::partial::PartialFilm> {
         let key = crate::partial::render_key(
-            self.renderer.scene_hash(&self.camera),
+            self.lanes[0].renderer.scene_hash(&self.camera),
             &self.config,
-            self.state.paths_in_flight(),
+            self.lanes[0].state.paths_in_flight(),
         );
         crate::partial::PartialFilm::new(key, self.config.first_pass, self.read_sums()?)
     }
@@ -1129,34 +1120,31 @@ impl ProgressiveRender {
 
     /// [`read`](Self::read) without blocking.
     pub async fn read_async(&self) -> Result<RenderOutput> {
-        let r = &self.renderer.inner;
         let film = self.read_sums_async().await?.image();
-        let mut stats = r
-            .ctx
-            .guard_async(r.wavefront.stats(&r.ctx, &self.state))
-            .await?;
-        stats.film_bytes = self.film.bytes();
-        stats.scene_bytes = r.scene.bytes;
-        stats.texture_bytes = r.scene.texture_bytes;
-        for lane in &self.helpers {
-            let h = &lane.renderer.inner;
-            stats.absorb(
-                &h.ctx
-                    .guard_async(h.wavefront.stats(&h.ctx, &lane.state))
-                    .await?,
-            );
+        let mut stats = RenderStats::default();
+        for (i, lane) in self.lanes.iter().enumerate() {
+            let r = &lane.renderer.inner;
+            let s = r
+                .ctx
+                .guard_async(r.wavefront.stats(&r.ctx, &lane.state))
+                .await?;
+            if i == 0 {
+                stats = s;
+            } else {
+                stats.absorb(&s);
+            }
             stats.film_bytes += lane.film.bytes();
-            stats.scene_bytes += h.scene.bytes;
-            stats.texture_bytes += h.scene.texture_bytes;
+            stats.scene_bytes += r.scene.bytes;
+            stats.texture_bytes += r.scene.texture_bytes;
         }
-        if !self.helpers.is_empty() {
+        if self.lanes.len() > 1 {
             // The devices rendered at once: the time is the passes' wall clock.
             stats.render_s = self.devices_s;
         }
         if stats.merge_radius.is_some() && self.passes > 0 {
             // The radius of the render's last pass, whichever device ran it.
             stats.merge_radius = Some(self.config.merge.radius_of_pass(
-                self.state.merge_r0(),
+                self.lanes[0].state.merge_r0(),
                 self.config.first_pass + self.passes - 1,
             ));
         }
@@ -1185,11 +1173,11 @@ impl ProgressiveRender {
     /// renderer's device: otherwise [`Error::IncompatibleResource`] says which. The work is
     /// submitted, not waited for: later submissions on the queue see the result.
     pub fn resolve_to_buffer(&self, buffer: &wgpu::Buffer) -> Result<()> {
-        self.one_device("resolve_to_buffer")?;
-        let r = &self.renderer;
+        let lane = self.one_device("resolve_to_buffer")?;
+        let r = &lane.renderer;
         r.inner
             .ctx
-            .guard(|| r.resolver()?.to_buffer(&r.inner.ctx, &self.film, buffer))
+            .guard(|| r.resolver()?.to_buffer(&r.inner.ctx, &lane.film, buffer))
             .map_err(|e| e.into_resource_error("the output buffer"))
     }
 
@@ -1198,24 +1186,24 @@ impl ProgressiveRender {
     /// renderer's device, on the GPU, for display (else [`Error::IncompatibleResource`]).
     /// Submitted, not waited for.
     pub fn resolve_to_texture(&self, texture: &wgpu::Texture) -> Result<()> {
-        self.one_device("resolve_to_texture")?;
-        let r = &self.renderer;
+        let lane = self.one_device("resolve_to_texture")?;
+        let r = &lane.renderer;
         r.inner
             .ctx
-            .guard(|| r.resolver()?.to_texture(&r.inner.ctx, &self.film, texture))
+            .guard(|| r.resolver()?.to_texture(&r.inner.ctx, &lane.film, texture))
             .map_err(|e| e.into_resource_error("the output texture"))
     }
 
-    /// An error for `what` (a GPU-side resolve) on a render of several devices, whose film
-    /// is spread over them.
-    fn one_device(&self, what: &str) -> Result<()> {
-        if self.helpers.is_empty() {
-            return Ok(());
+    /// The one device's lane, or an error for `what` (a GPU-side resolve) on a render of
+    /// several devices, whose film is spread over them.
+    fn one_device(&self, what: &str) -> Result<&Lane> {
+        match &self.lanes[..] {
+            [lane] => Ok(lane),
+            lanes => Err(Error::InvalidConfig(format!(
+                "{what} needs a renderer of one device; this one renders on {} (Renderer::on_devices): read() the image instead",
+                lanes.len()
+            ))),
         }
-        Err(Error::InvalidConfig(format!(
-            "{what} needs a renderer of one device; this one renders on {} (Renderer::on_devices): read() the image instead",
-            1 + self.helpers.len()
-        )))
     }
 
     /// Ends the render and returns its result.
