@@ -161,7 +161,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             let ep = bsdf_eval_pdf(m, ns, wo, ls.wi, BSDF_RADIANCE);
             if max3(ep.xyz) > 0.0 && sides_agree(ns, sp.ng, wo, ls.wi) {
                 let cos_v = abs(dot(ns, ls.wi));
-                let rev = bsdf_pdf(m, ns, ls.wi, wo);
+                // The reverse pdf enters only the light-side techniques' weights.
+                var rev = 0.0;
+                if !CAMERA_SIDE_ONLY {
+                    rev = bsdf_pdf(m, ns, ls.wi, wo);
+                }
                 let w = weight_nee(mq.xy, ep.w, rev, ls.pdf_w, ls.emission_pdf_w, cos_v, ls.cos_light, ls.is_delta);
                 let contrib = beta * ep.xyz * ls.li * (w * cos_v / ls.pdf_w);
                 if max3(contrib) > 0.0 {

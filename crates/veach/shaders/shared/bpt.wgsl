@@ -93,11 +93,17 @@ fn mis(x: f32) -> f32 {
     return x * x;
 }
 
+// A kernel that only path tracing runs (its plan's role constant): camera_side_only() is
+// then a constant, and the reverse pdfs that only the light-side techniques' weights read
+// (dVC, dVM) are not computed. On lavapipe every branch runs both sides under a lane mask, so
+// code that a runtime test skips is still executed; a constant removes it.
+override CAMERA_SIDE_ONLY: bool = false;
+
 // Only the camera-side techniques (s = 0, s = 1) are on: path tracing. Their weights then
 // drop the terms of the light-side techniques (the weight of a technique is computed from the
 // set that is on).
 fn camera_side_only() -> bool {
-    return (frame.techniques & (TECHNIQUE_CAMERA | TECHNIQUE_CONNECT)) == 0u;
+    return CAMERA_SIDE_ONLY || (frame.techniques & (TECHNIQUE_CAMERA | TECHNIQUE_CONNECT)) == 0u;
 }
 
 // Weight 1 / (1 + Σ others) with the no-MIS switch: a technique alone has weight 1.

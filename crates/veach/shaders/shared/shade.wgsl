@@ -75,8 +75,9 @@ fn scatter(sp: ShadingPoint, bs: BsdfSample, importance: bool, slot: u32, bounce
         *beta = *beta * bs.weight;
     }
     let delta = (bs.flags & BSDF_DELTA) != 0u;
+    // The reverse pdf enters dVC and dVM only, which path tracing's weights do not read.
     var rev = bs.pdf_w;
-    if !delta {
+    if !delta && !CAMERA_SIDE_ONLY {
         rev = bsdf_pdf(sp.m, sp.ns, bs.wi, sp.wo);
     }
     *mq = mis_after_scatter(*mq, abs(dot(sp.ns, bs.wi)), bs.pdf_w, rev, delta);

@@ -23,7 +23,8 @@ pub(crate) enum Kernel {
     /// rays splatted at the pixel.
     CameraShadeConnect,
     /// Camera subpath vertices with emission and light sampling only (s ≤ 1), shadow rays
-    /// adding to the path's own radiance.
+    /// adding to the path's own radiance: path tracing's, whose weights need none of the
+    /// reverse pdfs of the light-side techniques (`CAMERA_SIDE_ONLY`).
     CameraShade,
     /// [`Kernel::CameraShade`] whose paths stop at their first non-delta vertex (split by
     /// the sampled lobe at a layered material) for the virtual point light gather.
@@ -133,10 +134,12 @@ impl Kernel {
                 ("SHADOW_TO_PATH", 0.0),
                 ("GATHER", 0.0),
             ],
+            // Path tracing's alone (pt.rs).
             Kernel::CameraShade => &[
                 ("CONNECTIONS", 0.0),
                 ("SHADOW_TO_PATH", 1.0),
                 ("GATHER", 0.0),
+                ("CAMERA_SIDE_ONLY", 1.0),
             ],
             Kernel::CameraShadeGather => &[
                 ("CONNECTIONS", 0.0),
