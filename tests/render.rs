@@ -970,14 +970,6 @@ fn the_variance_aov_matches_the_spread_of_independent_renders() {
     }
 }
 
-/// A render split into four partial films of passes 0..3, 3..6, 6..9, 9..12, merged in a
-/// shuffled order, equals the one render of passes 0..12: bit for bit for pt and vpl (every
-/// sum, square, AOV and count: the film's fixed point makes adding them exact), and for bpt
-/// exactly in its counts and AOVs, its sums and squares (which hold each pass's splats, f32
-/// atomics whose order varies) and image equal to one part in 10^5 (the same samples, splatted
-/// in another order). Films of another seed, or
-/// with overlapping passes, are refused naming the difference; a damaged file is a typed
-/// error.
 /// `a` and `b`, the same passes' images, agree per pixel and channel within 1e-5 relative
 /// (+1e-9): what differs is the order in which f32 atomics summed each pass's splats, a few
 /// hundred per pixel at most, each adding at most 2^-24 relative.
@@ -993,6 +985,13 @@ fn assert_same_to_splat_rounding(a: &veach::Image, b: &veach::Image, what: &str)
     }
 }
 
+/// A render split into four partial films of passes 0..3, 3..6, 6..9, 9..12, merged in a
+/// shuffled order, equals the one render of passes 0..12: bit for bit for pt and vpl (every
+/// sum, square, AOV and count: the film's fixed point makes adding them exact), and for bpt
+/// exactly in its counts and AOVs, its sums and squares (which hold each pass's splats, f32
+/// atomics whose order varies) and image equal to one part in 10^5 (the same samples, splatted
+/// in another order). Films of another seed, or with overlapping passes, are refused naming
+/// the difference; a damaged file is a typed error.
 #[test]
 fn partial_films_merge_into_the_one_render_of_their_passes() {
     use veach::partial::PartialFilm;
@@ -1182,4 +1181,63 @@ fn a_renderer_of_two_devices_renders_the_image_of_one() {
     );
     assert_same_to_splat_rounding(&a.film.mean, &b.film.mean, "vcm after set_config");
     assert_eq!(a.stats.merge_radius, b.stats.merge_radius);
+}
+
+/// A scene whose every material is Lambertian is rendered by kernels without the GGX and
+/// mirror lobes (`HAS_SPECULAR` absent: those lobes have weight 0 there) to the image of the
+/// kernels with them: the Cornell box, and the same box with one more material, metallic and
+/// used by no triangle, which turns the feature on, render the same samples of every method
+/// (the same ray counts) to the same image, per pixel within the splats' rounding (1e-5
+/// relative: `assert_same_to_splat_rounding`; the compiler may also contract the two kernels'
+/// arithmetic differently).
+#[test]
+fn a_diffuse_scene_renders_without_the_specular_lobes_code_to_the_same_image() {
+    let lambert = veach_tests::cornell();
+    let mut with_metal = lambert.clone();
+    let mut metal = Material::diffuse(Vec3::splat(0.5));
+    metal.metallic = 1.0;
+    with_metal.add_material(metal);
+    let features = veach::gpu::SceneFeatures::of;
+    assert!(!features(&lambert).specular && features(&with_metal).specular);
+    // A dielectric's specular layer (glTF's default factor 1) and glass have GGX lobes.
+    for (what, m) in [
+        ("a dielectric", {
+            let mut m = Material::diffuse(Vec3::splat(0.5));
+            m.specular_factor = 1.0;
+            m
+        }),
+        ("glass", {
+            let mut m = Material::diffuse(Vec3::splat(0.5));
+            m.transmission = 1.0;
+            m
+        }),
+    ] {
+        let mut scene = lambert.clone();
+        scene.add_material(m);
+        assert!(features(&scene).specular, "{what}");
+    }
+    let (a, b) = (
+        Renderer::new(gpu(), &lambert).unwrap(),
+        Renderer::new(gpu(), &with_metal).unwrap(),
+    );
+    for method in veach::Method::ALL {
+        let cfg = RenderConfig {
+            method,
+            width: 16,
+            height: 12,
+            spp: 2,
+            max_depth: 5,
+            vpl: veach::VplOptions {
+                count: 32,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let (x, y) = (a.render(&cfg).unwrap(), b.render(&cfg).unwrap());
+        assert!(x.film.mean.mean() > 0.0, "{method}");
+        let rays = |o: &veach::RenderOutput| (o.stats.extension_rays, o.stats.shadow_rays);
+        assert_eq!(rays(&x), rays(&y), "{method}");
+        let what = format!("{method} without and with the specular lobes' code");
+        assert_same_to_splat_rounding(&x.film.mean, &y.film.mean, &what);
+    }
 }

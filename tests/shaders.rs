@@ -86,11 +86,11 @@ fn rust_gpu_structs_match_naga_reflection_of_wgsl() {
 }
 
 /// Specialisation removes code, not just skips it: the shading kernels assembled for a scene
-/// without transmissive materials, punctual lights, environment, textures and alpha (what
-/// `SceneFeatures::absent` names for the Cornell box) contain no call of the glass interface's
-/// Fresnel term, no refraction, no punctual light sampling, no environment map lookup or
-/// sampling, no texture evaluation and no alpha test in traversal, while the full kernels do;
-/// both validate.
+/// of Lambertian materials without transmission, punctual lights, environment, textures and
+/// alpha (what `SceneFeatures::absent` names for the Cornell box) contain no GGX sampling or
+/// evaluation, no mirror, no call of the glass interface's Fresnel term, no refraction, no
+/// punctual light sampling, no environment map lookup or sampling, no texture evaluation and
+/// no alpha test in traversal, while the full kernels do; both validate.
 #[test]
 fn kernels_for_a_scene_without_glass_punctual_lights_environment_or_textures_contain_none_of_their_code()
  {
@@ -98,6 +98,11 @@ fn kernels_for_a_scene_without_glass_punctual_lights_environment_or_textures_con
     let glass = [
         "return fresnel_dielectric(",
         "prob, BSDF_DELTA | BSDF_TRANSMISSION)",
+    ];
+    let specular = [
+        "= ggx_sample_vndf(wo_l, p.alpha, u.xy)",
+        "= ggx_vndf_reflect_pdf(d, cos_o, p.alpha)",
+        "w * fr / prob, prob, BSDF_DELTA)",
     ];
     let punctual = [
         "spot_falloff(l, ",
@@ -118,6 +123,7 @@ fn kernels_for_a_scene_without_glass_punctual_lights_environment_or_textures_con
             kernel,
             &aliases,
             &[
+                "HAS_SPECULAR",
                 "HAS_TRANSMISSION",
                 "HAS_PUNCTUAL",
                 "HAS_ENVIRONMENT",
@@ -130,7 +136,7 @@ fn kernels_for_a_scene_without_glass_punctual_lights_environment_or_textures_con
         validate(kernel, &lean).unwrap();
         let uses_bsdf = full.contains("fn bsdf_sample(");
         let uses_lights = full.contains("fn sample_light(");
-        for needle in glass.iter().filter(|_| uses_bsdf) {
+        for needle in glass.iter().chain(&specular).filter(|_| uses_bsdf) {
             assert!(
                 full.contains(needle),
                 "{kernel}: full kernel lacks {needle}"
@@ -167,6 +173,7 @@ fn kernels_for_a_scene_without_glass_punctual_lights_environment_or_textures_con
     assert_eq!(
         veach::gpu::SceneFeatures::of(&cornell).absent(),
         [
+            "HAS_SPECULAR",
             "HAS_TRANSMISSION",
             "HAS_PUNCTUAL",
             "HAS_ENVIRONMENT",

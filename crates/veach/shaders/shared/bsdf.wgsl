@@ -37,7 +37,11 @@
 //   wo, so a white dielectric can reflect more than it receives there. Implemented as printed.
 //
 // Glass code is between `#if HAS_TRANSMISSION` and `#endif`: a kernel built for a scene
-// without transmissive materials contains none of it (shader.rs), and its w_glass is 0.
+// without transmissive materials contains none of it (shader.rs), and its w_glass is 0. The
+// GGX and mirror lobes are between `#if HAS_SPECULAR` and `#endif`: in a scene whose every
+// material is Lambertian (metallic, specular factor and transmission 0: SceneFeatures) they
+// have weight 0, and only the diffuse lobe's code is built (lavapipe runs both sides of every
+// branch, so code skipped at run time still costs its time).
 //
 // Conventions (world space): n is the unit shading normal; wo and wi are unit vectors pointing
 // away from the surface, on either side of n. Reflection lobes use n flipped to wo's side and
@@ -241,6 +245,7 @@ fn bsdf_eval_pdf(m: Material, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>, mode: 
     let v_h = clamp(dot(wo, h), 0.0, 1.0);
     var f = vec3<f32>(0.0);
     var pdf = 0.0;
+#if HAS_SPECULAR
     if has_ggx(p) {
         let cos_h = dot(nf, h);
         let nxh = cross(nf, h);
@@ -268,6 +273,7 @@ fn bsdf_eval_pdf(m: Material, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>, mode: 
         }
 #endif
     }
+#endif
     if p.w_opaque > 0.0 {
         let fd = max3(fresnel_schlick(p.spec_f0, p.spec_f90, v_h));
         f += p.w_opaque * (1.0 - fd) * p.base * INV_PI;
@@ -351,6 +357,7 @@ fn bsdf_sample(m: Material, n: vec3<f32>, wo: vec3<f32>, u: vec3<f32>, mode: u32
         return BsdfSample(wi, weight, prob, BSDF_DELTA | BSDF_TRANSMISSION);
     }
 #endif
+#if HAS_SPECULAR
     if p.is_smooth && lobe != 2u {
         // Perfect mirror of the metal, specular or glass lobe.
         var fr: vec3<f32>;
@@ -367,11 +374,14 @@ fn bsdf_sample(m: Material, n: vec3<f32>, wo: vec3<f32>, u: vec3<f32>, mode: u32
         }
         return BsdfSample(normalize(mirror), w * fr / prob, prob, BSDF_DELTA);
     }
+#endif
     let frame = frame_from_normal(nf);
     var wi: vec3<f32>;
     if lobe == 2u {
         wi = to_world(frame, sample_cosine_hemisphere(u.xy));
-    } else {
+    }
+#if HAS_SPECULAR
+    else {
         let wo_l = to_local(frame, wo);
         let h = ggx_sample_vndf(wo_l, p.alpha, u.xy);
         let wi_l = 2.0 * dot(wo_l, h) * h - wo_l;
@@ -380,6 +390,7 @@ fn bsdf_sample(m: Material, n: vec3<f32>, wo: vec3<f32>, u: vec3<f32>, mode: u32
         }
         wi = to_world(frame, wi_l);
     }
+#endif
     wi = normalize(wi);
     let fp = bsdf_eval_pdf(m, n, wo, wi, mode);
     let cos_i = dot(nf, wi);

@@ -449,6 +449,10 @@ pub(crate) fn fnv1a(h: u64, bytes: &[u8]) -> u64 {
 /// What a scene holds that kernels can be specialised on.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SceneFeatures {
+    /// Some material has a lobe other than Lambert's: metallic, a specular layer
+    /// (KHR_materials_specular's factor above 0, the glTF default) or transmission. Without
+    /// it every material is diffuse, and the kernels hold no GGX or mirror code.
+    pub specular: bool,
     /// Some material transmits (glass).
     pub transmission: bool,
     /// There are punctual (delta) lights.
@@ -469,7 +473,12 @@ impl SceneFeatures {
             .materials
             .iter()
             .any(|m| m.alpha_mode != crate::scene::AlphaMode::Opaque);
+        // A texture only scales a factor, so a factor of 0 stays 0 (and NaN counts as on).
+        let lambert = |m: &crate::scene::Material| {
+            m.metallic <= 0.0 && m.specular_factor <= 0.0 && m.transmission <= 0.0
+        };
         SceneFeatures {
+            specular: !scene.materials.iter().all(lambert),
             transmission: scene.materials.iter().any(|m| m.is_transmissive()),
             punctual_lights: !scene.lights.is_empty(),
             environment: scene.environment.is_some(),
@@ -484,6 +493,9 @@ impl SceneFeatures {
     /// features does not need: kernels are assembled without them.
     pub fn absent(&self) -> Vec<&'static str> {
         let mut out = Vec::new();
+        if !self.specular {
+            out.push("HAS_SPECULAR");
+        }
         if !self.transmission {
             out.push("HAS_TRANSMISSION");
         }
