@@ -1,6 +1,7 @@
 // Camera subpath shading stage of every method with camera subpaths (pt, bpt, vpl — each a set
-// of techniques in Frame.techniques; its variants are fixed by the pipeline constants below,
-// which the method's plan picks: integrators/plan.rs): at each hit of a camera
+// of techniques in Frame.techniques; its variants are fixed by the pipeline constants below
+// and bpt.wgsl's CAMERA_SIDE_ONLY, which the method's plan picks: integrators/plan.rs): at
+// each hit of a camera
 // subpath, the MIS quantities are updated and every enabled technique that ends here is
 // evaluated, then the BSDF is sampled to continue. With t = bounce + 2 camera vertices here
 // (the pinhole counts) and path length k = s + t − 1 edges:

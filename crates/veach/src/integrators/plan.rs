@@ -346,3 +346,42 @@ impl Plan {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{Kernel, technique};
+    use crate::integrators::{Method, RenderConfig, wavefront::plan_of};
+
+    /// A kernel compiled with `CAMERA_SIDE_ONLY` weighs its techniques against the camera-side
+    /// ones alone and computes none of the light-side techniques' reverse pdfs, whatever
+    /// `Frame.techniques` says: every phase of every method's plan that runs one (pt's, with
+    /// the power or the balance heuristic) has neither light-side technique on.
+    #[test]
+    fn camera_side_only_kernels_run_only_where_no_light_side_technique_is_on() {
+        let camera_side_only = |k: &Kernel| {
+            k.role_constants()
+                .iter()
+                .any(|&(name, v)| name == "CAMERA_SIDE_ONLY" && v != 0.0)
+        };
+        let mut phases = 0;
+        for method in Method::ALL {
+            for balance_heuristic in [false, true] {
+                let config = RenderConfig {
+                    method,
+                    balance_heuristic,
+                    ..Default::default()
+                };
+                let plan = plan_of(&config);
+                let all = plan.per_pass.iter().chain([&plan.sub_pass]);
+                for phase in all.chain(plan.pass_end.iter()) {
+                    if phase.kernels().iter().any(camera_side_only) {
+                        phases += 1;
+                        let light_side = technique::CAMERA | technique::CONNECT;
+                        assert_eq!(phase.techniques & light_side, 0, "{method}");
+                    }
+                }
+            }
+        }
+        assert_eq!(phases, 2, "pt's sub-pass, with either heuristic");
+    }
+}
