@@ -727,16 +727,7 @@ impl Lane {
     ) -> Result<Lane> {
         let r = &renderer.inner;
         r.ctx.guard(|| {
-            let plan = wavefront::plan_of(config);
-            let film = Film::new(
-                &r.ctx,
-                config.width,
-                config.height,
-                config.technique_depth,
-                plan.splats,
-                plan.clamp_loss,
-                config.aovs,
-            )?;
+            let film = Self::film(r, config)?;
             let state = Self::begin(r, &film, config, camera, in_flight)?;
             Ok(Lane {
                 renderer: renderer.clone(),
@@ -765,20 +756,26 @@ impl Lane {
             {
                 None
             } else {
-                Some(Film::new(
-                    &r.ctx,
-                    w,
-                    h,
-                    config.technique_depth,
-                    splats,
-                    loss,
-                    config.aovs,
-                )?)
+                Some(Self::film(r, config)?)
             };
             let on = film.as_ref().unwrap_or(&self.film);
             let state = Self::begin(r, on, config, camera, in_flight)?;
             Ok((film, state))
         })
+    }
+
+    /// A film for `config` on `r`'s device, with the buffers its method's plan needs.
+    fn film(r: &RendererInner, config: &RenderConfig) -> Result<Film> {
+        let plan = wavefront::plan_of(config);
+        Film::new(
+            &r.ctx,
+            config.width,
+            config.height,
+            config.technique_depth,
+            plan.splats,
+            plan.clamp_loss,
+            config.aovs,
+        )
     }
 
     /// The path state of `config` on `film`, with `in_flight` path slots where given.
