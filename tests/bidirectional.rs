@@ -14,6 +14,11 @@ use veach_tests::{
     run_test_kernel, z_test,
 };
 
+/// Light tracing against the path tracer: 64 batches of 8 spp against 32 of 128 (24×24, max
+/// depth 4), both with independent samples, for which these per-pixel tolerances were set
+/// (the estimators' heavy tails put the worst of its 576 pixels near the limit of 5σ: 4.55
+/// for lt at other seeds; with the sobol sampler lt reached 5.02 at these. The sobol
+/// sampler's own unbiasedness, lt's included, is tested in tests/render.rs).
 #[test]
 fn light_tracing_converges_to_the_path_tracer_on_the_cornell_box() {
     let scene = cornell();
@@ -26,6 +31,7 @@ fn light_tracing_converges_to_the_path_tracer_on_the_cornell_box() {
         height: h,
         spp: 8,
         max_depth: depth,
+        sampler: veach::Sampler::Independent,
         ..Default::default()
     };
     let (lm, lv) = batched(&r, &cfg, 64);
@@ -36,8 +42,9 @@ fn light_tracing_converges_to_the_path_tracer_on_the_cornell_box() {
 }
 
 /// bpt with the power and balance heuristics (light vertex cache), and with per-path light
-/// vertices, against the
-/// path tracer: 64 batches of 8 spp against 32 of 128 (24×24, max depth 5).
+/// vertices, against the path tracer: 64 batches of 8 spp against 32 of 128 (24×24, max
+/// depth 5), with independent samples as for lt above (with sobol, bpt's worst pixel was
+/// 5.3σ at these seeds).
 #[test]
 fn bidirectional_converges_to_the_path_tracer_on_the_cornell_box() {
     let scene = cornell();
@@ -62,6 +69,7 @@ fn bidirectional_converges_to_the_path_tracer_on_the_cornell_box() {
             max_depth: depth,
             balance_heuristic,
             light_vertices,
+            sampler: veach::Sampler::Independent,
             ..Default::default()
         };
         let (bm, bv) = batched(&r, &cfg, 64);

@@ -3,8 +3,10 @@
 //! against `bsdf_pdf` (Pearson chi-square), the consistency of the sampled pdf and weight with
 //! `bsdf_pdf` and `bsdf_eval`, the pdf's total mass, `bsdf_eval` against the glTF formulas in
 //! f64, energy (white furnace), the delta lobes (mirror, exact Fresnel, Snell, thin-walled,
-//! total internal reflection), the delta classification, finiteness on corner cases, and
-//! chi-square tests of the warps of `shaders/shared/sampling.wgsl`.
+//! total internal reflection), the delta classification, finiteness on corner cases,
+//! chi-square tests of the warps of `shaders/shared/sampling.wgsl`, and the sobol sampler of
+//! `shaders/shared/rng.wgsl` (its nets, and chi-square tests of its randomisation, through
+//! `tests/shaders/test_rng.wgsl`).
 //!
 //! Statistical tolerances: every chi-square test is run at a family-wise significance of 1 %,
 //! split over the configurations by Šidák's correction; every mean is compared within 3
@@ -1613,4 +1615,138 @@ fn chi_square_cdf_matches_known_values() {
     }
     let (_, _, p) = pearson(&obs, &exp).unwrap();
     assert!(p > 1e-3, "uniform table: p = {p}");
+}
+
+/// `test_rng`'s parameters (tests/shaders/test_rng.wgsl).
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct RngParams {
+    count: u32,
+    points: u32,
+    first_index: u32,
+    key: u32,
+    dims: u32,
+    pad: [u32; 3],
+}
+
+/// The sobol sampler's draws ([x, y, 1-D] per dimension) of `points` indices from
+/// `first_index` for each of `keys` streams from `key`: `out[(k · points + i) · dims + d]`.
+fn sobol_draws(keys: u32, points: u32, first_index: u32, key: u32, dims: u32) -> Vec<[f32; 4]> {
+    let n = keys * points;
+    let params = RngParams {
+        count: n,
+        points,
+        first_index,
+        key,
+        dims,
+        pad: [0; 3],
+    };
+    let buffers = veach::gpu::SceneBuffers::new(gpu(), &veach_tests::cornell()).unwrap();
+    veach_tests::run_test_kernel(
+        "test_rng",
+        &buffers,
+        &params,
+        (n * dims) as usize,
+        (n.div_ceil(64), 1),
+    )
+}
+
+/// Whether `points` (2^m of them, in [0, 1)²) are a (0, m, 2)-net: every elementary interval
+/// of area 2^-m (2^a by 2^(m−a) cells, for every a) holds exactly one point.
+fn is_net(points: &[[f32; 2]]) -> Result<(), String> {
+    let m = points.len().trailing_zeros();
+    assert_eq!(points.len(), 1 << m);
+    for a in 0..=m {
+        let mut seen = vec![false; points.len()];
+        for p in points {
+            let (cx, cy) = (
+                (p[0] * (1u32 << a) as f32) as usize,
+                (p[1] * (1u32 << (m - a)) as f32) as usize,
+            );
+            let cell = cx * (1 << (m - a)) + cy;
+            if std::mem::replace(&mut seen[cell], true) {
+                return Err(format!(
+                    "two points in cell ({cx}, {cy}) of {} by {}",
+                    1 << a,
+                    1 << (m - a)
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The sobol sampler stratifies: for 8 streams and 4 dimensions, the first 256 passes of
+/// each 2-D draw are a (0, 8, 2)-net (one point in every elementary interval of area 1/256,
+/// whatever its shape), their first 64 a (0, 6, 2)-net, and passes 256..512 one too (a render
+/// that starts at pass 256 stratifies as well); the 1-D draws put one point in each of 256
+/// equal intervals. These hold exactly for an Owen-scrambled Sobol (0, 2)-sequence with a
+/// nested-uniform index shuffle, and fail for independent points (256 uniform points fill
+/// 162 of 256 intervals on average), for a wrong second Sobol dimension (the Pascal matrix),
+/// or for a scramble or shuffle that is not nested (one that mixes in lower digits).
+#[test]
+fn sobol_draws_are_nets_in_every_dimension() {
+    let (keys, dims) = (8u32, 4u32);
+    for first in [0u32, 256] {
+        let out = sobol_draws(keys, 256, first, 77, dims);
+        for k in 0..keys {
+            for d in 0..dims {
+                let at = |i: u32| out[((k * 256 + i) * dims + d) as usize];
+                let pts: Vec<[f32; 2]> = (0..256).map(|i| [at(i)[0], at(i)[1]]).collect();
+                is_net(&pts)
+                    .unwrap_or_else(|e| panic!("key {k}, dim {d}, passes from {first}: {e}"));
+                if first == 0 {
+                    is_net(&pts[..64])
+                        .unwrap_or_else(|e| panic!("key {k}, dim {d}, first 64: {e}"));
+                }
+                let mut seen = [false; 256];
+                for i in 0..256 {
+                    let c = (at(i)[2] * 256.0) as usize;
+                    assert!(
+                        !std::mem::replace(&mut seen[c], true),
+                        "key {k}, dim {d}: 1-D draws share interval {c}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Two coordinates from the draws of two dimensions (`[x, y, 1-D, 0]` each).
+type Pair = fn(&[f32; 4], &[f32; 4]) -> (f32, f32);
+
+/// The sobol sampler randomises: one pass's point over 8192 streams (pixels) is uniform in
+/// each 2-D draw, and the draws of different dimensions are independent, by Pearson's test on
+/// 16 × 16 cells (32 expected per cell; p > 1e-4 for each of 6 tables: a false failure about
+/// once in 1 700 runs). Streams that shared a scramble, or dimensions that shared one (the
+/// same point in two dimensions of a path), fail it.
+#[test]
+fn sobol_draws_are_uniform_and_independent_across_streams_and_dimensions() {
+    let (keys, dims) = (8192u32, 3u32);
+    for index in [0u32, 5] {
+        let out = sobol_draws(keys, 1, index, 1000, dims);
+        let table = |f: Pair, d0: u32, d1: u32| {
+            let mut obs = vec![0.0; 256];
+            for k in 0..keys {
+                let (x, y) = f(
+                    &out[(k * dims + d0) as usize],
+                    &out[(k * dims + d1) as usize],
+                );
+                obs[(x * 16.0) as usize * 16 + (y * 16.0) as usize] += 1.0;
+            }
+            pearson(&obs, &[f64::from(keys) / 256.0; 256]).unwrap()
+        };
+        let cases: [(&str, u32, u32, Pair); 3] = [
+            ("2-D draw of dimension 0", 0, 0, |a, _| (a[0], a[1])),
+            ("dimensions 0 and 1", 0, 1, |a, b| (a[0], b[0])),
+            ("dimensions 1 and 2 (1-D draws)", 1, 2, |a, b| (a[2], b[2])),
+        ];
+        for (what, d0, d1, f) in cases {
+            let (chi2, dof, p) = table(f, d0, d1);
+            assert!(
+                p > 1e-4,
+                "pass {index}, {what}: chi² {chi2:.1} with {dof} dof, p = {p:.2e}"
+            );
+        }
+    }
 }

@@ -261,6 +261,7 @@ pub const TEST_KERNELS: &[(&str, &str)] = &[
     ("test_mis", include_str!("shaders/test_mis.wgsl")),
     ("test_film", include_str!("shaders/test_film.wgsl")),
     ("test_grid", include_str!("shaders/test_grid.wgsl")),
+    ("test_rng", include_str!("shaders/test_rng.wgsl")),
 ];
 
 /// Test kernel `name` of [`TEST_KERNELS`], assembled with the library's shared modules.
@@ -582,7 +583,9 @@ pub fn z_test_with(
 }
 
 /// The path-traced reference: 32 batches (seeds apart from the other methods') of spp / 32,
-/// with the batch variance, like the methods it is compared with.
+/// with the batch variance, like the methods it is compared with. Independent samples, so
+/// that the methods of the default sampler (sobol) are compared with a reference of the
+/// other.
 pub fn pt_reference(
     r: &Renderer,
     w: u32,
@@ -596,6 +599,7 @@ pub fn pt_reference(
         spp: spp / 32,
         max_depth,
         seed: 0,
+        sampler: veach::Sampler::Independent,
         ..Default::default()
     };
     batched_from(r, &cfg, 32, 90_000)

@@ -872,7 +872,7 @@ fn aovs_are_the_first_non_delta_vertex_seen_through_a_mirror() {
     );
 }
 
-/// The variance AOV (the variance of each pixel's mean, from the film's sums of squares of
+/// With independent samples, the variance AOV (the variance of each pixel's mean, from the film's sums of squares of
 /// per-pass estimates) against the spread of the means of 128 independent renders (seeds) of
 /// the Cornell box at 8 spp and path length ≤ 3 (direct light and one bounce: lighter tails
 /// than longer paths), for pt and for bpt, whose per-pass estimate includes everything its
@@ -905,6 +905,7 @@ fn the_variance_aov_matches_the_spread_of_independent_renders() {
                     spp: 8,
                     max_depth: 3,
                     seed,
+                    sampler: veach::Sampler::Independent,
                     ..Default::default()
                 })
                 .unwrap();
@@ -1239,5 +1240,118 @@ fn a_diffuse_scene_renders_without_the_specular_lobes_code_to_the_same_image() {
         assert_eq!(rays(&x), rays(&y), "{method}");
         let what = format!("{method} without and with the specular lobes' code");
         assert_same_to_splat_rounding(&x.film.mean, &y.film.mean, &what);
+    }
+}
+
+/// The sobol sampler against independent samples, on the Cornell box (24×24, 64 spp, max depth
+/// 4), 12 renders of each (seeds 1000 + k), for pt, bpt, lt and vpl (64 light subpaths per
+/// pass): each sampler's per-pixel mean over
+/// the renders and the variance of that mean from their spread (renders of different seeds
+/// are independent under either sampler: each seed scrambles anew).
+///
+/// Unbiased: the image's mean luminance differs by less than 4 standard errors (from the 12
+/// renders' image means of each sampler: the pixels of a render are correlated where light
+/// subpaths splat or virtual point lights are shared; Student's t of about 22 degrees of
+/// freedom, a false failure about once in 2 000 runs) and no more than 1 % of
+/// the pixels differ by over 4 of their own (Student's t with 22 degrees of freedom puts
+/// 0.06 % beyond 4). A draw that reused a dimension within a path (the same point for the
+/// light pick and the BSDF lobe, say) would bias it.
+///
+/// Less error: the summed per-pixel variance of the mean under sobol is below 0.4 of
+/// independent's for pt, bpt and vpl (measured 0.17, 0.17 and 0.16; each sum is of 576
+/// pixels' variances of 11 degrees of freedom, some 3 % noise, more with their heavy tails),
+/// and below independent's for lt (0.85: a pixel's splats come from the light subpaths of
+/// every slot, each stratified on its own, not from one stratified sequence). An index shuffle or a
+/// scramble that broke the stratification would lose the gain (random points: 1).
+/// Dimensions reused at every bounce instead of set from the path's length fail the first
+/// test (−4.8 standard errors for pt).
+#[test]
+fn the_sobol_sampler_is_unbiased_and_has_less_error_than_independent_samples() {
+    let r = Renderer::new(gpu(), &veach_tests::cornell()).unwrap();
+    let lum = |p: &[f64; 3]| veach_tests::luminance(p);
+    let lum_var = veach_tests::luminance_variance;
+    for (method, most) in [
+        (veach::Method::Pt, 0.4),
+        (veach::Method::Bpt, 0.4),
+        (veach::Method::Lt, 1.0),
+        (veach::Method::Vpl, 0.4),
+    ] {
+        let run = |sampler| {
+            let cfg = RenderConfig {
+                method,
+                width: 24,
+                height: 24,
+                spp: 64,
+                max_depth: 4,
+                sampler,
+                vpl: veach::VplOptions {
+                    count: 64,
+                    ..Default::default()
+                },
+                ..Default::default()
+            };
+            // Per pixel: the mean over the renders and its variance; the image: each
+            // render's mean luminance.
+            let k = 12;
+            let mut images = Vec::new();
+            let mut sum = vec![[0.0f64; 3]; 576];
+            let mut sq = vec![[0.0f64; 3]; 576];
+            for seed in 1000..1000 + k {
+                let out = r
+                    .render(&RenderConfig {
+                        seed,
+                        ..cfg.clone()
+                    })
+                    .unwrap();
+                let px: Vec<[f64; 3]> = out
+                    .film
+                    .mean
+                    .pixels
+                    .iter()
+                    .map(|p| p.map(f64::from))
+                    .collect();
+                images.push(px.iter().map(lum).sum::<f64>() / 576.0);
+                for (i, p) in px.iter().enumerate() {
+                    for c in 0..3 {
+                        sum[i][c] += p[c];
+                        sq[i][c] += p[c] * p[c];
+                    }
+                }
+            }
+            let (m, v) = veach_tests::mean_and_variance(&sum, &sq, k);
+            let im = images.iter().sum::<f64>() / f64::from(k);
+            let iv = images.iter().map(|x| (x - im).powi(2)).sum::<f64>() / f64::from((k - 1) * k);
+            (m, v, im, iv)
+        };
+        let (ms, vs, ims, ivs) = run(veach::Sampler::Sobol);
+        let (mi, vi, imi, ivi) = run(veach::Sampler::Independent);
+        let n = ms.len();
+        let (sum_vs, sum_vi) = (
+            vs.iter().map(lum_var).sum::<f64>(),
+            vi.iter().map(lum_var).sum::<f64>(),
+        );
+        let z = (ims - imi) / (ivs + ivi).sqrt();
+        let far = (0..n)
+            .filter(|&i| {
+                let v = lum_var(&vs[i]) + lum_var(&vi[i]);
+                v > 0.0 && (lum(&ms[i]) - lum(&mi[i])).abs() > 4.0 * v.sqrt()
+            })
+            .count();
+        let ratio = sum_vs / sum_vi;
+        eprintln!(
+            "{method}: sobol − independent = {z:.2} standard errors, {far} of {n} pixels beyond 4, variance ratio {ratio:.3}"
+        );
+        assert!(
+            z.abs() < 4.0,
+            "{method}: the samplers' images differ by {z:.2} standard errors"
+        );
+        assert!(
+            far * 100 <= n,
+            "{method}: {far} of {n} pixels differ by over 4 standard errors"
+        );
+        assert!(
+            ratio < most,
+            "{method}: sobol's variance is {ratio:.3} of independent's (at most {most})"
+        );
     }
 }

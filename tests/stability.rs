@@ -135,6 +135,10 @@ const SIZE: u32 = 16;
 const SEEDS: u32 = 8;
 const DEPTH: u32 = 6;
 
+/// `method` at `spp` with `seed`, with independent samples: the suite's ratios are Monte
+/// Carlo's 1/n rate (the sobol sampler's error falls faster where it stratifies, 8 spp are
+/// already far below independent's, and what is left at 4× is the rare samples: vpl on the
+/// Cornell box fell to 0.38 of independent's error at 8 spp and its ratio was 0.61).
 fn config(method: Method, spp: u32, seed: u32) -> RenderConfig {
     RenderConfig {
         method,
@@ -148,6 +152,7 @@ fn config(method: Method, spp: u32, seed: u32) -> RenderConfig {
             clamp: None,
             ..Default::default()
         },
+        sampler: veach::Sampler::Independent,
         ..Default::default()
     }
 }

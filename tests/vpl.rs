@@ -89,6 +89,11 @@ fn vpl_against_pt(name: &str, scene: &Scene, seed: u32, renders: u32, per_channe
         let out = r
             .render(&RenderConfig {
                 seed: seed + k,
+                // The per-pixel tolerances were set for independent samples: with sobol the
+                // renders are still independent, but their smooth part's variance falls and
+                // the rare connections' tails weigh more (7 of 256 pixels beyond 3.89σ on the
+                // smooth plastic at these seeds). tests/render.rs tests vpl under sobol.
+                sampler: veach::Sampler::Independent,
                 ..vpl_config(w, h, depth, 384 / renders, 64, None)
             })
             .unwrap();

@@ -4,9 +4,13 @@ For each scene: a converged reference, then each renderer for the same wall-cloc
 rendering, its relMSE against the reference (mean over pixels and channels of
 (x - r)^2 / (r^2 + 0.01), Veach's `Image::relmse`) at log-spaced times, a table and an SVG
 chart. Veach runs `veach converge` (pt, bpt and vpl, on the wavefront and the cpu execution
-plans); Mitsuba runs its path tracer (`path`) and light tracer (`ptracer`) on the LLVM
+plans, with each sampler of `--samplers`); Mitsuba runs its path tracer (`path`, with each
+sampler of `--mitsuba-samplers`) and light tracer (`ptracer`, with the first) on the LLVM
 backend, in slices of samples until the budget is spent, after an untimed warm-up render
-that compiles its kernels (Veach's converge also warms up untimed).
+that compiles its kernels (Veach's converge also warms up untimed). A Mitsuba sampler other
+than `independent` stratifies within one render call, so it renders in one call of as many
+samples as the budget holds at its measured rate, and its error is scaled by its time over
+the budget (an error falling as 1 / time).
 
 The reference is Veach's: bpt (vcm on sds-caustic, where only merging samples the caustic
 seen through the slab) on the cpu plan for `--reference-multiple` times the budget. Its own
@@ -87,9 +91,12 @@ def veach(args, veach_bin):
     return r
 
 
-def mitsuba_run(scene_dict, seconds, reference, seed0):
+def mitsuba_run(scene_dict, seconds, reference, seed0, one_call=False):
     """Renders in slices of samples until `seconds` of rendering are spent; returns the
-    (seconds, spp, relmse) points and the final image."""
+    (seconds, spp, relmse) points and the final image. With `one_call` (a stratified or
+    low-discrepancy sampler, whose pattern is per render call: slices would each start it
+    anew), the slices only time the sampler, and one render of as many samples as fit in
+    `seconds` at that rate gives the one point."""
     import drjit as dr
     import mitsuba as mi
 
@@ -106,6 +113,18 @@ def mitsuba_run(scene_dict, seconds, reference, seed0):
     dr.eval(mi.render(scene, spp=slice_spp, seed=seed0 + 999_997))
     dr.sync_thread()
     total = np.zeros_like(one, dtype=np.float64)
+    if one_call:
+        t = time.perf_counter()
+        dr.eval(mi.render(scene, spp=slice_spp, seed=seed0 + 999_996))
+        dr.sync_thread()
+        per_spp = (time.perf_counter() - t) / slice_spp
+        spp = max(1, int(seconds / per_spp))
+        t = time.perf_counter()
+        img = np.array(mi.render(scene, spp=spp, seed=seed0)).astype(np.float64)
+        dr.sync_thread()
+        spent = time.perf_counter() - t
+        points = [(spent, spp, relmse(img, reference))] if reference is not None else []
+        return points, img
     spp, spent, points, next_measure, k = 0, 0.0, [], 0.0, 0
     while True:
         t = time.perf_counter()
@@ -171,6 +190,9 @@ def main():
     ap.add_argument("--scenes", default=",".join(SCENES))
     ap.add_argument("--plans", default="wavefront,cpu")
     ap.add_argument("--methods", default="pt,bpt,vpl")
+    ap.add_argument("--samplers", default="sobol", help="Veach's samplers (veach converge --sampler)")
+    ap.add_argument("--mitsuba-samplers", default="independent,ldsampler",
+                    help="Mitsuba's samplers for its path tracer (its light tracer: the first)")
     ap.add_argument("--out", default=os.path.join(ROOT, "target", "peers"))
     ap.add_argument("--charts", default=None, help="also copy the SVG charts here")
     ap.add_argument("--veach", default=os.path.join(ROOT, "target", "release", "veach"))
@@ -211,30 +233,39 @@ def main():
         net = lambda e: e - ref_err
         rows, series = [], []
         for plan in args.plans.split(","):
-            out = os.path.join(work, f"veach-{plan}")
-            print(f"{name}: Veach {args.methods} on the {plan} plan, {args.budget:.0f} s each", flush=True)
-            veach(["converge", gltf, "--reference", ref_path, "--methods", args.methods,
-                   "--budget", str(args.budget), "--plan", plan, "--out", out,
-                   "--reference-method", ref_method] + common, args.veach)
-            points = {}
-            with open(os.path.join(out, "convergence.csv")) as f:
-                for r in csv.DictReader(f):
-                    points.setdefault(r["method"], []).append(
-                        (float(r["seconds"]), int(r["spp"]), float(r["relmse"])))
-            for method, p in points.items():
-                rows.append({"renderer": "Veach", "method": method, "plan": plan, "raw": p[-1][2],
-                             "relmse": net(p[-1][2]), "spp": p[-1][1], "seconds": p[-1][0]})
-                series.append((f"Veach {method} ({plan})", [(s, net(e)) for s, _, e in p]))
+            for sampler in args.samplers.split(","):
+                out = os.path.join(work, f"veach-{plan}-{sampler}")
+                print(f"{name}: Veach {args.methods} on the {plan} plan, {sampler}, {args.budget:.0f} s each",
+                      flush=True)
+                veach(["converge", gltf, "--reference", ref_path, "--methods", args.methods,
+                       "--budget", str(args.budget), "--plan", plan, "--sampler", sampler, "--out", out,
+                       "--reference-method", ref_method] + common, args.veach)
+                points = {}
+                with open(os.path.join(out, "convergence.csv")) as f:
+                    for r in csv.DictReader(f):
+                        points.setdefault(r["method"], []).append(
+                            (float(r["seconds"]), int(r["spp"]), float(r["relmse"])))
+                for method, p in points.items():
+                    rows.append({"renderer": "Veach", "method": method, "plan": plan, "sampler": sampler,
+                                 "raw": p[-1][2], "relmse": net(p[-1][2]), "spp": p[-1][1],
+                                 "seconds": p[-1][0]})
+                    series.append((f"Veach {method} ({plan}, {sampler})", [(s, net(e)) for s, _, e in p]))
         notes = []
-        for integrator in ["path", "ptracer"]:
-            print(f"{name}: Mitsuba {integrator}, {args.budget:.0f} s", flush=True)
+        samplers = args.mitsuba_samplers.split(",")
+        for integrator, sampler in [("path", s) for s in samplers] + [("ptracer", samplers[0])]:
+            print(f"{name}: Mitsuba {integrator}, {sampler}, {args.budget:.0f} s", flush=True)
             d, notes = gltf_mitsuba.convert(gltf, os.path.join(work, "mitsuba"), width, height,
-                                            args.max_depth, integrator)
-            p, img = mitsuba_run(d, args.budget, reference, 1)
-            mi.Bitmap(img.astype(np.float32)).write(os.path.join(work, f"mitsuba-{integrator}.exr"))
-            rows.append({"renderer": "Mitsuba", "method": integrator, "plan": "llvm", "raw": p[-1][2],
-                         "relmse": net(p[-1][2]), "spp": p[-1][1], "seconds": p[-1][0]})
-            series.append((f"Mitsuba {integrator}", [(s, net(e)) for s, _, e in p]))
+                                            args.max_depth, integrator, sampler=sampler)
+            one_call = sampler != "independent"
+            p, img = mitsuba_run(d, args.budget, reference, 1, one_call)
+            mi.Bitmap(img.astype(np.float32)).write(os.path.join(work, f"mitsuba-{integrator}-{sampler}.exr"))
+            # One call's time is the budget only to within the timing's spread: its error at
+            # the budget, for an error that falls as 1/time.
+            at_budget = p[-1][0] / args.budget if one_call else 1.0
+            rows.append({"renderer": "Mitsuba", "method": integrator, "plan": "llvm", "sampler": sampler,
+                         "raw": p[-1][2], "relmse": net(p[-1][2]) * at_budget, "spp": p[-1][1],
+                         "seconds": p[-1][0]})
+            series.append((f"Mitsuba {integrator} ({sampler})", [(s, net(e)) for s, _, e in p]))
         print(f"{name}: Mitsuba's reference, path for {ref_s:.0f} s", flush=True)
         d, _ = gltf_mitsuba.convert(gltf, os.path.join(work, "mitsuba"), width, height, args.max_depth, "path")
         _, mref = mitsuba_run(d, ref_s, None, 50_000)
@@ -262,10 +293,11 @@ def main():
                      f"{s['mitsuba_reference_relmse']:.1e}"
                      + ("; " + "; ".join(s["notes"]) if s["notes"] else "") + ")")
         lines.append("")
-        lines.append("| renderer | method | plan | relMSE (net) | × best | spp |")
-        lines.append("| --- | --- | --- | --- | --- | --- |")
+        lines.append("| renderer | method | plan | sampler | relMSE (net) | × best | spp |")
+        lines.append("| --- | --- | --- | --- | --- | --- | --- |")
         for r in sorted(s["rows"], key=lambda r: r["relmse"]):
-            lines.append(f"| {r['renderer']} | {r['method']} | {r['plan']} | {r['relmse']:.3g} | {r['over_best']:.2f} | {r['spp']} |")
+            lines.append(f"| {r['renderer']} | {r['method']} | {r['plan']} | {r['sampler']} | {r['relmse']:.3g} "
+                         f"| {r['over_best']:.2f} | {r['spp']} |")
         lines.append("")
     with open(os.path.join(args.out, "report.md"), "w") as f:
         f.write("\n".join(lines))

@@ -161,7 +161,7 @@ def _material(m, notes):
     return bsdf, light
 
 
-def convert(path, work_dir, width, height, max_depth, integrator="path", spp=16):
+def convert(path, work_dir, width, height, max_depth, integrator="path", spp=16, sampler="independent"):
     """Mitsuba scene dictionary of the glTF at `path` (PLY files written to `work_dir`),
     and the list of notes on what is approximate."""
     base_dir = os.path.dirname(os.path.abspath(path))
@@ -254,7 +254,7 @@ def convert(path, work_dir, width, height, max_depth, integrator="path", spp=16)
             "rfilter": {"type": "box"},
             "pixel_format": "rgb",
         },
-        "sampler": {"type": "independent", "sample_count": spp},
+        "sampler": {"type": sampler, "sample_count": spp},
     }
     scene["integrator"] = {"type": integrator, "max_depth": max_depth}
     return scene, notes

@@ -52,6 +52,10 @@ pub struct ConvergeArgs {
     /// Random seed.
     #[arg(long, default_value_t = 0)]
     seed: u32,
+    /// The sampler of the methods and of a reference rendered here: sobol or independent
+    /// (`veach render --sampler`).
+    #[arg(long, default_value = "sobol")]
+    sampler: veach::Sampler,
     /// vpl: light subpaths per pass (every pixel connects to all their vertices).
     #[arg(long, default_value_t = 256)]
     vpls: u32,
@@ -193,6 +197,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
         height,
         max_depth: args.max_depth,
         seed: args.seed,
+        sampler: args.sampler,
         vpl: veach::VplOptions {
             count: args.vpls,
             clamp: None,

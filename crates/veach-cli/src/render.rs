@@ -44,6 +44,12 @@ pub struct RenderArgs {
     /// Random seed (the same seed gives the same image on the same adapter).
     #[arg(long, default_value_t = 0)]
     seed: u32,
+    /// Where the paths' random numbers come from: sobol (Owen-scrambled Sobol points, one per
+    /// pass: less error where the image is smooth; the variance AOV is then an upper bound on
+    /// the error) or independent (PCG streams: the variance AOV estimates each pixel's
+    /// error). Default: sobol, or independent when --aovs writes the variance.
+    #[arg(long)]
+    sampler: Option<veach::Sampler>,
     /// Exposure multiplier for PNG output.
     #[arg(long, default_value_t = 1.0)]
     exposure: f32,
@@ -226,6 +232,13 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         },
         aovs: aovs.iter().any(|a| a.needs_render_aovs()),
         first_pass: range.map_or(0, |r| r.0),
+        sampler: args
+            .sampler
+            .unwrap_or(if aovs.contains(&veach::film::Aov::Variance) {
+                veach::Sampler::Independent
+            } else {
+                veach::Sampler::Sobol
+            }),
     };
     let config = RenderConfig {
         spp: range.map_or(config.spp, |r| r.1),
@@ -420,6 +433,7 @@ fn render(
             "aovs": aovs.iter().map(|a| format!("{a:?}").to_lowercase()).collect::<Vec<_>>(),
             "max_depth": config.max_depth,
             "seed": config.seed,
+            "sampler": config.sampler.to_string(),
             "wall_s": s.wall_s,
             "render_s": s.render_s,
             "paths": s.paths,

@@ -617,3 +617,33 @@ fn execution_plans_render_the_same_image() {
     assert_ne!(code, 0);
     assert!(text.contains("wavefront") && text.contains("cpu"), "{text}");
 }
+
+/// The sampler is sobol by default and independent where the variance AOV is written (an
+/// estimate of the error only with independent passes), unless `--sampler` says otherwise; the
+/// stats name it, and an unknown sampler is an error naming both.
+#[test]
+fn the_sampler_is_sobol_unless_the_variance_is_written() {
+    let (out, stats) = (tmp("sampler.exr"), tmp("sampler.json"));
+    for (extra, expected) in [
+        (&[][..], "sobol"),
+        (&["--aovs", "variance"][..], "independent"),
+        (&["--aovs", "variance", "--sampler", "sobol"][..], "sobol"),
+        (&["--sampler", "independent"][..], "independent"),
+    ] {
+        let mut args = vec![
+            "render", "-o", &out, "--spp", "1", "--width", "8", "--height", "8", "--stats", &stats,
+        ];
+        args.extend_from_slice(extra);
+        let (code, text) = veach(&args);
+        assert_eq!(code, 0, "{extra:?}: {text}");
+        let j: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        assert_eq!(j["sampler"], expected, "{extra:?}");
+    }
+    let (code, text) = veach(&["render", "-o", &out, "--sampler", "halton"]);
+    assert_ne!(code, 0);
+    assert!(
+        text.contains("independent") && text.contains("sobol"),
+        "{text}"
+    );
+}

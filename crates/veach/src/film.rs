@@ -115,7 +115,9 @@ pub struct FilmImage {
     pub mean: Image,
     /// Estimated variance of each pixel's mean: the sample variance over n − 1, divided by n,
     /// of the pixel's per-pass estimates (its camera path's sample plus, for the methods that
-    /// splat, everything splatted onto it in that pass).
+    /// splat, everything splatted onto it in that pass). An estimate of the mean's error with
+    /// [`crate::Sampler::Independent`]; with [`crate::Sampler::Sobol`], whose passes are
+    /// correlated, an upper bound on it.
     pub variance: Image,
     /// Samples per pixel (sample passes).
     pub samples: u32,

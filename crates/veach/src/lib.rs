@@ -124,7 +124,7 @@ pub use gpu::{ContextOptions, GpuContext};
 pub use image::Image;
 pub use integrators::{
     CancelToken, ExecutionPlan, LightVertices, MergeOptions, Method, Progress, ProgressiveRender,
-    RenderConfig, RenderOutput, RenderStats, Renderer, VplOptions,
+    RenderConfig, RenderOutput, RenderStats, Renderer, Sampler, VplOptions,
 };
 pub use scene::{
     AlphaMode, Camera, Environment, Material, PunctualLight, Scene, SceneCamera, Texture,

@@ -53,6 +53,10 @@ pub fn render_key(
         ("aovs".into(), config.aovs.to_string()),
     ];
     let mut add = |k: &str, v: String| key.push((k.to_string(), v));
+    // (Only where not the default, so that films of earlier versions still merge.)
+    if config.sampler != crate::Sampler::Independent {
+        add("sampler", config.sampler.to_string());
+    }
     match config.method {
         Method::Pt => add("balance_heuristic", config.balance_heuristic.to_string()),
         Method::Lt => {}

@@ -22,7 +22,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let pixel = frame.pixel_offset + i;
     let x = pixel % frame.width;
     let y = pixel / frame.width;
-    var rng = rng_new(pixel, frame.pass_index, frame.seed);
+    var rng = path_rng(pixel, false);
     let jitter = rng_next_2d(&rng);
     let dir = camera_ray_direction(vec2<f32>(f32(x), f32(y)) + jitter);
     paths[i].ray = Ray(vec4<f32>(camera_position(), 0.0), vec4<f32>(dir, F32_MAX));

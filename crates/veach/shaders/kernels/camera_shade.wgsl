@@ -112,8 +112,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     var st = paths[pi].state;
     let ray = paths[pi].ray;
-    var rng = Rng(st.rng);
     let bounce = st.bounce;
+    var rng = path_rng_resume(st.rng, st.pixel, false);
+    let dim = bounce_dimension(bounce, false);
+    rng_dimension(&rng, dim);
     let pixel = st.pixel;
     var beta = st.throughput.xyz;
     var radiance = st.radiance.xyz;
@@ -221,8 +223,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     // BSDF sampling of the next direction.
     var bs = bsdf_failed();
     if edges + 1u <= frame.max_depth {
-        let u = vec3<f32>(rng_next_f32(&rng), rng_next_f32(&rng), rng_next_f32(&rng));
-        bs = bsdf_sample(m, ns, wo, u, BSDF_RADIANCE);
+        rng_dimension(&rng, dim + 2u);
+        bs = bsdf_sample(m, ns, wo, rng_next_3d(&rng), BSDF_RADIANCE);
     }
 
     // Virtual point lights: the vpl_gather stage connects a non-delta vertex to every VPL

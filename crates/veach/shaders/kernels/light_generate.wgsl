@@ -24,8 +24,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         return;
     }
     let slot_id = frame.pixel_offset + i;
-    // A stream apart from the camera paths' (which are keyed by pixel).
-    var rng = rng_new(slot_id, frame.pass_index, frame.seed ^ 0x9e3779b9u);
+    var rng = path_rng(slot_id, true);
     paths[i].state = PathState(vec4<f32>(0.0), vec4<f32>(0.0), slot_id, 0u, 0u, rng.state);
     store_path_mis(i, PathMis(0.0, 0.0, 0u, 0u));
     if frame.light_count == 0u {

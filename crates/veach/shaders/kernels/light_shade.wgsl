@@ -41,8 +41,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     }
     var st = paths[pi].state;
     let ray = paths[pi].ray;
-    var rng = Rng(st.rng);
     let bounce = st.bounce;
+    var rng = path_rng_resume(st.rng, st.pixel, true);
+    rng_dimension(&rng, bounce_dimension(bounce, true));
     var beta = st.throughput.xyz;
     let pm = load_path_mis(pi);
     let light_flags = pm.light_flags;
@@ -111,8 +112,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
 
     // Continue by sampling the adjoint BSDF.
     if edges + 2u <= frame.max_depth {
-        let u = vec3<f32>(rng_next_f32(&rng), rng_next_f32(&rng), rng_next_f32(&rng));
-        let bs = bsdf_sample(m, ns, wo, u, BSDF_IMPORTANCE);
+        let bs = bsdf_sample(m, ns, wo, rng_next_3d(&rng), BSDF_IMPORTANCE);
         if scatter(sp, bs, true, pi, bounce, &beta, &mq, &rng) {
             st.throughput = vec4<f32>(beta, 0.0);
             st.bounce = bounce + 1u;

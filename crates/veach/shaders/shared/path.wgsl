@@ -160,6 +160,35 @@ fn append_next(p: u32) {
     queues[queue_base(true) + n] = p;
 }
 
+// The render's sampler (rng.wgsl): true for sobol, false for independent. A pipeline
+// constant of the kernels that draw random numbers, so that each is compiled with one
+// sampler's code only (a CPU adapter would run both sides of a branch on it).
+override SOBOL: bool = false;
+
+// The random numbers of camera (light = false) or light subpath `id` (its pixel or slot) in
+// this pass: path_rng starts them, path_rng_resume goes on from a state saved in
+// PathState.rng. The light subpaths' stream is apart from the camera's.
+fn path_rng(id: u32, light: bool) -> Rng {
+    return rng_start(id, frame.pass_index, frame.seed ^ select(0u, 0x9e3779b9u, light), select(0u, 1u, SOBOL));
+}
+
+fn path_rng_resume(state: u32, id: u32, light: bool) -> Rng {
+    return rng_resume(state, id, frame.pass_index, frame.seed ^ select(0u, 0x9e3779b9u, light), select(0u, 1u, SOBOL));
+}
+
+// The sobol sampler's dimensions (rng_dimension): a camera subpath draws its pixel jitter from
+// dimension 0 and a light subpath its emission from 0 to 3 (light pick, point, direction,
+// side); a vertex after `bounce` bounces draws from bounce_dimension on. Camera vertices:
+// + 0 the light pick, + 1 the point on the light, + 2 the BSDF sample's direction, + 3 its
+// lobe, + 4 Russian roulette; light vertices: + 0 the direction, + 1 the lobe, + 2 Russian
+// roulette. The light vertex cache's picks (rng_next_u32) are hashes, which may share a
+// dimension with these without correlating.
+const DIMS_PER_BOUNCE: u32 = 8u;
+
+fn bounce_dimension(bounce: u32, light: bool) -> u32 {
+    return select(1u, 4u, light) + bounce * DIMS_PER_BOUNCE;
+}
+
 // A ray leaving surface point p (geometric normal ng) in direction w, its origin offset to
 // the side w points to.
 fn spawn_ray(p: vec3<f32>, ng: vec3<f32>, w: vec3<f32>) -> Ray {

@@ -201,6 +201,47 @@ impl std::fmt::Display for LightVertices {
     }
 }
 
+/// Where a path's random numbers come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Sampler {
+    /// Independent pseudo-random numbers (PCG32 streams): every sample pass is independent of
+    /// the others, so a pixel's variance across passes ([`FilmImage::variance`]) estimates
+    /// its error without bias.
+    Independent,
+    /// Randomised quasi-Monte Carlo: the passes of a pixel (or light subpath slot) are the
+    /// points of an Owen-scrambled Sobol sequence, each draw of a path a dimension with its
+    /// own scramble, so that the first 2^k passes stratify every decision of a path and each
+    /// 2-D draw (pixel jitter, point on a light, BSDF direction) over 2^k cells. Still
+    /// unbiased, with less error where the integrand is smooth (see docs/performance.md);
+    /// but the passes of a pixel are correlated, so [`FilmImage::variance`] then
+    /// overestimates the error of the mean (it is an upper bound, not an estimate). Renders
+    /// of different seeds are independent of one another. The default.
+    #[default]
+    Sobol,
+}
+
+impl std::str::FromStr for Sampler {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "independent" => Ok(Sampler::Independent),
+            "sobol" => Ok(Sampler::Sobol),
+            other => Err(Error::InvalidConfig(format!(
+                "unknown sampler {other:?}: use independent or sobol"
+            ))),
+        }
+    }
+}
+
+impl std::fmt::Display for Sampler {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Sampler::Independent => "independent",
+            Sampler::Sobol => "sobol",
+        })
+    }
+}
+
 /// What to render.
 #[derive(Clone, Debug)]
 pub struct RenderConfig {
@@ -245,6 +286,8 @@ pub struct RenderConfig {
     /// pass ranges (on other machines) add up to one render of all of them
     /// ([`crate::partial::PartialFilm`]). 0 for a render on its own.
     pub first_pass: u32,
+    /// Where the paths' random numbers come from.
+    pub sampler: Sampler,
 }
 
 impl Default for RenderConfig {
@@ -266,6 +309,7 @@ impl Default for RenderConfig {
             light_vertices: LightVertices::default(),
             aovs: false,
             first_pass: 0,
+            sampler: Sampler::default(),
         }
     }
 }

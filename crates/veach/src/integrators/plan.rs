@@ -121,6 +121,20 @@ impl Kernel {
         }
     }
 
+    /// Whether the kernel draws random numbers (shaders/shared/rng.wgsl), so that it takes
+    /// the sampler as its pipeline constant `SOBOL`.
+    pub(crate) fn draws_random_numbers(self) -> bool {
+        matches!(
+            self,
+            Kernel::CameraGenerate
+                | Kernel::LightGenerate
+                | Kernel::LightShade
+                | Kernel::CameraShadeConnect
+                | Kernel::CameraShade
+                | Kernel::CameraShadeGather
+        )
+    }
+
     /// Whether the kernel writes indirect dispatch arguments (it binds group 2).
     pub(crate) fn sets_up_queue(self) -> bool {
         matches!(self, Kernel::QueueSetupExtend | Kernel::QueueSetupShadow)
@@ -349,8 +363,29 @@ impl Plan {
 
 #[cfg(test)]
 mod tests {
-    use super::{Kernel, technique};
+    use super::{KERNELS, Kernel, technique};
     use crate::integrators::{Method, RenderConfig, wavefront::plan_of};
+
+    /// The kernels that take the sampler as their `SOBOL` constant are those whose source
+    /// draws a path's random numbers (`path_rng`, shaders/shared/path.wgsl): one left out
+    /// would draw independent numbers in a sobol render.
+    #[test]
+    fn the_kernels_that_take_the_sampler_are_those_that_draw_random_numbers() {
+        for k in KERNELS {
+            let source = std::fs::read_to_string(format!(
+                "{}/shaders/kernels/{}.wgsl",
+                env!("CARGO_MANIFEST_DIR"),
+                k.source()
+            ))
+            .unwrap();
+            assert_eq!(
+                k.draws_random_numbers(),
+                source.contains("path_rng"),
+                "{k:?} ({}.wgsl)",
+                k.source()
+            );
+        }
+    }
 
     /// A kernel compiled with `CAMERA_SIDE_ONLY` weighs its techniques against the camera-side
     /// ones alone and computes none of the light-side techniques' reverse pdfs, whatever

@@ -11,7 +11,7 @@
 //! pair up for bidirectional connections.
 
 use super::plan::{KERNELS, Kernel, LightStore, Phase, Plan, Step};
-use super::{Method, RenderConfig, RenderStats};
+use super::{Method, RenderConfig, RenderStats, Sampler};
 use crate::error::Result;
 use crate::film::Film;
 use crate::gpu::layout::{
@@ -135,8 +135,10 @@ pub(crate) struct Wavefront {
     features: SceneFeatures,
     stack_size: (&'static str, u32),
     splat_module: &'static str,
-    /// Compiled on first use, one slot per [`KERNELS`] entry.
-    pipelines: [OnceLock<KernelPipeline>; KERNELS.len()],
+    /// Compiled on first use, one slot per [`KERNELS`] entry, then for the kernels that draw
+    /// random numbers ([`Kernel::draws_random_numbers`]) one per entry with the sobol
+    /// sampler.
+    pipelines: [OnceLock<KernelPipeline>; 2 * KERNELS.len()],
 }
 
 /// A compiled kernel with the layout of its path-state group.
@@ -163,6 +165,8 @@ struct PathBuffers {
     grid_cells: u32,
     /// Per kernel of the plan ([`Kernel::index`]), its path-state group.
     groups: Vec<Option<wgpu::BindGroup>>,
+    /// The sampler the render's kernels are compiled for.
+    sampler: Sampler,
 }
 
 impl PathBuffers {
@@ -267,14 +271,17 @@ impl Wavefront {
         })
     }
 
-    /// The pipeline of `kernel`, compiled now if this is its first use.
+    /// The pipeline of `kernel` with `sampler`, compiled now if this is its first use.
     fn pipeline(
         &self,
         ctx: &GpuContext,
         scene: &SceneBuffers,
         kernel: Kernel,
+        sampler: Sampler,
     ) -> Result<&KernelPipeline> {
-        let slot = &self.pipelines[kernel.index()];
+        let draws = kernel.draws_random_numbers();
+        let sobol = draws && sampler == Sampler::Sobol;
+        let slot = &self.pipelines[kernel.index() + if sobol { KERNELS.len() } else { 0 }];
         if let Some(p) = slot.get() {
             return Ok(p);
         }
@@ -285,7 +292,10 @@ impl Wavefront {
             sizes: &[self.stack_size],
             without: &without,
         };
-        let constants = kernel.role_constants();
+        let mut constants = kernel.role_constants().to_vec();
+        if draws {
+            constants.push(("SOBOL", if sobol { 1.0 } else { 0.0 }));
+        }
         let assembled = assemble_kernel(ctx, kernel.source(), variant)?;
         let bindings = assembled.group(1);
         if let Some(b) = bindings.iter().find(|b| !PATH_BINDINGS.contains(b)) {
@@ -316,7 +326,7 @@ impl Wavefront {
         } else {
             &[&scene.layout, &layout]
         };
-        let pipeline = kernel_pipeline_of(ctx, assembled, layouts, constants)?;
+        let pipeline = kernel_pipeline_of(ctx, assembled, layouts, &constants)?;
         let _ = slot.set(KernelPipeline {
             pipeline,
             layout,
@@ -484,7 +494,7 @@ impl Wavefront {
         };
         let mut groups: Vec<Option<wgpu::BindGroup>> = (0..KERNELS.len()).map(|_| None).collect();
         for k in plan.kernels() {
-            let kp = self.pipeline(ctx, scene, k)?;
+            let kp = self.pipeline(ctx, scene, k, config.sampler)?;
             groups[k.index()] = Some(ctx.scoped(|| group(kp, k.label()))?);
         }
         let args_group = ctx.scoped(|| {
@@ -507,6 +517,7 @@ impl Wavefront {
             grid: bufs[6].clone(),
             grid_cells: if plan.merges { grid_cells(paths) } else { 0 },
             groups,
+            sampler: config.sampler,
         })
     }
 
@@ -522,7 +533,7 @@ impl Wavefront {
         plan: Plan,
     ) -> Result<RenderState> {
         for k in plan.kernels() {
-            self.pipeline(ctx, scene, k)?;
+            self.pipeline(ctx, scene, k, config.sampler)?;
         }
         let pixels = config.width * config.height;
         let limit_paths = Self::max_paths(ctx, &plan, config.max_depth);
@@ -817,7 +828,7 @@ impl Wavefront {
                 }
                 Step::GatherChunks => {
                     // In chunks of VPL_CHUNK lights, from the first, in one compute pass.
-                    let next = self.pipeline(ctx, scene, Kernel::VplNextChunk)?;
+                    let next = self.pipeline(ctx, scene, Kernel::VplNextChunk, bufs.sampler)?;
                     let next_group = bufs.group(Kernel::VplNextChunk);
                     let d = Dispatch::Chunked(gx, gy, chunks, &next.pipeline, next_group);
                     let k = Kernel::VplGather;
@@ -845,7 +856,7 @@ impl Wavefront {
         kernel: Kernel,
         dispatch: Dispatch,
     ) -> Result<()> {
-        let pipeline = &self.pipeline(ctx, scene, kernel)?.pipeline;
+        let pipeline = &self.pipeline(ctx, scene, kernel, bufs.sampler)?.pipeline;
         let group = bufs.group(kernel);
         let timestamp_writes = profiler.as_mut().and_then(|p| p.writes(kernel.label()));
         let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
