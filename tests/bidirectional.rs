@@ -1,6 +1,14 @@
 //! Light tracing and bidirectional path tracing against the path tracer on lavapipe:
 //! per-pixel z-tests on the Cornell box, and the point-light caustic that only the
 //! light-tracing techniques can render.
+//!
+//! Every render here draws independent samples (`Sampler::Independent`): the per-pixel
+//! tolerances of `z_test` were set for them. With the sobol sampler each batch is still
+//! independent of the others, but the smooth part of a batch's variance falls and the heavy
+//! tails (connections near corners, rare caustic paths) weigh more: at the seeds here lt,
+//! bpt, vpl and an unweighted technique each had a worst pixel of 5.0–5.3σ, beyond the 5σ
+//! every pixel must stay within. The sobol sampler's unbiasedness is tested against
+//! independent samples in tests/render.rs.
 
 use glam::Vec3;
 use veach::gpu::SceneBuffers;
@@ -15,10 +23,7 @@ use veach_tests::{
 };
 
 /// Light tracing against the path tracer: 64 batches of 8 spp against 32 of 128 (24×24, max
-/// depth 4), both with independent samples, for which these per-pixel tolerances were set
-/// (the estimators' heavy tails put the worst of its 576 pixels near the limit of 5σ: 4.55
-/// for lt at other seeds; with the sobol sampler lt reached 5.02 at these. The sobol
-/// sampler's own unbiasedness, lt's included, is tested in tests/render.rs).
+/// depth 4).
 #[test]
 fn light_tracing_converges_to_the_path_tracer_on_the_cornell_box() {
     let scene = cornell();
@@ -43,8 +48,7 @@ fn light_tracing_converges_to_the_path_tracer_on_the_cornell_box() {
 
 /// bpt with the power and balance heuristics (light vertex cache), and with per-path light
 /// vertices, against the path tracer: 64 batches of 8 spp against 32 of 128 (24×24, max
-/// depth 5), with independent samples as for lt above (with sobol, bpt's worst pixel was
-/// 5.3σ at these seeds).
+/// depth 5).
 #[test]
 fn bidirectional_converges_to_the_path_tracer_on_the_cornell_box() {
     let scene = cornell();
@@ -141,6 +145,7 @@ fn point_light_caustic_is_rendered_by_lt_and_bpt_but_not_pt() {
                 spp,
                 max_depth: 6,
                 seed: 5,
+                sampler: veach::Sampler::Independent,
                 ..Default::default()
             })
             .unwrap();
@@ -318,6 +323,7 @@ fn every_unweighted_technique_converges_to_the_path_tracer_per_path_length() {
         max_depth: depth,
         technique_depth: depth,
         seed: 3,
+        sampler: veach::Sampler::Independent,
         ..Default::default()
     };
     let out = r.render(&cfg).unwrap();
@@ -382,6 +388,7 @@ fn every_unweighted_technique_converges_to_the_path_tracer_per_path_length() {
                         spp: 128,
                         max_depth: k,
                         seed: 20_000 + b,
+                        sampler: veach::Sampler::Independent,
                         ..Default::default()
                     })
                     .unwrap();
@@ -457,6 +464,7 @@ fn bidirectional_beats_path_tracing_at_equal_cost_on_an_indirectly_lit_room() {
         spp,
         max_depth: 6,
         seed,
+        sampler: veach::Sampler::Independent,
         ..Default::default()
     };
     let reference = r.render(&cfg(Method::Bpt, 1024, 4242)).unwrap().film.mean;
@@ -567,6 +575,7 @@ fn textured_materials_at_light_vertices_converge_to_the_path_tracer() {
                 count: 256,
                 ..Default::default()
             },
+            sampler: veach::Sampler::Independent,
             ..Default::default()
         };
         let (bm, bv) = batched(&r, &cfg, 64);

@@ -8,11 +8,13 @@
 //! `shaders/shared/rng.wgsl` (its nets, and chi-square tests of its randomisation, through
 //! `tests/shaders/test_rng.wgsl`).
 //!
-//! Statistical tolerances: every chi-square test is run at a family-wise significance of 1 %,
+//! Statistical tolerances: every chi-square test of a lobe, warp or the chi-square code is run
+//! at a family-wise significance of 1 %,
 //! split over the configurations by Šidák's correction; every mean is compared within 3
 //! standard errors (a 0.27 % two-sided false-alarm rate per comparison under the central limit
-//! theorem). The random streams are fixed (seeded), so a test that passes keeps passing: the
-//! significance levels are what a changed implementation that is still correct risks.
+//! theorem); the sobol sampler's chi-square tables are each run at p > 1e-4 (six tables). The
+//! random streams are fixed (seeded), so a test that passes keeps passing: the significance
+//! levels are what a changed implementation that is still correct risks.
 
 use bytemuck::{Pod, Zeroable};
 use glam::{DVec3, Vec3};

@@ -345,10 +345,13 @@ fn merging_converges_to_bpt(
     ppm_block: u32,
 ) {
     let r = Renderer::new(gpu(), scene).unwrap();
+    // Independent samples, as in tests/bidirectional.rs and for the same reason: the
+    // tolerances of z_test were set for them.
     let base = RenderConfig {
         width: w,
         height: h,
         max_depth: depth,
+        sampler: veach::Sampler::Independent,
         ..Default::default()
     };
     let edges = pixels_seeing_more_than_one_plane(scene, w, h);

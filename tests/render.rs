@@ -1243,38 +1243,52 @@ fn a_diffuse_scene_renders_without_the_specular_lobes_code_to_the_same_image() {
     }
 }
 
-/// The sobol sampler against independent samples, on the Cornell box (24×24, 64 spp, max depth
-/// 4), 12 renders of each (seeds 1000 + k), for pt, bpt, lt and vpl (64 light subpaths per
-/// pass): each sampler's per-pixel mean over
+/// The sobol sampler against independent samples at 24×24, 64 spp, 12 renders of each (seeds
+/// 1000 + k): on the Cornell box (max depth 4) pt, bpt, lt and vpl (64 light subpaths per
+/// pass); on glossy-corner (max depth 6: the glossy floor's lobe choice and Russian roulette
+/// draw too) pt and bpt. Each sampler's per-pixel mean over
 /// the renders and the variance of that mean from their spread (renders of different seeds
 /// are independent under either sampler: each seed scrambles anew).
 ///
 /// Unbiased: the image's mean luminance differs by less than 4 standard errors (from the 12
 /// renders' image means of each sampler: the pixels of a render are correlated where light
-/// subpaths splat or virtual point lights are shared; Student's t of about 22 degrees of
-/// freedom, a false failure about once in 2 000 runs) and no more than 1 % of
+/// subpaths splat or virtual point lights are shared; with sobol's variance the smaller,
+/// Welch's t of about 15 degrees of freedom, P(|t| > 4) ≈ 1.2e-3 per case) and no more than
+/// 1 % of
 /// the pixels differ by over 4 of their own (Student's t with 22 degrees of freedom puts
 /// 0.06 % beyond 4). A draw that reused a dimension within a path (the same point for the
 /// light pick and the BSDF lobe, say) would bias it.
 ///
 /// Less error: the summed per-pixel variance of the mean under sobol is below 0.4 of
-/// independent's for pt, bpt and vpl (measured 0.17, 0.17 and 0.16; each sum is of 576
-/// pixels' variances of 11 degrees of freedom, some 3 % noise, more with their heavy tails),
-/// and below independent's for lt (0.85: a pixel's splats come from the light subpaths of
-/// every slot, each stratified on its own, not from one stratified sequence). An index shuffle or a
+/// independent's for pt, bpt and vpl (measured 0.14 for each on the Cornell box, 0.11 for pt
+/// and bpt on glossy-corner; each sum is of 576 pixels' variances of 11 degrees of freedom,
+/// some 3 % noise, more with their heavy tails), and below independent's for lt (0.63: a
+/// pixel's splats come from the light subpaths of every slot, each stratified on its own, not
+/// from one stratified sequence). An index shuffle or a
 /// scramble that broke the stratification would lose the gain (random points: 1).
 /// Dimensions reused at every bounce instead of set from the path's length fail the first
 /// test (−4.8 standard errors for pt).
 #[test]
 fn the_sobol_sampler_is_unbiased_and_has_less_error_than_independent_samples() {
-    let r = Renderer::new(gpu(), &veach_tests::cornell()).unwrap();
+    let cornell = Renderer::new(gpu(), &veach_tests::cornell()).unwrap();
+    let glossy = Renderer::new(
+        gpu(),
+        &Scene::from_gltf(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../assets/scenes/glossy-corner.gltf"
+        ))
+        .unwrap(),
+    )
+    .unwrap();
     let lum = |p: &[f64; 3]| veach_tests::luminance(p);
     let lum_var = veach_tests::luminance_variance;
-    for (method, most) in [
-        (veach::Method::Pt, 0.4),
-        (veach::Method::Bpt, 0.4),
-        (veach::Method::Lt, 1.0),
-        (veach::Method::Vpl, 0.4),
+    for (r, scene, method, depth, most) in [
+        (&cornell, "the Cornell box", veach::Method::Pt, 4, 0.4),
+        (&cornell, "the Cornell box", veach::Method::Bpt, 4, 0.4),
+        (&cornell, "the Cornell box", veach::Method::Lt, 4, 1.0),
+        (&cornell, "the Cornell box", veach::Method::Vpl, 4, 0.4),
+        (&glossy, "glossy-corner", veach::Method::Pt, 6, 0.4),
+        (&glossy, "glossy-corner", veach::Method::Bpt, 6, 0.4),
     ] {
         let run = |sampler| {
             let cfg = RenderConfig {
@@ -1282,7 +1296,7 @@ fn the_sobol_sampler_is_unbiased_and_has_less_error_than_independent_samples() {
                 width: 24,
                 height: 24,
                 spp: 64,
-                max_depth: 4,
+                max_depth: depth,
                 sampler,
                 vpl: veach::VplOptions {
                     count: 64,
@@ -1338,6 +1352,7 @@ fn the_sobol_sampler_is_unbiased_and_has_less_error_than_independent_samples() {
             })
             .count();
         let ratio = sum_vs / sum_vi;
+        let method = format!("{method} on {scene}");
         eprintln!(
             "{method}: sobol − independent = {z:.2} standard errors, {far} of {n} pixels beyond 4, variance ratio {ratio:.3}"
         );

@@ -1,6 +1,9 @@
 //! Virtual point lights (instant radiosity) against the path tracer on lavapipe: unclamped VPL
 //! rendering is unbiased, clamping darkens the image by exactly the energy it reports removing,
-//! and on a glossy corner VPLs stay finite and converge as passes grow.
+//! and on a glossy corner VPLs stay finite and converge as passes grow. With independent samples
+//! (`vpl_config`), as in tests/bidirectional.rs and for the same reason: the per-pixel
+//! tolerances were set for them (with sobol, 7 of 256 pixels of the smooth plastic were beyond
+//! 3.89σ at these seeds).
 
 use veach::{Method, RenderConfig, Renderer, Scene, VplOptions};
 use veach_tests::{cornell, gpu, luminance, luminance_variance, pt_reference, z_test_with};
@@ -32,6 +35,7 @@ fn vpl_config(
             clamp,
             ..Default::default()
         },
+        sampler: veach::Sampler::Independent,
         ..Default::default()
     }
 }
@@ -89,11 +93,6 @@ fn vpl_against_pt(name: &str, scene: &Scene, seed: u32, renders: u32, per_channe
         let out = r
             .render(&RenderConfig {
                 seed: seed + k,
-                // The per-pixel tolerances were set for independent samples: with sobol the
-                // renders are still independent, but their smooth part's variance falls and
-                // the rare connections' tails weigh more (7 of 256 pixels beyond 3.89σ on the
-                // smooth plastic at these seeds). tests/render.rs tests vpl under sobol.
-                sampler: veach::Sampler::Independent,
                 ..vpl_config(w, h, depth, 384 / renders, 64, None)
             })
             .unwrap();
@@ -343,6 +342,7 @@ fn vpl_on_a_glossy_corner_stays_finite_and_converges() {
             spp: 1024,
             max_depth: depth,
             seed: 99,
+            sampler: veach::Sampler::Independent,
             ..Default::default()
         })
         .unwrap()
@@ -436,6 +436,7 @@ fn vpl_with_caustic_splats_renders_the_caustics_seen_directly() {
                 height: h,
                 spp: 64,
                 max_depth: depth,
+                sampler: veach::Sampler::Independent,
                 ..Default::default()
             };
             veach_tests::batched_from(&r, &cfg, 32, 20_000)

@@ -226,7 +226,8 @@ def main():
         ref_s = args.budget * args.reference_multiple
         print(f"{name}: reference, Veach {ref_method} for {ref_s:.0f} s", flush=True)
         veach(["render", gltf, "--method", ref_method, "--time", str(ref_s), "--plan", "cpu",
-               "--seed", "1000", "--aovs", "variance", "-o", ref_path, "--quiet"] + common,
+               "--seed", "1000", "--sampler", "independent", "--aovs", "variance", "-o", ref_path,
+               "--quiet"] + common,
               args.veach)
         reference, variance = read_exr(ref_path)
         ref_err = float(np.mean(variance / (reference * reference + 0.01)))

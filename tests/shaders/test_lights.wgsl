@@ -1,5 +1,6 @@
 // Test kernel for light sampling: from a fixed shading point, each invocation picks a light
-// by power and samples it, writing what the statistical tests compare.
+// by power and samples it (pick_light_rescaled and sample_light, as the renderer does),
+// writing what the statistical tests compare.
 // Dispatch: one invocation per sample, 2D grid of 64-wide workgroups.
 // Reads: scene, lights, params. Writes: out[2i] = (point on the light, light index bits),
 // out[2i+1] = (pdf_w, light_pdf_w re-evaluated at that point (triangles), li.x, valid).
@@ -26,8 +27,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     var rng = rng_new(i, params.seed, 12345u);
     let p = params.point.xyz;
-    let li = pick_light(rng_next_f32(&rng), params.light_count);
-    let s = sample_light(li, p, rng_next_2d(&rng));
+    // As the sobol sampler does (draw_light): one 2-D draw picks the light and places the
+    // point on it.
+    let pick = draw_light(&rng, true, params.light_count);
+    let li = pick.index;
+    let s = sample_light(li, p, pick.u);
     var pdf_again = s.pdf_w;
     if !s.is_delta {
         let v = triangle_positions(scene_light(li).triangle);

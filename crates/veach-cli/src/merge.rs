@@ -55,6 +55,16 @@ pub fn run(args: &MergeArgs) -> Result<()> {
         merged.save(&args.output)?;
     } else {
         let film = merged.sums.image();
+        let sobol = merged
+            .key
+            .iter()
+            .any(|(k, v)| k == "sampler" && v == "sobol");
+        if sobol && aovs.contains(&Aov::Variance) {
+            eprintln!(
+                "note: these films were rendered with the sobol sampler: the variance AOV \
+                 usually overestimates the error (its passes are correlated)"
+            );
+        }
         if aovs.is_empty() {
             film.mean.save(&args.output, args.exposure)?;
         } else {

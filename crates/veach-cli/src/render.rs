@@ -45,11 +45,11 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 0)]
     seed: u32,
     /// Where the paths' random numbers come from: sobol (Owen-scrambled Sobol points, one per
-    /// pass: less error where the image is smooth; the variance AOV is then an upper bound on
-    /// the error) or independent (PCG streams: the variance AOV estimates each pixel's
-    /// error). Default: sobol, or independent when --aovs writes the variance.
-    #[arg(long)]
-    sampler: Option<veach::Sampler>,
+    /// pass: less error where the image is smooth; the variance AOV then usually
+    /// overestimates the error) or independent (PCG streams: the variance AOV estimates each
+    /// pixel's error).
+    #[arg(long, default_value = "sobol")]
+    sampler: veach::Sampler,
     /// Exposure multiplier for PNG output.
     #[arg(long, default_value_t = 1.0)]
     exposure: f32,
@@ -232,14 +232,14 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         },
         aovs: aovs.iter().any(|a| a.needs_render_aovs()),
         first_pass: range.map_or(0, |r| r.0),
-        sampler: args
-            .sampler
-            .unwrap_or(if aovs.contains(&veach::film::Aov::Variance) {
-                veach::Sampler::Independent
-            } else {
-                veach::Sampler::Sobol
-            }),
+        sampler: args.sampler,
     };
+    if aovs.contains(&veach::film::Aov::Variance) && args.sampler == veach::Sampler::Sobol {
+        eprintln!(
+            "note: with the sobol sampler the variance AOV usually overestimates the error \
+             (its passes are correlated); --sampler independent for an estimate"
+        );
+    }
     let config = RenderConfig {
         spp: range.map_or(config.spp, |r| r.1),
         ..config

@@ -618,17 +618,20 @@ fn execution_plans_render_the_same_image() {
     assert!(text.contains("wavefront") && text.contains("cpu"), "{text}");
 }
 
-/// The sampler is sobol by default and independent where the variance AOV is written (an
-/// estimate of the error only with independent passes), unless `--sampler` says otherwise; the
-/// stats name it, and an unknown sampler is an error naming both.
+/// The sampler is sobol unless `--sampler` says otherwise, and the stats name it; writing the
+/// variance AOV under sobol (where it usually overestimates the error) prints a note; an
+/// unknown sampler is an error naming both.
 #[test]
-fn the_sampler_is_sobol_unless_the_variance_is_written() {
+fn the_sampler_is_sobol_by_default_and_the_stats_name_it() {
     let (out, stats) = (tmp("sampler.exr"), tmp("sampler.json"));
-    for (extra, expected) in [
-        (&[][..], "sobol"),
-        (&["--aovs", "variance"][..], "independent"),
-        (&["--aovs", "variance", "--sampler", "sobol"][..], "sobol"),
-        (&["--sampler", "independent"][..], "independent"),
+    for (extra, expected, note) in [
+        (&[][..], "sobol", false),
+        (&["--aovs", "variance"][..], "sobol", true),
+        (
+            &["--aovs", "variance", "--sampler", "independent"][..],
+            "independent",
+            false,
+        ),
     ] {
         let mut args = vec![
             "render", "-o", &out, "--spp", "1", "--width", "8", "--height", "8", "--stats", &stats,
@@ -639,6 +642,7 @@ fn the_sampler_is_sobol_unless_the_variance_is_written() {
         let j: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
         assert_eq!(j["sampler"], expected, "{extra:?}");
+        assert_eq!(text.contains("overestimates"), note, "{extra:?}: {text}");
     }
     let (code, text) = veach(&["render", "-o", &out, "--sampler", "halton"]);
     assert_ne!(code, 0);

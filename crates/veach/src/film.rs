@@ -117,7 +117,7 @@ pub struct FilmImage {
     /// of the pixel's per-pass estimates (its camera path's sample plus, for the methods that
     /// splat, everything splatted onto it in that pass). An estimate of the mean's error with
     /// [`crate::Sampler::Independent`]; with [`crate::Sampler::Sobol`], whose passes are
-    /// correlated, an upper bound on it.
+    /// correlated, usually an overestimate of it.
     pub variance: Image,
     /// Samples per pixel (sample passes).
     pub samples: u32,

@@ -53,7 +53,7 @@ pub fn render_key(
         ("aovs".into(), config.aovs.to_string()),
     ];
     let mut add = |k: &str, v: String| key.push((k.to_string(), v));
-    // (Only where not the default, so that films of earlier versions still merge.)
+    // (Only for sobol, so that the independent films of versions before samplers still merge.)
     if config.sampler != crate::Sampler::Independent {
         add("sampler", config.sampler.to_string());
     }
@@ -141,12 +141,20 @@ impl PartialFilm {
             .ok_or_else(|| Error::InvalidConfig("nothing to merge".into()))?;
         for p in parts {
             if p.key != out.key {
+                // The first setting, by name, that differs or that one of them lacks.
+                let value = |key: &[(String, String)], k: &str| {
+                    key.iter()
+                        .find(|(n, _)| n == k)
+                        .map_or("(not set)".to_string(), |(_, v)| v.clone())
+                };
                 let diff = out
                     .key
                     .iter()
-                    .zip(&p.key)
-                    .find(|(a, b)| a != b)
-                    .map(|((k, a), (_, b))| format!("{k}: {a} against {b}"))
+                    .chain(&p.key)
+                    .find_map(|(k, _)| {
+                        let (a, b) = (value(&out.key, k), value(&p.key, k));
+                        (a != b).then(|| format!("{k}: {a} against {b}"))
+                    })
                     .unwrap_or_else(|| "their settings differ".into());
                 return Err(Error::InvalidConfig(format!(
                     "partial films of different renders cannot be merged ({diff})"

@@ -158,8 +158,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let shadow_to = select(pixel, pi, SHADOW_TO_PATH);
     // s = 1: light sampling.
     if (frame.techniques & TECHNIQUE_NEE) != 0u && non_delta && edges + 1u <= frame.max_depth && frame.light_count > 0u {
-        let li = pick_light(rng_next_f32(&rng), frame.light_count);
-        let ls = sample_light(li, sp.p, rng_next_2d(&rng));
+        let pick = draw_light(&rng, SOBOL, frame.light_count);
+        let li = pick.index;
+        let ls = sample_light(li, sp.p, pick.u);
         if ls.valid {
             let ep = bsdf_eval_pdf(m, ns, wo, ls.wi, BSDF_RADIANCE);
             if max3(ep.xyz) > 0.0 && sides_agree(ns, sp.ng, wo, ls.wi) {
@@ -203,6 +204,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             if cached > 0u {
                 let n = frame.path_count;
                 let picks = clamp(u32(round(f32(cached) / f32(n))), 1u, frame.max_depth);
+                // Hashed picks, from dimensions of their own (the sobol sampler's
+                // rng_next_u32): those after dim + 2 would reach the next vertex's.
+                rng_dimension(&rng, 0x80000000u | (bounce << 16u));
                 for (var d = 0u; d < picks; d++) {
                     let j = rng_next_u32(&rng) % n;
                     let c = path_mis_stored(j);

@@ -30,8 +30,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if frame.light_count == 0u {
         return;
     }
-    let li = pick_light(rng_next_f32(&rng), frame.light_count);
-    let e = sample_emission(li, rng_next_2d(&rng), rng_next_2d(&rng), rng_next_f32(&rng));
+    let pick = draw_light(&rng, SOBOL, frame.light_count);
+    let li = pick.index;
+    let e = sample_emission(li, pick.u, rng_next_2d(&rng), rng_next_f32(&rng));
     if !e.valid || e.emission_pdf_w <= 0.0 {
         paths[i].state.rng = rng.state;
         return;

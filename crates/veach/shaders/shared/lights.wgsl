@@ -8,6 +8,7 @@
 #import textures
 #import sampling
 #import math
+#import rng
 
 const LIGHT_TRIANGLE: u32 = 0u;
 const LIGHT_POINT: u32 = 1u;
@@ -67,6 +68,44 @@ fn pick_light(u: f32, count: u32) -> u32 {
         }
     }
     return lo;
+}
+
+// pick_light, with u rescaled to [0, 1) within the picked light's interval of the CDF: a 2-D
+// sample whose first coordinate picks the light places the point on it with the rescaled
+// coordinate and its second, so that the sample's stratification (the sobol sampler's) covers
+// the lights together, not each light with a random subset of the passes.
+struct LightPick {
+    index: u32,
+    u: f32,
+}
+
+fn pick_light_rescaled(u: f32, count: u32) -> LightPick {
+    let i = pick_light(u, count);
+    let lo = select(0.0, light_cdf(max(i, 1u) - 1u), i > 0u);
+    let w = light_cdf(i) - lo;
+    var r = 0.0;
+    if w > 0.0 {
+        r = clamp((u - lo) / w, 0.0, 0.99999994);
+    }
+    return LightPick(i, r);
+}
+
+// A light picked by power and a 2-D sample for the point on it, from `rng`: with `sobol`
+// one 2-D draw (pick_light_rescaled), else the pick and then the point, three numbers, as
+// the independent sampler has always drawn them.
+struct LightDraw {
+    index: u32,
+    u: vec2<f32>,
+}
+
+fn draw_light(rng: ptr<function, Rng>, sobol: bool, count: u32) -> LightDraw {
+    if sobol {
+        let u = rng_next_2d(rng);
+        let pick = pick_light_rescaled(u.x, count);
+        return LightDraw(pick.index, vec2<f32>(pick.u, u.y));
+    }
+    let index = pick_light(rng_next_f32(rng), count);
+    return LightDraw(index, rng_next_2d(rng));
 }
 
 // A light sample seen from a shading point (SmallVCM's `Illuminate` conventions): direction

@@ -177,12 +177,12 @@ fn path_rng_resume(state: u32, id: u32, light: bool) -> Rng {
 }
 
 // The sobol sampler's dimensions (rng_dimension): a camera subpath draws its pixel jitter from
-// dimension 0 and a light subpath its emission from 0 to 3 (light pick, point, direction,
-// side); a vertex after `bounce` bounces draws from bounce_dimension on. Camera vertices:
-// + 0 the light pick, + 1 the point on the light, + 2 the BSDF sample's direction, + 3 its
-// lobe, + 4 Russian roulette; light vertices: + 0 the direction, + 1 the lobe, + 2 Russian
-// roulette. The light vertex cache's picks (rng_next_u32) are hashes, which may share a
-// dimension with these without correlating.
+// dimension 0 and a light subpath its emission from 0 to 2 (the light and the point on it,
+// one 2-D draw: pick_light_rescaled; the direction; the side); a vertex after `bounce` bounces
+// draws from bounce_dimension on. Camera vertices: + 0 the light and the point on it, + 2
+// the BSDF sample's direction, + 3 its lobe, + 4 Russian roulette; light vertices: + 0 the
+// direction, + 1 the lobe, + 2 Russian roulette. The light vertex cache's picks
+// (rng_next_u32, hashes) draw from dimensions 2^31 + 2^16 · bounce on.
 const DIMS_PER_BOUNCE: u32 = 8u;
 
 fn bounce_dimension(bounce: u32, light: bool) -> u32 {

@@ -37,7 +37,7 @@ fn rng_new(a: u32, b: u32, c: u32) -> Rng {
 // sobol, 0: PCG, then stream (a, index, c) as rng_new), at its first dimension.
 fn rng_start(a: u32, index: u32, c: u32, sobol: u32) -> Rng {
     if sobol != 0u {
-        return Rng(0u, pcg_hash(a ^ pcg_hash(c)), index, 1u);
+        return Rng(0u, pcg_hash(pcg_hash(a) ^ pcg_hash(c)), index, 1u);
     }
     return rng_new(a, index, c);
 }

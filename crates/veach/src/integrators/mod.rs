@@ -213,9 +213,10 @@ pub enum Sampler {
     /// own scramble, so that the first 2^k passes stratify every decision of a path and each
     /// 2-D draw (pixel jitter, point on a light, BSDF direction) over 2^k cells. Still
     /// unbiased, with less error where the integrand is smooth (see docs/performance.md);
-    /// but the passes of a pixel are correlated, so [`FilmImage::variance`] then
-    /// overestimates the error of the mean (it is an upper bound, not an estimate). Renders
-    /// of different seeds are independent of one another. The default.
+    /// but the passes of a pixel are correlated, so [`FilmImage::variance`] then usually
+    /// overestimates the error of the mean (it is no estimate of it: where stratification
+    /// gains nothing, an Owen-scrambled net's variance may reach about twice Monte Carlo's).
+    /// Renders of different seeds are independent of one another. The default.
     #[default]
     Sobol,
 }
