@@ -119,6 +119,9 @@ def mitsuba_run(scene_dict, seconds, reference, seed0, one_call=False):
         dr.sync_thread()
         per_spp = (time.perf_counter() - t) / slice_spp
         spp = max(1, int(seconds / per_spp))
+        if scene_dict["sensor"]["sampler"]["type"] == "ldsampler":
+            # It renders a power of 4 (rounding up): the one nearest the budget.
+            spp = 4 ** max(0, round(math.log(spp, 4)))
         t = time.perf_counter()
         img = np.array(mi.render(scene, spp=spp, seed=seed0)).astype(np.float64)
         dr.sync_thread()
