@@ -169,11 +169,16 @@ override SOBOL: bool = false;
 // this pass: path_rng starts them, path_rng_resume goes on from a state saved in
 // PathState.rng. The light subpaths' stream is apart from the camera's.
 fn path_rng(id: u32, light: bool) -> Rng {
-    return rng_start(id, frame.pass_index, frame.seed ^ select(0u, 0x9e3779b9u, light), select(0u, 1u, SOBOL));
+    return rng_start(id, frame.pass_index, path_stream(light), select(0u, 1u, SOBOL));
 }
 
 fn path_rng_resume(state: u32, id: u32, light: bool) -> Rng {
-    return rng_resume(state, id, frame.pass_index, frame.seed ^ select(0u, 0x9e3779b9u, light), select(0u, 1u, SOBOL));
+    return rng_resume(state, id, frame.pass_index, path_stream(light), select(0u, 1u, SOBOL));
+}
+
+// The stream word of camera or light subpaths.
+fn path_stream(light: bool) -> u32 {
+    return frame.seed ^ select(0u, 0x9e3779b9u, light);
 }
 
 // The sobol sampler's dimensions (rng_dimension): a camera subpath draws its pixel jitter from

@@ -37,16 +37,18 @@ fn rng_new(a: u32, b: u32, c: u32) -> Rng {
 // sobol, 0: PCG, then stream (a, index, c) as rng_new), at its first dimension.
 fn rng_start(a: u32, index: u32, c: u32, sobol: u32) -> Rng {
     if sobol != 0u {
-        return Rng(0u, pcg_hash(pcg_hash(a) ^ pcg_hash(c)), index, 1u);
+        return rng_resume(0u, a, index, c, 1u);
     }
     return rng_new(a, index, c);
 }
 
-// The generator of rng_start(a, index, c, sobol) with `state` saved from it.
+// The generator of rng_start(a, index, c, sobol) with `state` saved from it (PCG: the state
+// is the whole generator).
 fn rng_resume(state: u32, a: u32, index: u32, c: u32, sobol: u32) -> Rng {
-    var r = rng_start(a, index, c, sobol);
-    r.state = state;
-    return r;
+    if sobol != 0u {
+        return Rng(state, pcg_hash(pcg_hash(a) ^ pcg_hash(c)), index, 1u);
+    }
+    return Rng(state, 0u, 0u, 0u);
 }
 
 // Sobol: the next draws come from dimension `d` on (PCG: no effect).
