@@ -69,6 +69,70 @@ fn furnace_mean_equals_the_geometric_series_for_each_max_depth() {
     }
 }
 
+/// Russian roulette divides out the 1/η² by which each refraction scales a camera subpath's
+/// radiance. The camera sits inside three nested shells of clear glass (ior 1.5, six
+/// interfaces) under a sky of radiance 1, so the glass loses nothing and every pixel is 1; a
+/// path's throughput is 1/η² = 0.44 inside a shell and 1 between shells. Roulette starts at
+/// the fourth vertex (the second shell's outer face), so it decides at the third shell's entry,
+/// where a throughput of 0.44 would end 56 % of the paths that carry all they will leave
+/// with. With η² divided out each decision keeps 0.95: 0.19 kills per path (three decisions
+/// on the way out, more after Fresnel reflections), against 0.60 without (measured on
+/// lavapipe). 16 × 16 pixels at 16 spp are 4096 paths, a standard error of 0.006 on the kill
+/// rate: the bounds 0.08 and 0.25 are 9σ and more from both. The mean is 1 within 5 standard
+/// errors. The max depth is 64 because a path reflected back inwards crosses every interface
+/// again: at a max depth of 16 the mean was 0.95, at 32 and 64 1.00.
+#[test]
+fn russian_roulette_keeps_paths_through_glass_as_often_as_outside_it() {
+    use veach::scene::procedural::uv_sphere;
+    let mut scene = Scene::new();
+    let glass = scene.add_material(Material {
+        base_color: Vec3::ONE,
+        metallic: 0.0,
+        roughness: 0.0,
+        transmission: 1.0,
+        ior: 1.5,
+        volume: true,
+        ..Default::default()
+    });
+    for (inner, outer) in [(1.0, 1.2), (1.5, 1.7), (2.0, 2.2)] {
+        // The outer face's normals point out of the glass, away from the centre; the inner
+        // face's (its winding reversed) towards the centre, also out of the glass.
+        let (p, n, t) = uv_sphere(Vec3::ZERO, outer, 16, 32);
+        scene.add_mesh(&p, &n, &t, glass).unwrap();
+        let (p, n, t) = uv_sphere(Vec3::ZERO, inner, 16, 32);
+        let n: Vec<Vec3> = n.iter().map(|v| -*v).collect();
+        let t: Vec<[u32; 3]> = t.iter().map(|t| [t[0], t[2], t[1]]).collect();
+        scene.add_mesh(&p, &n, &t, glass).unwrap();
+    }
+    scene.environment = Some(veach::Environment::constant(Vec3::ONE));
+    scene.camera = Camera::look_at(Vec3::ZERO, Vec3::new(0.3, 0.2, -1.0), Vec3::Y, 1.0);
+    let cfg = RenderConfig {
+        width: 16,
+        height: 16,
+        max_depth: 64,
+        spp: 16,
+        seed: 3,
+        // The standard errors below come from the variance AOV, which independent passes make
+        // an unbiased estimate.
+        sampler: veach::Sampler::Independent,
+        ..Default::default()
+    };
+    let out = render(&scene, &cfg);
+    let paths = out.stats.paths as f64;
+    let kills = out.stats.russian_roulette_kills as f64 / paths;
+    assert!(
+        (0.08..0.25).contains(&kills),
+        "{kills} Russian roulette kills per path over {paths} paths"
+    );
+    for c in 0..3 {
+        let (m, se) = mean_and_se(&out, c);
+        assert!(
+            (m - 1.0).abs() <= 5.0 * se + 1e-4,
+            "channel {c}: mean {m}, expected 1 (standard error {se})"
+        );
+    }
+}
+
 /// A diffuse plane z = 0 (albedo ρ) lit by a point light of intensity I at height h: the
 /// radiance at x is ρ/π · I h / r³ with r the distance to the light. The reference averages
 /// the camera's pixel footprint on the CPU (16×16 stratified subpixel samples); the only

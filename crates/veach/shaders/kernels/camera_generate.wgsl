@@ -26,7 +26,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     let jitter = rng_next_2d(&rng);
     let dir = camera_ray_direction(vec2<f32>(f32(x), f32(y)) + jitter);
     paths[i].ray = Ray(vec4<f32>(camera_position(), 0.0), vec4<f32>(dir, F32_MAX));
-    paths[i].state = PathState(vec4<f32>(1.0, 1.0, 1.0, 0.0), vec4<f32>(0.0), pixel, 0u, 0u, rng.state);
+    paths[i].state = PathState(vec4<f32>(1.0), vec4<f32>(0.0), pixel, 0u, 0u, rng.state);
     queues[queue_base(true) + i] = i;
     let cos_cam = dot(dir, camera_forward());
     let d_img = image_plane_distance() / cos_cam;

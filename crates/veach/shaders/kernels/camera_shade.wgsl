@@ -242,7 +242,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         if edges + 1u <= frame.max_depth && bsdf_has_delta(m) {
             p_non_delta = 1.0 - bsdf_delta_probability(m, ns, wo);
         }
-        st.throughput = vec4<f32>(beta / p_non_delta, 0.0);
+        st.throughput = vec4<f32>(beta / p_non_delta, st.throughput.w);
         st.radiance = vec4<f32>(radiance, 0.0);
         st.flags |= PATH_GATHER;
         st.rng = rng.state;
@@ -250,8 +250,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
         return;
     }
 
-    if scatter(sp, bs, false, pi, bounce, &beta, &mq, &rng) {
-        st.throughput = vec4<f32>(beta, 0.0);
+    var eta2 = st.throughput.w;
+    if scatter(sp, bs, false, pi, bounce, &beta, &eta2, &mq, &rng) {
+        st.throughput = vec4<f32>(beta, eta2);
         st.bounce = bounce + 1u;
         st.flags &= PATH_AOV_DONE;
         st.rng = rng.state;

@@ -113,7 +113,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     // Continue by sampling the adjoint BSDF.
     if edges + 2u <= frame.max_depth {
         let bs = bsdf_sample(m, ns, wo, rng_next_3d(&rng), BSDF_IMPORTANCE);
-        if scatter(sp, bs, true, pi, bounce, &beta, &mq, &rng) {
+        var eta2 = 1.0;
+        if scatter(sp, bs, true, pi, bounce, &beta, &eta2, &mq, &rng) {
             st.throughput = vec4<f32>(beta, 0.0);
             st.bounce = bounce + 1u;
             st.flags = select(0u, PATH_AFTER_DELTA, (bs.flags & BSDF_DELTA) != 0u);

@@ -404,6 +404,20 @@ fn bsdf_sample(m: Material, n: vec3<f32>, wo: vec3<f32>, u: vec3<f32>, mode: u32
     return BsdfSample(wi, weight, fp.a, 0u);
 }
 
+// The factor by which bsdf_sample (mode BSDF_RADIANCE) scaled the weight of a sample with
+// `flags` for wo: 1/η² for a refraction through a solid (not thin-walled) interface, 1 for
+// every other sample. Russian roulette divides it back out (path.wgsl).
+fn bsdf_radiance_scale(m: Material, n: vec3<f32>, wo: vec3<f32>, flags: u32) -> f32 {
+#if HAS_TRANSMISSION
+    let p = bsdf_params(m);
+    if (flags & BSDF_TRANSMISSION) != 0u && !p.thin {
+        let eta = select(1.0 / p.ior, p.ior, dot(n, wo) >= 0.0);
+        return 1.0 / (eta * eta);
+    }
+#endif
+    return 1.0;
+}
+
 // True if the material has at least one non-delta lobe.
 fn bsdf_has_non_delta(m: Material) -> bool {
     let p = bsdf_params(m);

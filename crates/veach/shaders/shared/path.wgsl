@@ -12,7 +12,9 @@
 #import film
 
 struct PathState {
-    // rgb = throughput, w = solid-angle pdf of the last BSDF sample (0 after a delta lobe).
+    // rgb = throughput; w (camera subpaths) = the product of η² over the refractions so far,
+    // each of which scaled the throughput by 1/η², for Russian roulette to divide back out
+    // (light subpaths: unused).
     throughput: vec4<f32>,
     // rgb = radiance gathered so far.
     radiance: vec4<f32>,
@@ -202,13 +204,17 @@ fn spawn_ray(p: vec3<f32>, ng: vec3<f32>, w: vec3<f32>) -> Ray {
 }
 
 // Unbiased Russian roulette from the fourth bounce on: the path survives with probability
-// min(max β, 0.95) and β is divided by it. Returns false (and counts it) when the path ends.
-fn russian_roulette(beta: ptr<function, vec3<f32>>, rng: ptr<function, Rng>, bounce: u32) -> bool {
+// min(max β · η², 0.95) and β is divided by it. Returns false (and counts it) when the path
+// ends. `eta2` is PathState.throughput.w: a camera subpath inside glass carries 1/η² = 0.44
+// of its throughput (ior 1.5) that it gets back on leaving, which is no reason to end it; with
+// the factor divided out (pbrt-v4's etaScale, Mitsuba's η²) caustic paths through glass
+// survive as often as those outside it.
+fn russian_roulette(beta: ptr<function, vec3<f32>>, rng: ptr<function, Rng>, bounce: u32, eta2: f32) -> bool {
     if bounce < 3u {
         return true;
     }
     let b = *beta;
-    let survive = min(max(b.x, max(b.y, b.z)), 0.95);
+    let survive = min(max(b.x, max(b.y, b.z)) * eta2, 0.95);
     if rng_next_f32(rng) >= survive {
         atomicAdd(&counters[COUNT_RR], 1u);
         return false;

@@ -63,9 +63,10 @@ fn enqueue_shadow_between(from_p: vec3<f32>, ng: vec3<f32>, to_p: vec3<f32>, to_
 
 // Continues the subpath in `slot` at `sp` by the BSDF sample `bs`: the throughput times the
 // sample's weight (and, for importance transport, the shading-normal correction), the MIS
-// quantities after the scatter, Russian roulette, and the spawned ray queued for the next
-// bounce. Returns whether the subpath goes on.
-fn scatter(sp: ShadingPoint, bs: BsdfSample, importance: bool, slot: u32, bounce: u32, beta: ptr<function, vec3<f32>>, mq: ptr<function, vec3<f32>>, rng: ptr<function, Rng>) -> bool {
+// quantities after the scatter, Russian roulette (with `eta2`, PathState.throughput.w, times
+// the η² of a refraction of radiance), and the spawned ray queued for the next bounce.
+// Returns whether the subpath goes on.
+fn scatter(sp: ShadingPoint, bs: BsdfSample, importance: bool, slot: u32, bounce: u32, beta: ptr<function, vec3<f32>>, eta2: ptr<function, f32>, mq: ptr<function, vec3<f32>>, rng: ptr<function, Rng>) -> bool {
     if !(bs.pdf_w > 0.0 && max3(bs.weight) > 0.0 && sides_agree(sp.ns, sp.ng, sp.wo, bs.wi)) {
         return false;
     }
@@ -73,6 +74,7 @@ fn scatter(sp: ShadingPoint, bs: BsdfSample, importance: bool, slot: u32, bounce
         *beta = *beta * (bs.weight * shading_correction(sp.wo, bs.wi, sp.ns, sp.ng));
     } else {
         *beta = *beta * bs.weight;
+        *eta2 = *eta2 / bsdf_radiance_scale(sp.m, sp.ns, sp.wo, bs.flags);
     }
     let delta = (bs.flags & BSDF_DELTA) != 0u;
     // The reverse pdf enters dVC and dVM only, which path tracing's weights do not read.
@@ -81,7 +83,7 @@ fn scatter(sp: ShadingPoint, bs: BsdfSample, importance: bool, slot: u32, bounce
         rev = bsdf_pdf(sp.m, sp.ns, bs.wi, sp.wo);
     }
     *mq = mis_after_scatter(*mq, abs(dot(sp.ns, bs.wi)), bs.pdf_w, rev, delta);
-    if !russian_roulette(beta, rng, bounce) || !(max3(*beta) > 0.0) {
+    if !russian_roulette(beta, rng, bounce, *eta2) || !(max3(*beta) > 0.0) {
         return false;
     }
     paths[slot].ray = spawn_ray(sp.p, sp.ng, bs.wi);

@@ -276,7 +276,8 @@ pub struct GpuLightVertex {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
 pub struct GpuPathState {
-    /// rgb = path throughput, w = solid-angle pdf of the last BSDF sample (for MIS).
+    /// rgb = path throughput; w = the product of η² over a camera subpath's refractions,
+    /// which Russian roulette divides out (light subpaths: unused).
     pub throughput: [f32; 4],
     /// rgb = radiance gathered so far, w unused.
     pub radiance: [f32; 4],
