@@ -627,10 +627,12 @@ fn resolve_into_a_caller_buffer_and_texture_equals_the_read_back() {
 /// connections) and keeps no splat or clamp-loss image (the fixed-point sums, 64 bytes per
 /// pixel, and squares, 48, and four 256-byte placeholders); bidirectional then adds its light kernels and the
 /// connecting camera_shade variant and the pass-end fold of its splats (10 kernels, 5 of them
-/// pt's: 12 in all), a splat image of 12 bytes per pixel and the pass's camera samples, 16;
+/// pt's: 5 more), a splat image of 12 bytes per pixel and the pass's camera samples, 16;
 /// clamped virtual point lights add their 3 (the gathering camera_shade variant, the gather
-/// and its next-chunk kernel: 15), a clamp-loss image and, for their caustic splats, the splat
-/// and pass-sample images; AOVs add 64 bytes per pixel to the squares' buffer.
+/// and its next-chunk kernel), a clamp-loss image and, for their caustic splats, the splat
+/// and pass-sample images; AOVs add 64 bytes per pixel to the squares' buffer and a variant of
+/// pt's camera_shade compiled with its AOV code (the others are compiled without it), so the
+/// counts after it are 13 and 16.
 #[test]
 fn a_renderer_compiles_and_allocates_only_what_its_methods_use() {
     let scene = veach_tests::cornell();
@@ -657,15 +659,14 @@ fn a_renderer_compiles_and_allocates_only_what_its_methods_use() {
         aovs: true,
         ..cfg(veach::Method::Pt)
     };
-    assert_eq!(
-        r.render(&aovs).unwrap().stats.film_bytes,
-        176 * px + 4 * 256
-    );
+    let with_aovs = r.render(&aovs).unwrap().stats;
+    assert_eq!(with_aovs.film_bytes, 176 * px + 4 * 256);
+    assert_eq!(with_aovs.pipelines, 8);
     let bpt = r.render(&cfg(veach::Method::Bpt)).unwrap().stats;
-    assert_eq!(bpt.pipelines, 12);
+    assert_eq!(bpt.pipelines, 13);
     assert_eq!(bpt.film_bytes, 112 * px + 12 * px + 16 * px + 2 * 256);
     let vpl = r.render(&cfg(veach::Method::Vpl)).unwrap().stats;
-    assert_eq!(vpl.pipelines, 15);
+    assert_eq!(vpl.pipelines, 16);
     assert_eq!(vpl.film_bytes, 112 * px + 16 * px + 12 * px + 16 * px + 256);
 }
 

@@ -145,7 +145,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     // AOVs: the first hit's distance, and at the first non-delta vertex (through mirrors and
     // glass, as Open Image Denoise defines its auxiliary images) the base colour as albedo and
     // the shading normal facing the ray.
-    if frame.aovs != 0u {
+    if AOVS && frame.aovs != 0u {
         if bounce == 0u {
             aov_add(pixel, AOV_DEPTH, vec3<f32>(h.t, 0.0, 0.0), 1u);
         }

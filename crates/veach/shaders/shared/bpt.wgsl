@@ -76,7 +76,7 @@ fn path_mis_stored(i: u32) -> u32 {
 const NO_TAG: u32 = 0xffffffffu;
 
 fn technique_tag(s: u32, k: u32) -> u32 {
-    if k == 0u || k > frame.technique_depth {
+    if !TECHNIQUE_IMAGES || k == 0u || k > frame.technique_depth {
         return NO_TAG;
     }
     return (k - 1u) * (k + 2u) / 2u + s;

@@ -43,6 +43,14 @@ struct Frame {
 
 @group(1) @binding(0) var<uniform> frame: Frame;
 
+// The film's options as pipeline constants of the kernels that write them (integrators/plan.rs:
+// Kernel::writes_aovs, Kernel::writes_technique_images): false where the film has no AOVs (no
+// per-technique images), which compiles their code out; true leaves it to frame.aovs
+// (frame.technique_depth). A CPU adapter runs both sides of a branch, so code that a test of
+// the frame skips at run time still costs its time there.
+override AOVS: bool = true;
+override TECHNIQUE_IMAGES: bool = true;
+
 // The primary ray through image point (x, y) in pixels (y down), box filter over the pixel:
 // the camera looks down its local −Z with +Y up (glTF).
 fn camera_ray_direction(film: vec2<f32>) -> vec3<f32> {

@@ -37,7 +37,7 @@ fn splat_add(pixel: u32, v: vec3<f32>) {
 @group(1) @binding(15) var<storage, read_write> film_techniques: array<atomic<u32>>;
 
 fn technique_add(tag: u32, pixel: u32, contrib: vec3<f32>, w: f32) {
-    if tag == 0xffffffffu || w <= 0.0 {
+    if !TECHNIQUE_IMAGES || tag == 0xffffffffu || w <= 0.0 {
         return;
     }
     let base = (tag * frame.width * frame.height + pixel) * 6u;

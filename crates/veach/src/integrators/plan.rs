@@ -135,6 +135,29 @@ impl Kernel {
         )
     }
 
+    /// Whether the kernel writes AOVs (`aov_add`), so that it takes the film's AOVs as its
+    /// pipeline constant `AOVS`.
+    pub(crate) fn writes_aovs(self) -> bool {
+        matches!(
+            self,
+            Kernel::CameraShadeConnect | Kernel::CameraShade | Kernel::CameraShadeGather
+        )
+    }
+
+    /// Whether the kernel writes per-technique images or their shadow-ray fields
+    /// (`technique_add`, `technique_tag`), so that it takes the film's per-technique images
+    /// as its pipeline constant `TECHNIQUE_IMAGES`.
+    pub(crate) fn writes_technique_images(self) -> bool {
+        matches!(
+            self,
+            Kernel::CameraShadeConnect
+                | Kernel::CameraShade
+                | Kernel::CameraShadeGather
+                | Kernel::LightShade
+                | Kernel::SplatShadow
+        )
+    }
+
     /// Whether the kernel writes indirect dispatch arguments (it binds group 2).
     pub(crate) fn sets_up_queue(self) -> bool {
         matches!(self, Kernel::QueueSetupExtend | Kernel::QueueSetupShadow)
@@ -381,6 +404,33 @@ mod tests {
             assert_eq!(
                 k.draws_random_numbers(),
                 source.contains("path_rng"),
+                "{k:?} ({}.wgsl)",
+                k.source()
+            );
+        }
+    }
+
+    /// The kernels that take the film's options as pipeline constants are those whose source
+    /// writes them: one left out keeps the code behind a run-time test, one wrongly in would
+    /// drop a film's AOVs or per-technique images (`tests/render.rs` renders both).
+    #[test]
+    fn the_kernels_that_take_the_film_options_are_those_that_write_them() {
+        for k in KERNELS {
+            let source = std::fs::read_to_string(format!(
+                "{}/shaders/kernels/{}.wgsl",
+                env!("CARGO_MANIFEST_DIR"),
+                k.source()
+            ))
+            .unwrap();
+            assert_eq!(
+                k.writes_aovs(),
+                source.contains("aov_add("),
+                "{k:?} ({}.wgsl)",
+                k.source()
+            );
+            assert_eq!(
+                k.writes_technique_images(),
+                source.contains("technique_add(") || source.contains("technique_tag("),
                 "{k:?} ({}.wgsl)",
                 k.source()
             );

@@ -135,10 +135,55 @@ pub(crate) struct Wavefront {
     features: SceneFeatures,
     stack_size: (&'static str, u32),
     splat_module: &'static str,
-    /// Compiled on first use, one slot per [`KERNELS`] entry, then for the kernels that draw
-    /// random numbers ([`Kernel::draws_random_numbers`]) one per entry with the sobol
-    /// sampler.
-    pipelines: [OnceLock<KernelPipeline>; 2 * KERNELS.len()],
+    /// Compiled on first use, one slot per [`KERNELS`] entry and combination of the options
+    /// it takes as pipeline constants ([`Specialisation::slot`]).
+    pipelines: [OnceLock<KernelPipeline>; 8 * KERNELS.len()],
+}
+
+/// The render options that kernels take as pipeline constants, so that each is compiled with
+/// only the code a render uses: the sampler (`SOBOL`, for the kernels that draw random
+/// numbers) and whether the film has AOVs (`AOVS`) and per-technique images
+/// (`TECHNIQUE_IMAGES`), for the kernels that write them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Specialisation {
+    sobol: bool,
+    aovs: bool,
+    technique_images: bool,
+}
+
+impl Specialisation {
+    fn of(config: &RenderConfig, film: &Film) -> Self {
+        Specialisation {
+            sobol: config.sampler == Sampler::Sobol,
+            aovs: film.aovs,
+            technique_images: film.technique_depth > 0,
+        }
+    }
+
+    /// The options `kernel` takes, each with its value.
+    fn constants(self, kernel: Kernel) -> Vec<(&'static str, f64)> {
+        let value = |b: bool| if b { 1.0 } else { 0.0 };
+        let mut c = Vec::new();
+        if kernel.draws_random_numbers() {
+            c.push(("SOBOL", value(self.sobol)));
+        }
+        if kernel.writes_aovs() {
+            c.push(("AOVS", value(self.aovs)));
+        }
+        if kernel.writes_technique_images() {
+            c.push(("TECHNIQUE_IMAGES", value(self.technique_images)));
+        }
+        c
+    }
+
+    /// `kernel`'s pipeline slot: its index in [`KERNELS`], and one bit per option it takes
+    /// that is on, so that a kernel is compiled once per combination of its own options.
+    fn slot(self, kernel: Kernel) -> usize {
+        let bits = usize::from(self.sobol && kernel.draws_random_numbers())
+            | usize::from(self.aovs && kernel.writes_aovs()) << 1
+            | usize::from(self.technique_images && kernel.writes_technique_images()) << 2;
+        kernel.index() + bits * KERNELS.len()
+    }
 }
 
 /// A compiled kernel with the layout of its path-state group.
@@ -165,8 +210,8 @@ struct PathBuffers {
     grid_cells: u32,
     /// Per kernel of the plan ([`Kernel::index`]), its path-state group.
     groups: Vec<Option<wgpu::BindGroup>>,
-    /// The sampler the render's kernels are compiled for.
-    sampler: Sampler,
+    /// The options the render's kernels are compiled for.
+    spec: Specialisation,
 }
 
 impl PathBuffers {
@@ -271,17 +316,16 @@ impl Wavefront {
         })
     }
 
-    /// The pipeline of `kernel` with `sampler`, compiled now if this is its first use.
+    /// The pipeline of `kernel` with the options `spec`, compiled now if this is its first
+    /// use.
     fn pipeline(
         &self,
         ctx: &GpuContext,
         scene: &SceneBuffers,
         kernel: Kernel,
-        sampler: Sampler,
+        spec: Specialisation,
     ) -> Result<&KernelPipeline> {
-        let draws = kernel.draws_random_numbers();
-        let sobol = draws && sampler == Sampler::Sobol;
-        let slot = &self.pipelines[kernel.index() + if sobol { KERNELS.len() } else { 0 }];
+        let slot = &self.pipelines[spec.slot(kernel)];
         if let Some(p) = slot.get() {
             return Ok(p);
         }
@@ -293,9 +337,7 @@ impl Wavefront {
             without: &without,
         };
         let mut constants = kernel.role_constants().to_vec();
-        if draws {
-            constants.push(("SOBOL", if sobol { 1.0 } else { 0.0 }));
-        }
+        constants.extend(spec.constants(kernel));
         let assembled = assemble_kernel(ctx, kernel.source(), variant)?;
         let bindings = assembled.group(1);
         if let Some(b) = bindings.iter().find(|b| !PATH_BINDINGS.contains(b)) {
@@ -494,7 +536,7 @@ impl Wavefront {
         };
         let mut groups: Vec<Option<wgpu::BindGroup>> = (0..KERNELS.len()).map(|_| None).collect();
         for k in plan.kernels() {
-            let kp = self.pipeline(ctx, scene, k, config.sampler)?;
+            let kp = self.pipeline(ctx, scene, k, Specialisation::of(config, film))?;
             groups[k.index()] = Some(ctx.scoped(|| group(kp, k.label()))?);
         }
         let args_group = ctx.scoped(|| {
@@ -517,7 +559,7 @@ impl Wavefront {
             grid: bufs[6].clone(),
             grid_cells: if plan.merges { grid_cells(paths) } else { 0 },
             groups,
-            sampler: config.sampler,
+            spec: Specialisation::of(config, film),
         })
     }
 
@@ -533,7 +575,7 @@ impl Wavefront {
         plan: Plan,
     ) -> Result<RenderState> {
         for k in plan.kernels() {
-            self.pipeline(ctx, scene, k, config.sampler)?;
+            self.pipeline(ctx, scene, k, Specialisation::of(config, film))?;
         }
         let pixels = config.width * config.height;
         let limit_paths = Self::max_paths(ctx, &plan, config.max_depth);
@@ -828,7 +870,7 @@ impl Wavefront {
                 }
                 Step::GatherChunks => {
                     // In chunks of VPL_CHUNK lights, from the first, in one compute pass.
-                    let next = self.pipeline(ctx, scene, Kernel::VplNextChunk, bufs.sampler)?;
+                    let next = self.pipeline(ctx, scene, Kernel::VplNextChunk, bufs.spec)?;
                     let next_group = bufs.group(Kernel::VplNextChunk);
                     let d = Dispatch::Chunked(gx, gy, chunks, &next.pipeline, next_group);
                     let k = Kernel::VplGather;
@@ -856,7 +898,7 @@ impl Wavefront {
         kernel: Kernel,
         dispatch: Dispatch,
     ) -> Result<()> {
-        let pipeline = &self.pipeline(ctx, scene, kernel, bufs.sampler)?.pipeline;
+        let pipeline = &self.pipeline(ctx, scene, kernel, bufs.spec)?.pipeline;
         let group = bufs.group(kernel);
         let timestamp_writes = profiler.as_mut().and_then(|p| p.writes(kernel.label()));
         let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
