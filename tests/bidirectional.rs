@@ -88,15 +88,7 @@ fn bidirectional_converges_to_the_path_tracer_on_the_cornell_box() {
 fn caustic_scene() -> Scene {
     let mut s = Scene::new();
     let floor = s.add_material(Material::diffuse(Vec3::splat(0.8)));
-    let glass = s.add_material(Material {
-        base_color: Vec3::ONE,
-        metallic: 0.0,
-        roughness: 0.0,
-        transmission: 1.0,
-        ior: 1.5,
-        volume: true,
-        ..Default::default()
-    });
+    let glass = s.add_material(veach_tests::clear_glass());
     let (p, t) = quad(Vec3::ZERO, Vec3::X * 3.0, -Vec3::Z * 3.0);
     s.add_mesh(&p, &[], &t, floor).unwrap();
     let (p, n, t) = uv_sphere(Vec3::new(0.0, 1.0, 0.0), 0.5, 32, 64);

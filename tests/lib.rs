@@ -432,6 +432,20 @@ pub fn mean_and_variance(
     (mean, var)
 }
 
+/// Smooth, clear glass of ior 1.5 (a solid: refracting, not thin-walled) that absorbs
+/// nothing: white base colour, transmission 1.
+pub fn clear_glass() -> veach::Material {
+    veach::Material {
+        base_color: glam::Vec3::ONE,
+        metallic: 0.0,
+        roughness: 0.0,
+        transmission: 1.0,
+        ior: 1.5,
+        volume: true,
+        ..Default::default()
+    }
+}
+
 /// The default scene, the Cornell box of `assets/scenes/cornell-box.gltf`.
 pub fn cornell() -> Scene {
     Scene::from_gltf(concat!(

@@ -85,15 +85,7 @@ fn furnace_mean_equals_the_geometric_series_for_each_max_depth() {
 fn russian_roulette_keeps_paths_through_glass_as_often_as_outside_it() {
     use veach::scene::procedural::uv_sphere;
     let mut scene = Scene::new();
-    let glass = scene.add_material(Material {
-        base_color: Vec3::ONE,
-        metallic: 0.0,
-        roughness: 0.0,
-        transmission: 1.0,
-        ior: 1.5,
-        volume: true,
-        ..Default::default()
-    });
+    let glass = scene.add_material(veach_tests::clear_glass());
     for (inner, outer) in [(1.0, 1.2), (1.5, 1.7), (2.0, 2.2)] {
         // The outer face's normals point out of the glass, away from the centre; the inner
         // face's (its winding reversed) towards the centre, also out of the glass.

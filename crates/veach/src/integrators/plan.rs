@@ -389,18 +389,23 @@ mod tests {
     use super::{KERNELS, Kernel, technique};
     use crate::integrators::{Method, RenderConfig, wavefront::plan_of};
 
+    /// The WGSL text of kernel `k`'s file (without its imports).
+    fn kernel_source(k: Kernel) -> String {
+        std::fs::read_to_string(format!(
+            "{}/shaders/kernels/{}.wgsl",
+            env!("CARGO_MANIFEST_DIR"),
+            k.source()
+        ))
+        .unwrap()
+    }
+
     /// The kernels that take the sampler as their `SOBOL` constant are those whose source
     /// draws a path's random numbers (`path_rng`, shaders/shared/path.wgsl): one left out
     /// would draw independent numbers in a sobol render.
     #[test]
     fn the_kernels_that_take_the_sampler_are_those_that_draw_random_numbers() {
         for k in KERNELS {
-            let source = std::fs::read_to_string(format!(
-                "{}/shaders/kernels/{}.wgsl",
-                env!("CARGO_MANIFEST_DIR"),
-                k.source()
-            ))
-            .unwrap();
+            let source = kernel_source(k);
             assert_eq!(
                 k.draws_random_numbers(),
                 source.contains("path_rng"),
@@ -416,12 +421,7 @@ mod tests {
     #[test]
     fn the_kernels_that_take_the_film_options_are_those_that_write_them() {
         for k in KERNELS {
-            let source = std::fs::read_to_string(format!(
-                "{}/shaders/kernels/{}.wgsl",
-                env!("CARGO_MANIFEST_DIR"),
-                k.source()
-            ))
-            .unwrap();
+            let source = kernel_source(k);
             assert_eq!(
                 k.writes_aovs(),
                 source.contains("aov_add("),
