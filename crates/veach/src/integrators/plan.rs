@@ -416,8 +416,9 @@ mod tests {
     }
 
     /// The kernels that take the film's options as pipeline constants are those whose source
-    /// writes them: one left out keeps the code behind a run-time test, one wrongly in would
-    /// drop a film's AOVs or per-technique images (`tests/render.rs` renders both).
+    /// writes them: one left out would keep the code behind a run-time test, one wrongly in
+    /// would be compiled once more per option for nothing (renders with AOVs and with
+    /// per-technique images: `tests/render.rs`, `tests/bidirectional.rs`).
     #[test]
     fn the_kernels_that_take_the_film_options_are_those_that_write_them() {
         for k in KERNELS {
