@@ -59,12 +59,7 @@ pub fn run(args: &MergeArgs) -> Result<()> {
             .key
             .iter()
             .any(|(k, v)| k == "sampler" && v == "sobol");
-        if sobol && aovs.contains(&Aov::Variance) {
-            eprintln!(
-                "note: these films were rendered with the sobol sampler: the variance AOV \
-                 usually overestimates the error (its passes are correlated)"
-            );
-        }
+        crate::render::note_sobol_variance(sobol, &aovs);
         if aovs.is_empty() {
             film.mean.save(&args.output, args.exposure)?;
         } else {

@@ -234,12 +234,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         first_pass: range.map_or(0, |r| r.0),
         sampler: args.sampler,
     };
-    if aovs.contains(&veach::film::Aov::Variance) && args.sampler == veach::Sampler::Sobol {
-        eprintln!(
-            "note: with the sobol sampler the variance AOV usually overestimates the error \
-             (its passes are correlated); --sampler independent for an estimate"
-        );
-    }
+    note_sobol_variance(args.sampler == veach::Sampler::Sobol, &aovs);
     let config = RenderConfig {
         spp: range.map_or(config.spp, |r| r.1),
         ..config
@@ -487,4 +482,15 @@ fn render(
             .with_context(|| format!("writing {}", stats_path.display()))?;
     }
     Ok(())
+}
+
+/// The note that `render` and `merge` print where the variance AOV is written from sobol
+/// passes, which are correlated: the variance then usually overestimates the error.
+pub(crate) fn note_sobol_variance(sobol: bool, aovs: &[veach::film::Aov]) {
+    if sobol && aovs.contains(&veach::film::Aov::Variance) {
+        eprintln!(
+            "note: with the sobol sampler the variance AOV usually overestimates the error \
+             (its passes are correlated); --sampler independent for an estimate"
+        );
+    }
 }

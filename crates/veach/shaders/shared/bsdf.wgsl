@@ -78,6 +78,10 @@ struct BsdfSample {
     pdf_w: f32,
     // BSDF_DELTA | BSDF_TRANSMISSION.
     flags: u32,
+    // The factor that `weight` includes for radiance transport (BSDF_RADIANCE): 1/η² for a
+    // refraction through a solid (not thin-walled) interface, 1 for every other sample and in
+    // BSDF_IMPORTANCE mode. Russian roulette divides it back out (path.wgsl).
+    radiance_scale: f32,
 }
 
 // The material's parameters, clamped and combined into lobe weights.
@@ -295,7 +299,7 @@ fn bsdf_pdf(m: Material, n: vec3<f32>, wo: vec3<f32>, wi: vec3<f32>) -> f32 {
 }
 
 fn bsdf_failed() -> BsdfSample {
-    return BsdfSample(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, 0u);
+    return BsdfSample(vec3<f32>(0.0), vec3<f32>(0.0), 0.0, 0u, 1.0);
 }
 
 // Samples wi for wo: u.z chooses a lobe by bsdf_lobe_probs (metal, specular, diffuse, glass
@@ -354,7 +358,7 @@ fn bsdf_sample(m: Material, n: vec3<f32>, wo: vec3<f32>, u: vec3<f32>, mode: u32
         }
         // f·|cos| / prob = w_glass (1 − F_r) base scale / prob.
         let weight = p.w_glass * (1.0 - side.fr_glass) * p.base * (scale / prob);
-        return BsdfSample(wi, weight, prob, BSDF_DELTA | BSDF_TRANSMISSION);
+        return BsdfSample(wi, weight, prob, BSDF_DELTA | BSDF_TRANSMISSION, scale);
     }
 #endif
 #if HAS_SPECULAR
@@ -372,7 +376,7 @@ fn bsdf_sample(m: Material, n: vec3<f32>, wo: vec3<f32>, u: vec3<f32>, mode: u32
             fr = vec3<f32>(side.fr_glass);
             w = p.w_glass;
         }
-        return BsdfSample(normalize(mirror), w * fr / prob, prob, BSDF_DELTA);
+        return BsdfSample(normalize(mirror), w * fr / prob, prob, BSDF_DELTA, 1.0);
     }
 #endif
     let frame = frame_from_normal(nf);
@@ -401,21 +405,7 @@ fn bsdf_sample(m: Material, n: vec3<f32>, wo: vec3<f32>, u: vec3<f32>, mode: u32
     if is_non_finite3(weight) || is_non_finite(fp.a) {
         return bsdf_failed();
     }
-    return BsdfSample(wi, weight, fp.a, 0u);
-}
-
-// The factor by which bsdf_sample (mode BSDF_RADIANCE) scaled the weight of a sample with
-// `flags` for wo: 1/η² for a refraction through a solid (not thin-walled) interface, 1 for
-// every other sample. Russian roulette divides it back out (path.wgsl).
-fn bsdf_radiance_scale(m: Material, n: vec3<f32>, wo: vec3<f32>, flags: u32) -> f32 {
-#if HAS_TRANSMISSION
-    let p = bsdf_params(m);
-    if (flags & BSDF_TRANSMISSION) != 0u && !p.thin {
-        let eta = select(1.0 / p.ior, p.ior, dot(n, wo) >= 0.0);
-        return 1.0 / (eta * eta);
-    }
-#endif
-    return 1.0;
+    return BsdfSample(wi, weight, fp.a, 0u, 1.0);
 }
 
 // True if the material has at least one non-delta lobe.

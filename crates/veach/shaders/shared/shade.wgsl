@@ -63,8 +63,8 @@ fn enqueue_shadow_between(from_p: vec3<f32>, ng: vec3<f32>, to_p: vec3<f32>, to_
 
 // Continues the subpath in `slot` at `sp` by the BSDF sample `bs`: the throughput times the
 // sample's weight (and, for importance transport, the shading-normal correction), the MIS
-// quantities after the scatter, Russian roulette (with `eta2`, PathState.throughput.w, times
-// the η² of a refraction of radiance), and the spawned ray queued for the next bounce.
+// quantities after the scatter, Russian roulette (with `eta2`, PathState.throughput.w, over
+// the sample's radiance scale), and the spawned ray queued for the next bounce.
 // Returns whether the subpath goes on.
 fn scatter(sp: ShadingPoint, bs: BsdfSample, importance: bool, slot: u32, bounce: u32, beta: ptr<function, vec3<f32>>, eta2: ptr<function, f32>, mq: ptr<function, vec3<f32>>, rng: ptr<function, Rng>) -> bool {
     if !(bs.pdf_w > 0.0 && max3(bs.weight) > 0.0 && sides_agree(sp.ns, sp.ng, sp.wo, bs.wi)) {
@@ -74,7 +74,7 @@ fn scatter(sp: ShadingPoint, bs: BsdfSample, importance: bool, slot: u32, bounce
         *beta = *beta * (bs.weight * shading_correction(sp.wo, bs.wi, sp.ns, sp.ng));
     } else {
         *beta = *beta * bs.weight;
-        *eta2 = *eta2 / bsdf_radiance_scale(sp.m, sp.ns, sp.wo, bs.flags);
+        *eta2 = *eta2 / bs.radiance_scale;
     }
     let delta = (bs.flags & BSDF_DELTA) != 0u;
     // The reverse pdf enters dVC and dVM only, which path tracing's weights do not read.

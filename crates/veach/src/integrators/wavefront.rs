@@ -160,28 +160,37 @@ impl Specialisation {
         }
     }
 
+    /// Every option: its pipeline constant, whether `kernel` takes it, and its value.
+    fn options(self, kernel: Kernel) -> [(&'static str, bool, bool); 3] {
+        [
+            ("SOBOL", kernel.draws_random_numbers(), self.sobol),
+            ("AOVS", kernel.writes_aovs(), self.aovs),
+            (
+                "TECHNIQUE_IMAGES",
+                kernel.writes_technique_images(),
+                self.technique_images,
+            ),
+        ]
+    }
+
     /// The options `kernel` takes, each with its value.
     fn constants(self, kernel: Kernel) -> Vec<(&'static str, f64)> {
-        let value = |b: bool| if b { 1.0 } else { 0.0 };
-        let mut c = Vec::new();
-        if kernel.draws_random_numbers() {
-            c.push(("SOBOL", value(self.sobol)));
-        }
-        if kernel.writes_aovs() {
-            c.push(("AOVS", value(self.aovs)));
-        }
-        if kernel.writes_technique_images() {
-            c.push(("TECHNIQUE_IMAGES", value(self.technique_images)));
-        }
-        c
+        self.options(kernel)
+            .into_iter()
+            .filter(|&(_, taken, _)| taken)
+            .map(|(name, _, on)| (name, if on { 1.0 } else { 0.0 }))
+            .collect()
     }
 
     /// `kernel`'s pipeline slot: its index in [`KERNELS`], and one bit per option it takes
     /// that is on, so that a kernel is compiled once per combination of its own options.
     fn slot(self, kernel: Kernel) -> usize {
-        let bits = usize::from(self.sobol && kernel.draws_random_numbers())
-            | usize::from(self.aovs && kernel.writes_aovs()) << 1
-            | usize::from(self.technique_images && kernel.writes_technique_images()) << 2;
+        let bits = self
+            .options(kernel)
+            .into_iter()
+            .enumerate()
+            .filter(|&(_, (_, taken, on))| taken && on)
+            .fold(0, |bits, (i, _)| bits | 1 << i);
         kernel.index() + bits * KERNELS.len()
     }
 }
@@ -534,9 +543,10 @@ impl Wavefront {
                 entries: &entries,
             })
         };
+        let spec = Specialisation::of(config, film);
         let mut groups: Vec<Option<wgpu::BindGroup>> = (0..KERNELS.len()).map(|_| None).collect();
         for k in plan.kernels() {
-            let kp = self.pipeline(ctx, scene, k, Specialisation::of(config, film))?;
+            let kp = self.pipeline(ctx, scene, k, spec)?;
             groups[k.index()] = Some(ctx.scoped(|| group(kp, k.label()))?);
         }
         let args_group = ctx.scoped(|| {
@@ -559,7 +569,7 @@ impl Wavefront {
             grid: bufs[6].clone(),
             grid_cells: if plan.merges { grid_cells(paths) } else { 0 },
             groups,
-            spec: Specialisation::of(config, film),
+            spec,
         })
     }
 
