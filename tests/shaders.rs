@@ -97,12 +97,12 @@ fn kernels_for_a_scene_without_glass_punctual_lights_environment_or_textures_con
     let aliases = [("splat", "splat_f32")];
     let glass = [
         "return fresnel_dielectric(",
-        "prob, BSDF_DELTA | BSDF_TRANSMISSION)",
+        "prob, BSDF_DELTA | BSDF_TRANSMISSION, scale)",
     ];
     let specular = [
         "= ggx_sample_vndf(wo_l, p.alpha, u.xy)",
         "= ggx_vndf_reflect_pdf(d, cos_o, p.alpha)",
-        "w * fr / prob, prob, BSDF_DELTA)",
+        "w * fr / prob, prob, BSDF_DELTA, 1.0)",
     ];
     let punctual = [
         "spot_falloff(l, ",
