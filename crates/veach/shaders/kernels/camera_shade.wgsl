@@ -28,6 +28,7 @@
 #import bsdf
 #import rng
 #import math
+#import converge
 
 // Connections to stored light vertices (s ≥ 2: bpt). Off for path tracing and virtual point
 // lights: the connection loop is compiled out.
@@ -199,7 +200,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
             // connection techniques' MIS weights those of one subpath per camera path; the
             // weights sum to 1 either way. Slots rather than an atomically appended list keep
             // a render deterministic. (The modulo draws are nonuniform by at most N / 2^32,
-            // relative: 2.4e-4 at 2^20 paths in flight.)
+            // relative: 2.4e-4 at 2^20 paths in flight.) Each draw is the subgroup's first
+            // active lane's (first_lane, where the adapter has subgroups), so that the lanes
+            // load one light vertex, not one scattered cache miss each: a camera vertex's draw
+            // is still uniform and independent of its own path, so every pixel's estimate is
+            // distributed as before; the camera vertices of a subgroup share their connections'
+            // light vertices, as all pixels share a sub-pass's light subpaths anyway.
             let cached = atomicLoad(&counters[COUNT_VPLS]);
             if cached > 0u {
                 let n = frame.path_count;
@@ -208,10 +214,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
                 // rng_next_u32): those after dim + 2 would reach the next vertex's.
                 rng_dimension(&rng, 0x80000000u | (bounce << 16u));
                 for (var d = 0u; d < picks; d++) {
-                    let j = rng_next_u32(&rng) % n;
+                    let j = first_lane(rng_next_u32(&rng) % n);
                     let c = path_mis_stored(j);
                     if c > 0u {
-                        let k = rng_next_u32(&rng) % c;
+                        let k = first_lane(rng_next_u32(&rng) % c);
                         connect_to_light_vertex(cv, light_vertices[j * frame.max_depth + k], f32(c) / f32(picks));
                     }
                 }

@@ -6,3 +6,11 @@
 fn all_lanes(b: bool) -> bool {
     return subgroupAll(b);
 }
+
+// first_lane for adapters with subgroup operations: the value of the subgroup's first active
+// invocation, so that a load at an index drawn from it is one address for all the lanes (on
+// lavapipe one cache line where a per-lane loop would miss once per lane; on a GPU one
+// broadcast). Its callers must be correct with either variant.
+fn first_lane(x: u32) -> u32 {
+    return subgroupBroadcastFirst(x);
+}
