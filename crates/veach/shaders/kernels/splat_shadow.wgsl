@@ -31,7 +31,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) 
     if !trace_any(s.ray) {
         let pixel = bitcast<u32>(s.contribution.w);
         splat_add(pixel, s.contribution.xyz);
-        if TECHNIQUE_IMAGES && frame.technique_depth != 0u {
+        if technique_images_on() {
             let extra = shadow_queue[q].extra;
             technique_add(bitcast<u32>(extra.y), pixel, s.contribution.xyz, extra.x);
         }

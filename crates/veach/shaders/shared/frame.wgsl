@@ -51,6 +51,11 @@ struct Frame {
 override AOVS: bool = true;
 override TECHNIQUE_IMAGES: bool = true;
 
+// Whether this render records per-technique images (compiled out without TECHNIQUE_IMAGES).
+fn technique_images_on() -> bool {
+    return TECHNIQUE_IMAGES && frame.technique_depth != 0u;
+}
+
 // The primary ray through image point (x, y) in pixels (y down), box filter over the pixel:
 // the camera looks down its local −Z with +Y up (glTF).
 fn camera_ray_direction(film: vec2<f32>) -> vec3<f32> {

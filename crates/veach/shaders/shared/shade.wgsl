@@ -43,7 +43,7 @@ fn enqueue_shadow(ray: Ray, contrib: vec3<f32>, to: u32, w: f32, tag: u32) {
     let s = atomicAdd(&counters[COUNT_SHADOW], 1u);
     shadow_queue[s].ray = ray;
     shadow_queue[s].contribution = vec4<f32>(contrib, bitcast<f32>(to));
-    if TECHNIQUE_IMAGES && frame.technique_depth != 0u {
+    if technique_images_on() {
         // NO_TAG too: splat_shadow reads the tag of every entry when the images are on.
         shadow_queue[s].extra = vec4<f32>(w, bitcast<f32>(tag), 0.0, 0.0);
     }

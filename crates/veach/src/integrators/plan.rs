@@ -399,42 +399,36 @@ mod tests {
         .unwrap()
     }
 
-    /// The kernels that take the sampler as their `SOBOL` constant are those whose source
-    /// draws a path's random numbers (`path_rng`, shaders/shared/path.wgsl): one left out
-    /// would draw independent numbers in a sobol render.
-    #[test]
-    fn the_kernels_that_take_the_sampler_are_those_that_draw_random_numbers() {
-        for k in KERNELS {
-            let source = kernel_source(k);
-            assert_eq!(
-                k.draws_random_numbers(),
-                source.contains("path_rng"),
-                "{k:?} ({}.wgsl)",
-                k.source()
-            );
-        }
-    }
-
-    /// The kernels that take the film's options as pipeline constants are those whose source
-    /// writes them: one left out would keep the code behind a run-time test, one wrongly in
+    /// The kernels that take each render option as a pipeline constant are those whose source
+    /// uses it: the sampler (`SOBOL`) where a path's random numbers are drawn (`path_rng`,
+    /// shaders/shared/path.wgsl), the film's AOVs (`AOVS`) and per-technique images
+    /// (`TECHNIQUE_IMAGES`) where they are written. A kernel left out would draw independent
+    /// numbers in a sobol render or keep the film's code behind a run-time test; one wrongly in
     /// would be compiled once more per option for nothing (renders with AOVs and with
     /// per-technique images: `tests/render.rs`, `tests/bidirectional.rs`).
     #[test]
-    fn the_kernels_that_take_the_film_options_are_those_that_write_them() {
+    fn the_kernels_that_take_each_option_are_those_whose_source_uses_it() {
+        // Each option: its constant, the kernels that take it, and the text that uses it.
+        type Taken = (&'static str, fn(Kernel) -> bool, &'static [&'static str]);
+        let options: [Taken; 3] = [
+            ("SOBOL", Kernel::draws_random_numbers, &["path_rng"]),
+            ("AOVS", Kernel::writes_aovs, &["aov_add("]),
+            (
+                "TECHNIQUE_IMAGES",
+                Kernel::writes_technique_images,
+                &["technique_add(", "technique_tag("],
+            ),
+        ];
         for k in KERNELS {
             let source = kernel_source(k);
-            assert_eq!(
-                k.writes_aovs(),
-                source.contains("aov_add("),
-                "{k:?} ({}.wgsl)",
-                k.source()
-            );
-            assert_eq!(
-                k.writes_technique_images(),
-                source.contains("technique_add(") || source.contains("technique_tag("),
-                "{k:?} ({}.wgsl)",
-                k.source()
-            );
+            for (name, takes, uses) in options {
+                assert_eq!(
+                    takes(k),
+                    uses.iter().any(|u| source.contains(u)),
+                    "{name}: {k:?} ({}.wgsl)",
+                    k.source()
+                );
+            }
         }
     }
 

@@ -137,7 +137,7 @@ pub(crate) struct Wavefront {
     splat_module: &'static str,
     /// Compiled on first use, one slot per [`KERNELS`] entry and combination of the options
     /// it takes as pipeline constants ([`Specialisation::slot`]).
-    pipelines: [OnceLock<KernelPipeline>; 8 * KERNELS.len()],
+    pipelines: [OnceLock<KernelPipeline>; (1 << Specialisation::OPTIONS) * KERNELS.len()],
 }
 
 /// The render options that kernels take as pipeline constants, so that each is compiled with
@@ -152,6 +152,9 @@ struct Specialisation {
 }
 
 impl Specialisation {
+    /// How many options there are ([`options`](Self::options)).
+    const OPTIONS: usize = 3;
+
     fn of(config: &RenderConfig, film: &Film) -> Self {
         Specialisation {
             sobol: config.sampler == Sampler::Sobol,
@@ -161,7 +164,7 @@ impl Specialisation {
     }
 
     /// Every option: its pipeline constant, whether `kernel` takes it, and its value.
-    fn options(self, kernel: Kernel) -> [(&'static str, bool, bool); 3] {
+    fn options(self, kernel: Kernel) -> [(&'static str, bool, bool); Self::OPTIONS] {
         [
             ("SOBOL", kernel.draws_random_numbers(), self.sobol),
             ("AOVS", kernel.writes_aovs(), self.aovs),
@@ -584,8 +587,9 @@ impl Wavefront {
         config: &RenderConfig,
         plan: Plan,
     ) -> Result<RenderState> {
+        let spec = Specialisation::of(config, film);
         for k in plan.kernels() {
-            self.pipeline(ctx, scene, k, Specialisation::of(config, film))?;
+            self.pipeline(ctx, scene, k, spec)?;
         }
         let pixels = config.width * config.height;
         let limit_paths = Self::max_paths(ctx, &plan, config.max_depth);
