@@ -80,6 +80,18 @@ pub(crate) const KERNELS: [Kernel; 20] = [
     Kernel::MergeGathered,
 ];
 
+/// A render option that kernels take as a pipeline constant: the constant's name and which
+/// kernels take it.
+pub(crate) type PipelineOption = (&'static str, fn(Kernel) -> bool);
+
+/// The render options that kernels take as pipeline constants (the scheduler's
+/// `Specialisation` gives each its value).
+pub(crate) const PIPELINE_OPTIONS: [PipelineOption; 3] = [
+    ("SOBOL", Kernel::draws_random_numbers),
+    ("AOVS", Kernel::writes_aovs),
+    ("TECHNIQUE_IMAGES", Kernel::writes_technique_images),
+];
+
 impl Kernel {
     /// Position in [`KERNELS`].
     pub(crate) fn index(self) -> usize {
@@ -386,7 +398,7 @@ impl Plan {
 
 #[cfg(test)]
 mod tests {
-    use super::{KERNELS, Kernel, technique};
+    use super::{KERNELS, Kernel, PIPELINE_OPTIONS, technique};
     use crate::integrators::{Method, RenderConfig, wavefront::plan_of};
 
     /// The WGSL text of kernel `k`'s file (without its imports).
@@ -408,23 +420,21 @@ mod tests {
     /// per-technique images: `tests/render.rs`, `tests/bidirectional.rs`).
     #[test]
     fn the_kernels_that_take_each_option_are_those_whose_source_uses_it() {
-        // Each option: its constant, the kernels that take it, and the text that uses it.
-        type Taken = (&'static str, fn(Kernel) -> bool, &'static [&'static str]);
-        let options: [Taken; 3] = [
-            ("SOBOL", Kernel::draws_random_numbers, &["path_rng"]),
-            ("AOVS", Kernel::writes_aovs, &["aov_add("]),
-            (
-                "TECHNIQUE_IMAGES",
-                Kernel::writes_technique_images,
-                &["technique_add(", "technique_tag("],
-            ),
-        ];
+        // The text that uses each option's constant.
+        let uses = |name: &str| -> &[&str] {
+            match name {
+                "SOBOL" => &["path_rng"],
+                "AOVS" => &["aov_add("],
+                "TECHNIQUE_IMAGES" => &["technique_add(", "technique_tag("],
+                other => panic!("no source text given for option {other}"),
+            }
+        };
         for k in KERNELS {
             let source = kernel_source(k);
-            for (name, takes, uses) in options {
+            for (name, takes) in PIPELINE_OPTIONS {
                 assert_eq!(
                     takes(k),
-                    uses.iter().any(|u| source.contains(u)),
+                    uses(name).iter().any(|u| source.contains(u)),
                     "{name}: {k:?} ({}.wgsl)",
                     k.source()
                 );

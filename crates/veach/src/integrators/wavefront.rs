@@ -10,7 +10,7 @@
 //! appended to in one bounce is read in the next; light and camera subpaths of the same slot
 //! pair up for bidirectional connections.
 
-use super::plan::{KERNELS, Kernel, LightStore, Phase, Plan, Step};
+use super::plan::{KERNELS, Kernel, LightStore, PIPELINE_OPTIONS, Phase, Plan, Step};
 use super::{Method, RenderConfig, RenderStats, Sampler};
 use crate::error::Result;
 use crate::film::Film;
@@ -152,8 +152,8 @@ struct Specialisation {
 }
 
 impl Specialisation {
-    /// How many options there are ([`options`](Self::options)).
-    const OPTIONS: usize = 3;
+    /// How many options there are ([`PIPELINE_OPTIONS`]).
+    const OPTIONS: usize = PIPELINE_OPTIONS.len();
 
     fn of(config: &RenderConfig, film: &Film) -> Self {
         Specialisation {
@@ -163,17 +163,14 @@ impl Specialisation {
         }
     }
 
-    /// Every option: its pipeline constant, whether `kernel` takes it, and its value.
+    /// Every option ([`PIPELINE_OPTIONS`]): its pipeline constant, whether `kernel` takes it,
+    /// and its value.
     fn options(self, kernel: Kernel) -> [(&'static str, bool, bool); Self::OPTIONS] {
-        [
-            ("SOBOL", kernel.draws_random_numbers(), self.sobol),
-            ("AOVS", kernel.writes_aovs(), self.aovs),
-            (
-                "TECHNIQUE_IMAGES",
-                kernel.writes_technique_images(),
-                self.technique_images,
-            ),
-        ]
+        let values = [self.sobol, self.aovs, self.technique_images];
+        std::array::from_fn(|i| {
+            let (name, takes) = PIPELINE_OPTIONS[i];
+            (name, takes(kernel), values[i])
+        })
     }
 
     /// The options `kernel` takes, each with its value.
